@@ -1,0 +1,64 @@
+# GeoNav stack — every target creates and fills .venv itself when needed.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+GEONAV := $(VENV)/bin/geonav
+STAMP := $(VENV)/.installed
+export HF_HUB_OFFLINE := 1
+export TRANSFORMERS_OFFLINE := 1
+export PYTHONDONTWRITEBYTECODE := 1
+
+.PHONY: help install run test test-fast lint up down status e2e bench bench-quick gpu-bench clean
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | column -t -s $$'\t'
+
+install: $(STAMP)  ## create .venv: torch==2.13.0 (CPU wheel) first, then the project with dev extras
+
+# Re-runs only when pyproject.toml changes. torch goes first: a bare `torch` requirement
+# resolved by pip alone would pull a multi-GB CUDA build.
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@echo "install: torch==2.13.0 (CPU), then geonav[dev] into $(VENV)"
+	@$(PY) -m pip install --quiet --disable-pip-version-check torch==2.13.0 2>&1 | grep -v 'is ignored' || true
+	@$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev]' 2>&1 | grep -v 'is ignored' || true
+	@$(PY) -c "import torch, zenoh, fastapi, cv2, shapely, networkx, transformers" || { echo "install: import check failed"; exit 1; }
+	@touch $(STAMP)
+
+run: install  ## the demo: stack up on embedded defaults, episodes through the REST API, metrics, stack down
+	$(GEONAV) run
+
+test: install  ## the whole test suite (unit, contract, integration, e2e)
+	$(PY) -m pytest -q -p no:cacheprovider
+
+test-fast: install  ## unit + contract tests only
+	$(PY) -m pytest -q -p no:cacheprovider tests/unit tests/contract
+
+lint: install  ## ruff (lint + format check) and mypy --strict
+	$(VENV)/bin/ruff check shared services tests
+	$(VENV)/bin/ruff format --check shared services tests
+	$(VENV)/bin/mypy shared services
+
+up: install  ## start router, five services and perception workers as processes (.geonav/run/)
+	$(GEONAV) up --perception-workers $${WORKERS:-1}
+
+down: install  ## stop everything `make up` started
+	$(GEONAV) down
+
+status: install  ## health of each service and the workers seen through liveliness
+	$(GEONAV) status
+
+e2e: install  ## full stack, a fixed set of episodes through the REST API, non-zero exit on any failure
+	@echo "e2e: episodes through the REST API arrive with the orchestrator (issue 7); for now: stack up, healthy, down"
+	$(GEONAV) run
+
+bench: install  ## regenerate docs/benchmarks.md and docs/img/ plots
+	@echo "bench: the report generator arrives with the benchmarks issue (8); the bus round trip is measured by:"
+	$(PY) -m pytest -q -p no:cacheprovider tests/integration/test_bus.py -k round_trip
+
+gpu-bench: install  ## real-size Grounding DINO + SAM on CUDA (exits 0 with a note on a machine without CUDA)
+	$(PY) -m services.perception.tools.gpu_bench
+
+clean:  ## remove run state (not .venv)
+	rm -rf .geonav runs .pytest_cache

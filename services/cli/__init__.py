@@ -1,0 +1,1 @@
+"""The ``geonav`` command line (ARCHITECTURE §7)."""

@@ -1,0 +1,490 @@
+"""``geonav up`` / ``down`` / ``status`` / ``scale``: the stack as separate processes.
+
+State lives in the run directory (default ``.geonav/run``): one ``<name>.pid`` and ``<name>.log`` per
+process and ``stack.json`` with the ports and endpoint. ``up`` waits until every ``/health`` is 200;
+on failure it names the service, prints the tail of its log, stops what it started and exits 1.
+``down`` sends SIGTERM, then SIGKILL after a grace period, and only to processes whose command line
+is one of ours (a recycled PID is left alone).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from shared.errors import ConfigError, GeoNavError
+from shared.settings import DEFAULT_PORTS, DEFAULT_ROUTER_ENDPOINT
+
+HTTP_ORDER = ("simulator", "perception", "memory", "reasoner", "orchestrator")
+MARKER = "services.cli"
+
+
+class StackError(GeoNavError):
+    code = "stack_error"
+
+
+@dataclass
+class StackLayout:
+    run_dir: Path
+    endpoint: str = DEFAULT_ROUTER_ENDPOINT
+    host: str = "127.0.0.1"
+    ports: dict[str, int] = field(default_factory=lambda: dict(DEFAULT_PORTS))
+    data_dir: Path = Path(".geonav/data")
+    workers: list[str] = field(default_factory=list)
+    worker_backend: str = "classical"
+    env: dict[str, str] = field(default_factory=dict)
+
+    def url(self, service: str) -> str:
+        return f"http://{self.host}:{self.ports[service]}"
+
+    def save(self) -> None:
+        data = asdict(self)
+        data["run_dir"] = str(self.run_dir)
+        data["data_dir"] = str(self.data_dir)
+        (self.run_dir / "stack.json").write_text(json.dumps(data, indent=2))
+
+    @classmethod
+    def load(cls, run_dir: Path) -> StackLayout | None:
+        path = run_dir / "stack.json"
+        if not path.exists():
+            return None
+        try:
+            data = json.loads(path.read_text())
+            data["run_dir"] = Path(data["run_dir"])
+            data["data_dir"] = Path(data["data_dir"])
+            return cls(**data)
+        except (ValueError, TypeError, KeyError) as exc:
+            raise StackError(f"{path} is unreadable ({exc}); remove it or run `geonav down`") from None
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--run-dir", type=Path, default=Path(".geonav/run"), help="PID/log directory")
+
+    up = sub.add_parser("up", parents=[common], help="start router, services and perception workers")
+    up.add_argument("--perception-workers", type=int, default=1, metavar="N", help="number of workers (default 1)")
+    up.add_argument("--worker-backend", default="classical", help="detector backend of the workers")
+    up.add_argument("--zenoh", dest="endpoint", default=DEFAULT_ROUTER_ENDPOINT, help="router endpoint")
+    up.add_argument("--base-port", type=int, default=8101, help="first HTTP port (5 consecutive ports)")
+    up.add_argument("--data-dir", type=Path, default=Path(".geonav/data"), help="data directory of the services")
+    up.add_argument("--timeout", type=float, default=90.0, help="seconds to wait for every /health (default 90)")
+    up.add_argument(
+        "--env", action="append", default=[], metavar="KEY=VALUE", help="extra environment for every process"
+    )
+    up.set_defaults(handler=_up)
+
+    down = sub.add_parser("down", parents=[common], help="stop everything `geonav up` started")
+    down.add_argument("--grace", type=float, default=8.0, help="seconds between SIGTERM and SIGKILL")
+    down.set_defaults(handler=_down)
+
+    st = sub.add_parser("status", parents=[common], help="health of each service and the live workers")
+    st.add_argument("--json", action="store_true", help="machine-readable output")
+    st.set_defaults(handler=_status)
+
+    sc = sub.add_parser("scale", parents=[common], help="add or remove perception workers on a running stack")
+    sc.add_argument("what", choices=["perception-worker"])
+    sc.add_argument("count", type=int)
+    sc.add_argument("--timeout", type=float, default=30.0)
+    sc.set_defaults(handler=_scale)
+
+
+# --- processes ----------------------------------------------------------------------------
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:  # a zombie child of ours counts as gone
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return True
+
+
+def is_ours(pid: int) -> bool:
+    try:
+        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return False
+    return MARKER in cmdline
+
+
+def read_pid(run_dir: Path, name: str) -> int | None:
+    try:
+        return int((run_dir / f"{name}.pid").read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def running(run_dir: Path) -> dict[str, int]:
+    """Processes of this run dir that are alive and ours."""
+    out = {}
+    for pid_file in sorted(run_dir.glob("*.pid")):
+        pid = read_pid(run_dir, pid_file.stem)
+        if pid is not None and pid_alive(pid) and is_ours(pid):
+            out[pid_file.stem] = pid
+    return out
+
+
+def spawn(layout: StackLayout, name: str, argv: list[str]) -> int:
+    log_path = layout.run_dir / f"{name}.log"
+    env = {**os.environ, **layout.env, "PYTHONUNBUFFERED": "1"}
+    with open(log_path, "ab") as log_file:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", MARKER, *argv],
+            stdout=log_file,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,  # Ctrl-C in the terminal reaches the CLI, which stops us in order
+        )
+    (layout.run_dir / f"{name}.pid").write_text(str(proc.pid))
+    return proc.pid
+
+
+def stop(run_dir: Path, names: list[str], grace: float) -> list[str]:
+    """SIGTERM the named processes, SIGKILL what is left after ``grace``; returns who was stopped."""
+    pids = {}
+    for name in names:
+        pid = read_pid(run_dir, name)
+        if pid is not None and pid_alive(pid) and is_ours(pid):
+            pids[name] = pid
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + grace
+    while time.monotonic() < deadline and any(pid_alive(p) for p in pids.values()):
+        time.sleep(0.05)
+    for pid in pids.values():
+        if pid_alive(pid):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+    for name in names:
+        (run_dir / f"{name}.pid").unlink(missing_ok=True)
+    return list(pids)
+
+
+def log_tail(run_dir: Path, name: str, lines: int = 20) -> str:
+    try:
+        text = (run_dir / f"{name}.log").read_text(errors="replace")
+    except OSError:
+        return "(no log)"
+    return "\n".join(text.splitlines()[-lines:])
+
+
+def port_free(host: str, port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+def endpoint_port(endpoint: str) -> tuple[str, int]:
+    try:
+        _, addr = endpoint.split("/", 1)
+        host, port = addr.rsplit(":", 1)
+        return host.strip("[]"), int(port)
+    except ValueError:
+        raise ConfigError(f"bad Zenoh endpoint {endpoint!r} (expected e.g. tcp/127.0.0.1:7447)") from None
+
+
+# --- health -------------------------------------------------------------------------------
+
+
+def health(url: str, timeout: float = 1.0) -> tuple[int, dict[str, Any]]:
+    import httpx
+
+    try:
+        r = httpx.get(f"{url}/health", timeout=timeout)
+        try:
+            body = r.json()
+        except ValueError:
+            body = {}
+        return r.status_code, body
+    except httpx.HTTPError as exc:
+        return 0, {"reasons": [type(exc).__name__]}
+
+
+def wait_tcp(host: str, port: int, deadline: float) -> bool:
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection((host, port), timeout=0.2):
+                return True
+        except OSError:
+            time.sleep(0.05)
+    return False
+
+
+def live_workers(endpoint: str, timeout: float = 1.0) -> list[str]:
+    """Worker ids whose liveliness tokens the router knows about now."""
+    import asyncio
+
+    from shared import topics
+    from shared.bus import Bus
+    from shared.settings import BusSettings
+
+    async def snapshot() -> list[str]:
+        bus = await Bus.open(BusSettings(endpoint=endpoint), "cli")
+        try:
+            keys = await bus.alive_tokens(topics.liveliness_of("perception-worker"), timeout=timeout)
+        finally:
+            await bus.close()
+        return [topics.parse_liveliness(k)[1] for k in keys]
+
+    return asyncio.run(snapshot())
+
+
+# --- commands -----------------------------------------------------------------------------
+
+
+def _parse_env(items: list[str]) -> dict[str, str]:
+    env = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--env expects KEY=VALUE, got {item!r}")
+        env[key] = value
+    return env
+
+
+def build_layout(args: argparse.Namespace) -> StackLayout:
+    if args.perception_workers < 0 or args.perception_workers > 64:
+        raise ConfigError("--perception-workers must be between 0 and 64")
+    ports = {name: args.base_port + i for i, name in enumerate(HTTP_ORDER)}
+    layout = StackLayout(
+        run_dir=args.run_dir,
+        endpoint=args.endpoint,
+        ports=ports,
+        data_dir=args.data_dir,
+        workers=[f"w{i}" for i in range(args.perception_workers)],
+        worker_backend=args.worker_backend,
+        env=_parse_env(args.env),
+    )
+    layout.env.setdefault("GEONAV_ZENOH_ENDPOINT", layout.endpoint)
+    for name in ("simulator", "perception", "memory", "reasoner"):
+        layout.env.setdefault(f"GEONAV_ORCHESTRATOR_{name.upper()}_URL", layout.url(name))
+    return layout
+
+
+def start_stack(layout: StackLayout, *, timeout: float, out: Any = sys.stdout) -> None:
+    """Start every process and wait for health; on failure stop what was started and raise."""
+    layout.run_dir.mkdir(parents=True, exist_ok=True)
+    if running(layout.run_dir):
+        raise StackError(f"a stack is already running from {layout.run_dir} (run `geonav down` first)")
+    rhost, rport = endpoint_port(layout.endpoint)
+    busy = [f"{n} port {p}" for n, p in layout.ports.items() if not port_free(layout.host, p)]
+    if not port_free(rhost, rport):
+        busy.insert(0, f"router port {rport}")
+    if busy:
+        raise StackError(f"cannot start: {', '.join(busy)} already in use")
+    for log in layout.run_dir.glob("*.log"):
+        log.unlink()
+    layout.save()
+    started = time.monotonic()
+    deadline = started + timeout
+    try:
+        spawn(layout, "router", ["serve", "router", "--zenoh", layout.endpoint])
+        if not wait_tcp(rhost, rport, deadline):
+            _fail(layout, "router", "did not open its listen endpoint")
+        for name in HTTP_ORDER:
+            spawn(layout, name, _service_argv(layout, name))
+        _wait_healthy(layout, deadline)
+        for wid in layout.workers:
+            spawn(layout, f"worker-{wid}", _worker_argv(layout, wid))
+        _wait_workers(layout, set(layout.workers), deadline)
+    except BaseException:
+        stop(layout.run_dir, _all_names(layout), grace=3.0)
+        raise
+    print(
+        f"stack up in {time.monotonic() - started:.1f}s: router {layout.endpoint}, "
+        + ", ".join(f"{n} :{layout.ports[n]}" for n in HTTP_ORDER)
+        + f", {len(layout.workers)} perception worker(s)",
+        file=out,
+    )
+
+
+def _service_argv(layout: StackLayout, name: str) -> list[str]:
+    return [
+        "serve",
+        name,
+        "--host",
+        layout.host,
+        "--port",
+        str(layout.ports[name]),
+        "--zenoh",
+        layout.endpoint,
+        "--data-dir",
+        str(layout.data_dir),
+    ]
+
+
+def _worker_argv(layout: StackLayout, wid: str) -> list[str]:
+    return [
+        "serve",
+        "perception-worker",
+        "--id",
+        wid,
+        "--backend",
+        layout.worker_backend,
+        "--zenoh",
+        layout.endpoint,
+    ]
+
+
+def _all_names(layout: StackLayout) -> list[str]:
+    return [*(f"worker-{w}" for w in layout.workers), *reversed(HTTP_ORDER), "router"]
+
+
+def _fail(layout: StackLayout, name: str, why: str) -> None:
+    raise StackError(
+        f"{name} {why}; last lines of {layout.run_dir / (name + '.log')}:\n{log_tail(layout.run_dir, name)}"
+    )
+
+
+def _wait_healthy(layout: StackLayout, deadline: float) -> None:
+    pending = set(HTTP_ORDER)
+    last: dict[str, str] = {}
+    while pending:
+        for name in sorted(pending):
+            pid = read_pid(layout.run_dir, name)
+            if pid is None or not pid_alive(pid):
+                _fail(layout, name, "exited during start-up")
+            code, body = health(layout.url(name), timeout=0.5)
+            if code == 200:
+                pending.discard(name)
+            else:
+                last[name] = "; ".join(body.get("reasons", [])) or f"HTTP {code}"
+        if pending and time.monotonic() > deadline:
+            name = sorted(pending)[0]
+            _fail(layout, name, f"not healthy in time ({last.get(name, 'no answer')})")
+        if pending:
+            time.sleep(0.1)
+
+
+def _wait_workers(layout: StackLayout, wanted: set[str], deadline: float) -> None:
+    while wanted:
+        for wid in sorted(wanted):
+            pid = read_pid(layout.run_dir, f"worker-{wid}")
+            if pid is None or not pid_alive(pid):
+                _fail(layout, f"worker-{wid}", "exited during start-up")
+        if wanted <= set(live_workers(layout.endpoint, timeout=0.5)):
+            return
+        if time.monotonic() > deadline:
+            _fail(layout, f"worker-{sorted(wanted)[0]}", "did not declare its liveliness token in time")
+        time.sleep(0.1)
+
+
+def _up(args: argparse.Namespace) -> int:
+    start_stack(build_layout(args), timeout=args.timeout)
+    return 0
+
+
+def stop_stack(run_dir: Path, grace: float = 8.0) -> list[str]:
+    layout = StackLayout.load(run_dir)
+    names = sorted(p.stem for p in run_dir.glob("*.pid")) if run_dir.exists() else []
+    if layout is not None:
+        order = _all_names(layout)
+        names = [n for n in order if n in names] + [n for n in names if n not in order]
+    # workers first, router last, so nothing reconnects into a half-stopped stack
+    workers = [n for n in names if n.startswith("worker-")]
+    others = [n for n in names if not n.startswith("worker-") and n != "router"]
+    stopped = stop(run_dir, workers, grace) + stop(run_dir, others, grace)
+    stopped += stop(run_dir, [n for n in names if n == "router"], grace)
+    (run_dir / "stack.json").unlink(missing_ok=True)
+    return stopped
+
+
+def _down(args: argparse.Namespace) -> int:
+    stopped = stop_stack(args.run_dir, args.grace)
+    print(f"stopped {len(stopped)} process(es)" + (f": {', '.join(stopped)}" if stopped else " (nothing was running)"))
+    return 0
+
+
+def stack_status(run_dir: Path) -> dict[str, Any]:
+    layout = StackLayout.load(run_dir)
+    if layout is None:
+        return {"running": False, "services": {}, "workers": []}
+    alive = running(run_dir)
+    services = {}
+    for name in HTTP_ORDER:
+        code, body = health(layout.url(name))
+        services[name] = {
+            "url": layout.url(name),
+            "pid": alive.get(name),
+            "health": "ok" if code == 200 else ("unready" if code == 503 else "down"),
+            "reasons": body.get("reasons", []),
+        }
+    try:
+        workers = live_workers(layout.endpoint)
+    except GeoNavError:
+        workers = []
+    return {
+        "running": bool(alive),
+        "router": {"endpoint": layout.endpoint, "pid": alive.get("router")},
+        "services": services,
+        "workers": workers,
+    }
+
+
+def _status(args: argparse.Namespace) -> int:
+    st = stack_status(args.run_dir)
+    if args.json:
+        print(json.dumps(st, indent=2))
+        return 0 if st["running"] else 1
+    if not st["running"]:
+        print(f"no stack running from {args.run_dir}")
+        return 1
+    print(f"router       {st['router']['endpoint']}  pid {st['router']['pid']}")
+    for name, s in st["services"].items():
+        extra = f"  ({'; '.join(s['reasons'])})" if s["reasons"] else ""
+        print(f"{name:<13}{s['health']:<8} {s['url']}  pid {s['pid']}{extra}")
+    print(f"perception workers alive: {len(st['workers'])} ({', '.join(st['workers']) or 'none'})")
+    return 0
+
+
+def _scale(args: argparse.Namespace) -> int:
+    layout = StackLayout.load(args.run_dir)
+    if layout is None or not running(args.run_dir):
+        raise StackError(f"no stack running from {args.run_dir}")
+    if not 0 <= args.count <= 64:
+        raise ConfigError("count must be between 0 and 64")
+    current = list(layout.workers)
+    if args.count > len(current):
+        taken = {int(w[1:]) for w in current if w[1:].isdigit()}
+        new: list[str] = []
+        i = 0
+        while len(current) + len(new) < args.count:
+            if i not in taken:
+                new.append(f"w{i}")
+            i += 1
+        for wid in new:
+            spawn(layout, f"worker-{wid}", _worker_argv(layout, wid))
+        layout.workers = current + new
+        layout.save()
+        _wait_workers(layout, set(new), time.monotonic() + args.timeout)
+        print(f"added {len(new)} worker(s): {', '.join(new)}")
+    elif args.count < len(current):
+        gone = current[args.count :]
+        stop(args.run_dir, [f"worker-{w}" for w in gone], grace=5.0)
+        layout.workers = current[: args.count]
+        layout.save()
+        print(f"removed {len(gone)} worker(s): {', '.join(gone)}")
+    else:
+        print(f"already {args.count} worker(s)")
+    return 0

@@ -1,0 +1,1 @@
+"""The Zenoh router: a Python session in mode "router" (no zenohd needed)."""

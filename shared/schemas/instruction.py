@@ -1,0 +1,61 @@
+"""Instructions and their parse (reasoner issue §1)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import Field
+
+from shared.schemas.base import Message
+from shared.schemas.query import OpChain
+from shared.schemas.vocab import Color, ObjectClass, Relation
+
+MAX_INSTRUCTION_CHARS = 2000
+InstructionText = Annotated[str, Field(min_length=1, max_length=MAX_INSTRUCTION_CHARS)]
+LandmarkNames = Annotated[list[Annotated[str, Field(min_length=1, max_length=200)]], Field(max_length=5000)]
+
+
+class TargetSpec(Message):
+    """The object to find (not its surroundings)."""
+
+    schema_name = "target"
+
+    object_class: ObjectClass = Field(alias="class")
+    colors: Annotated[list[Color], Field(max_length=8)] = Field(default_factory=list)
+    attributes: Annotated[
+        dict[Annotated[str, Field(max_length=64)], Annotated[str, Field(max_length=200)]],
+        Field(max_length=16),
+    ] = Field(default_factory=dict)
+
+
+class Surrounding(Message):
+    """Another object the text uses to pin the target."""
+
+    schema_name = "surrounding"
+
+    object_class: ObjectClass = Field(alias="class")
+    colors: Annotated[list[Color], Field(max_length=8)] = Field(default_factory=list)
+    relation: Relation | None = None
+
+
+class ParsedInstruction(Message):
+    """Exactly the six fields of the reasoner issue §1."""
+
+    schema_name = "parsed_instruction"
+
+    target: TargetSpec
+    landmarks: LandmarkNames = Field(default_factory=list)
+    primary_landmark: Annotated[str, Field(max_length=200)] | None = None
+    surroundings: Annotated[list[Surrounding], Field(max_length=16)] = Field(default_factory=list)
+    relations: Annotated[list[Relation], Field(max_length=32)] = Field(default_factory=list)
+    op_chain: OpChain
+
+
+class ParseRequest(Message):
+    """``POST /v1/parse`` on the reasoner."""
+
+    schema_name = "parse_request"
+
+    instruction: InstructionText
+    landmarks: LandmarkNames = Field(default_factory=list)
+    backend: Annotated[str, Field(max_length=32)] | None = None

@@ -1,0 +1,79 @@
+"""Memory service messages: episode init, applied-step acknowledgements, scene-graph nodes."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Annotated
+
+from pydantic import Field
+
+from shared.schemas.base import EpisodeId, Finite, Message, Point
+from shared.schemas.priors import GeoPriors
+
+
+class Layer(StrEnum):
+    """HSG layers, top to bottom (Spark-DSG style named layers)."""
+
+    BLOCK = "block"
+    LANDMARK = "landmark"
+    OBJECT = "object"
+
+
+class MemoryEpisodeInit(Message):
+    """``POST /v1/episodes/{id}`` on memory: initialise the SCM and HSG from the priors."""
+
+    schema_name = "memory_init"
+
+    priors: GeoPriors
+    hsg_enabled: bool = True
+    scm_enabled: bool = True
+
+
+class AppliedAck(Message):
+    """Published by memory once a step's detections are durably applied (the step is then complete)."""
+
+    schema_name = "applied"
+
+    episode_id: EpisodeId
+    step: Annotated[int, Field(ge=0, le=100_000)]
+    detections: Annotated[int, Field(ge=0)] = 0
+    objects_total: Annotated[int, Field(ge=0)] = 0
+    duplicate: bool = False  # the step had been applied before; nothing changed
+
+
+class SceneNode(Message):
+    """An HSG node as served in node-link JSON (embeddings omitted unless asked for)."""
+
+    schema_name = "scene_node"
+
+    id: Annotated[str, Field(max_length=256)]
+    layer: Layer
+    object_type: Annotated[str, Field(max_length=64)]
+    name: Annotated[str, Field(max_length=200)] | None = None
+    bbox: Annotated[list[Finite], Field(min_length=4, max_length=4)]  # [xmin, ymin, xmax, ymax] world m
+    position: Point
+    color: Annotated[str, Field(max_length=32)] | None = None
+    confidence: Annotated[float, Field(ge=0.0, le=1.0)] = 1.0
+    first_seen: int = -1
+    last_seen: int = -1
+    sightings: Annotated[int, Field(ge=0)] = 0
+    attributes: dict[str, str] = Field(default_factory=dict)
+
+
+class SceneEdge(Message):
+    schema_name = "scene_edge"
+
+    source: str
+    target: str
+    relation: str
+
+
+class SceneGraphView(Message):
+    """``GET /v1/episodes/{id}/hsg``: node-link JSON of the HSG."""
+
+    schema_name = "scene_graph"
+
+    episode_id: EpisodeId
+    nodes: list[SceneNode] = Field(default_factory=list)
+    edges: list[SceneEdge] = Field(default_factory=list)
+    counts: dict[str, int] = Field(default_factory=dict)

@@ -1,0 +1,300 @@
+"""The scene-graph query language: an operation chain over an allow-list of methods.
+
+A chain is ``[{"method": ..., "args": [...], "kwargs": {...}}, ...]`` as in the paper's appendix.
+Each method has a parameter model below; :func:`bind_chain` checks the method name against the
+allow-list and binds positional and keyword arguments to that model, so an unknown method or a bad
+argument is a validation error naming the step — never a ``getattr`` on an arbitrary name.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from shared.schemas.base import Message, Point
+from shared.schemas.vocab import Color, EdgeRelation, ObjectClass
+
+Scalar = Annotated[str, Field(max_length=200)] | int | float | bool | None
+ArgValue = Scalar | Annotated[list[Scalar], Field(max_length=16)]
+MAX_CHAIN_LENGTH = 16
+
+
+class OpMethod(StrEnum):
+    GET_GEONODE_BY_NAME = "get_geonode_by_name"
+    GET_CHILD_NODES = "get_child_nodes"
+    FILTER_BY_CLASS = "filter_by_class"
+    FILTER_BY_ATTRIBUTE = "filter_by_attribute"
+    FILTER_BY_RELATION = "filter_by_relation"
+    SELECT_ORDINAL = "select_ordinal"
+    NEAREST_TO = "nearest_to"
+
+
+class Operation(Message):
+    """One step of a chain as it travels (unbound)."""
+
+    schema_name = "operation"
+
+    method: OpMethod
+    args: Annotated[list[ArgValue], Field(max_length=8)] = Field(default_factory=list)
+    kwargs: Annotated[dict[Annotated[str, Field(max_length=64)], ArgValue], Field(max_length=8)] = Field(
+        default_factory=dict
+    )
+
+
+OpChain = Annotated[list[Operation], Field(min_length=1, max_length=MAX_CHAIN_LENGTH)]
+
+#: Class names the query accepts besides :class:`ObjectClass` values ("vehicle" = car or van).
+CLASS_ALIASES: dict[str, tuple[ObjectClass, ...]] = {
+    "vehicle": (ObjectClass.CAR, ObjectClass.VAN_TRUCK),
+    "van": (ObjectClass.VAN_TRUCK,),
+    "truck": (ObjectClass.VAN_TRUCK,),
+    "parking": (ObjectClass.PARKING_LOT,),
+    "green_space": (ObjectClass.GROUND,),
+    "tree": (ObjectClass.TREE_VEGETATION,),
+}
+
+
+def resolve_class(name: str) -> tuple[ObjectClass, ...]:
+    """Query class name → the object classes it stands for (raises ValueError if unknown)."""
+    key = name.strip().lower().replace(" ", "_")
+    if key in CLASS_ALIASES:
+        return CLASS_ALIASES[key]
+    try:
+        return (ObjectClass(key),)
+    except ValueError:
+        raise ValueError(f"unknown object class {name!r}") from None
+
+
+class OpParams(BaseModel):
+    """Base of the per-method parameter models."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _class_name(v: str) -> str:
+    resolve_class(v)
+    return v.strip().lower().replace(" ", "_")
+
+
+def _relations(v: Any) -> tuple[EdgeRelation, ...]:
+    if isinstance(v, str):
+        v = [p for p in (s.strip() for s in v.split(",")) if p]
+    if not isinstance(v, list | tuple) or not v:
+        raise ValueError("relation_type must be a relation name or a non-empty list of them")
+    out = []
+    for item in v:
+        try:
+            out.append(EdgeRelation(str(item).strip().lower()))
+        except ValueError:
+            allowed = ", ".join(r.value for r in EdgeRelation)
+            raise ValueError(f"unknown relation {item!r} (allowed: {allowed})") from None
+    return tuple(out)
+
+
+class GetGeonodeByName(OpParams):
+    """Landmark nodes whose name matches (typo- and case-tolerant)."""
+
+    name: Annotated[str, Field(min_length=1, max_length=200)]
+
+
+class GetChildNodes(OpParams):
+    """Nodes related to the current nodes by one of the relations (edge source → target)."""
+
+    relation_type: tuple[EdgeRelation, ...] = (EdgeRelation.CONTAINS,)
+
+    @field_validator("relation_type", mode="before")
+    @classmethod
+    def _rel(cls, v: Any) -> tuple[EdgeRelation, ...]:
+        return _relations(v)
+
+
+class FilterByClass(OpParams):
+    object_class: str
+
+    @field_validator("object_class")
+    @classmethod
+    def _cls(cls, v: str) -> str:
+        return _class_name(v)
+
+
+class FilterByAttribute(OpParams):
+    key: Literal["color", "shape", "size", "roof", "kind"]
+    value: Annotated[str, Field(min_length=1, max_length=64)]
+
+
+class FilterByRelation(OpParams):
+    """Keep nodes that have ``relation`` to another node of the given class/colour.
+
+    ``between`` needs two distinct neighbours: the first described by object_class/color, the
+    second by other_class/other_color (defaulting to the first's).
+    """
+
+    relation: Literal[
+        "adjacent_to",
+        "between",
+        "same_row",
+        "north_of",
+        "northeast_of",
+        "east_of",
+        "southeast_of",
+        "south_of",
+        "southwest_of",
+        "west_of",
+        "northwest_of",
+        "across_from",
+        "near",
+    ]
+    object_class: str | None = None
+    color: Color | None = None
+    other_class: str | None = None
+    other_color: Color | None = None
+
+    @field_validator("object_class", "other_class")
+    @classmethod
+    def _cls(cls, v: str | None) -> str | None:
+        return None if v is None else _class_name(v)
+
+
+Side = Literal["left", "right", "north", "south", "east", "west", "top", "bottom"]
+
+
+class SelectOrdinal(OpParams):
+    """Pick by order: the ``position``-th object (1-based, or first/middle/last) counted from a side.
+
+    ``unit="row"`` groups the candidates into parking rows first and keeps the chosen row.
+    ``left``/``right`` are as seen from the ``viewer`` landmark (looking at the candidates); without
+    a viewer they mean west/east.
+    """
+
+    position: int | Literal["first", "middle", "last"]
+    from_side: Side = "left"
+    unit: Literal["object", "row"] = "object"
+    viewer: Annotated[str, Field(max_length=200)] | None = None
+
+    @field_validator("position")
+    @classmethod
+    def _pos(cls, v: int | str) -> int | str:
+        if isinstance(v, int) and not 1 <= v <= 50:
+            raise ValueError("position must be between 1 and 50")
+        return v
+
+
+class NearestTo(OpParams):
+    """Keep the candidate nearest to a named landmark (or the UAV with ``"uav"``)."""
+
+    name: Annotated[str, Field(min_length=1, max_length=200)]
+
+
+PARAMS: dict[OpMethod, type[OpParams]] = {
+    OpMethod.GET_GEONODE_BY_NAME: GetGeonodeByName,
+    OpMethod.GET_CHILD_NODES: GetChildNodes,
+    OpMethod.FILTER_BY_CLASS: FilterByClass,
+    OpMethod.FILTER_BY_ATTRIBUTE: FilterByAttribute,
+    OpMethod.FILTER_BY_RELATION: FilterByRelation,
+    OpMethod.SELECT_ORDINAL: SelectOrdinal,
+    OpMethod.NEAREST_TO: NearestTo,
+}
+
+
+class ChainError(ValueError):
+    """A chain that does not bind; ``step`` is the 0-based index of the bad operation."""
+
+    def __init__(self, step: int, message: str) -> None:
+        super().__init__(f"step {step}: {message}")
+        self.step = step
+        self.reason = message
+
+
+class BoundOp(BaseModel):
+    model_config = ConfigDict(frozen=True)
+    method: OpMethod
+    params: OpParams
+
+
+def bind_operation(op: Operation, index: int = 0) -> BoundOp:
+    """Bind one operation's args/kwargs to its parameter model."""
+    model = PARAMS[op.method]
+    names = list(model.model_fields)
+    if len(op.args) > len(names):
+        raise ChainError(index, f"{op.method.value} takes at most {len(names)} arguments, got {len(op.args)}")
+    values: dict[str, Any] = dict(zip(names, op.args, strict=False))
+    for k, v in op.kwargs.items():
+        if k not in model.model_fields:
+            raise ChainError(index, f"{op.method.value} has no argument {k!r} (has: {', '.join(names)})")
+        if k in values:
+            raise ChainError(index, f"{op.method.value} got argument {k!r} twice")
+        values[k] = v
+    try:
+        return BoundOp(method=op.method, params=model(**values))
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or op.method.value
+        raise ChainError(index, f"{op.method.value}: {where}: {first['msg']}") from None
+
+
+def parse_chain(raw: Any) -> list[Operation]:
+    """Validate raw JSON (a list of operation dicts) into operations; errors name the step."""
+    if not isinstance(raw, list):
+        raise ChainError(0, "an operation chain must be a JSON array")
+    if not 1 <= len(raw) <= MAX_CHAIN_LENGTH:
+        raise ChainError(0, f"an operation chain needs 1..{MAX_CHAIN_LENGTH} steps, got {len(raw)}")
+    ops = []
+    for i, item in enumerate(raw):
+        if not isinstance(item, dict):
+            raise ChainError(i, "each step must be an object with method/args/kwargs")
+        method = item.get("method")
+        if method not in OpMethod._value2member_map_:
+            allowed = ", ".join(m.value for m in OpMethod)
+            raise ChainError(i, f"unknown method {str(method)[:60]!r} (allowed: {allowed})")
+        try:
+            ops.append(Operation.model_validate(item))
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            where = ".".join(str(p) for p in first["loc"])
+            raise ChainError(i, f"{where}: {first['msg']}") from None
+    return ops
+
+
+def bind_chain(ops: list[Operation]) -> list[BoundOp]:
+    return [bind_operation(op, i) for i, op in enumerate(ops)]
+
+
+class QueryRequest(Message):
+    """``POST /v1/episodes/{id}/query`` on the memory service."""
+
+    schema_name = "query_request"
+
+    chain: OpChain
+    relax: bool = True
+    max_trials: Annotated[int, Field(ge=0, le=10)] = 4
+    uav_position: Point | None = None
+
+
+class TraceStep(Message):
+    schema_name = "trace_step"
+
+    method: str
+    detail: Annotated[str, Field(max_length=500)] = ""
+    count: int
+    fallback: bool = False
+    note: Annotated[str, Field(max_length=500)] = ""
+
+
+class QueryResult(Message):
+    """What a chain found: the chosen node, the candidates, and a trace like the paper's."""
+
+    schema_name = "query_result"
+
+    found: bool
+    node_id: str | None = None
+    node_layer: str | None = None
+    node_class: str | None = None
+    position: Point | None = None
+    candidates: list[str] = Field(default_factory=list)
+    relaxed: bool = False
+    trials: int = 0
+    confidence: float = 0.0
+    trace: list[TraceStep] = Field(default_factory=list)
+    trace_text: str = ""

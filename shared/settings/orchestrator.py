@@ -1,0 +1,36 @@
+"""Orchestrator settings (``GEONAV_ORCHESTRATOR_*``; the API token is ``GEONAV_API_TOKEN``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import AliasChoices, Field, SecretStr
+from pydantic_settings import SettingsConfigDict
+
+from shared.settings import ServiceSettings
+
+
+class OrchestratorSettings(ServiceSettings):
+    model_config = SettingsConfigDict(env_prefix="GEONAV_ORCHESTRATOR_", extra="forbid", env_nested_delimiter="__")
+
+    port: Annotated[int, Field(ge=0, le=65535)] = 8105
+    api_token: SecretStr | None = Field(
+        default=None, validation_alias=AliasChoices("GEONAV_API_TOKEN", "GEONAV_ORCHESTRATOR_API_TOKEN")
+    )
+    simulator_url: str = "http://127.0.0.1:8101"
+    perception_url: str = "http://127.0.0.1:8102"
+    memory_url: str = "http://127.0.0.1:8103"
+    reasoner_url: str = "http://127.0.0.1:8104"
+    db_path: Path | None = None  # default: <data_dir>/orchestrator.sqlite
+    parallel_episodes: Annotated[int, Field(ge=1, le=256)] = 4
+    queue_size: Annotated[int, Field(ge=1, le=100_000)] = 256
+    decision_interval: Annotated[int, Field(ge=1, le=200)] = 10
+    step_timeout_s: Annotated[float, Field(gt=0.0, le=600.0)] = 10.0  # until a step's detections are applied
+    reasoner_deadline_s: Annotated[float, Field(gt=0.0, le=600.0)] = 20.0
+    reasoner_give_up_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 60.0  # then the offline backend
+    max_body_bytes: Annotated[int, Field(ge=1024, le=100_000_000)] = 1_000_000
+    cors_origins: list[str] = Field(default_factory=list)
+
+    def resolved_db_path(self) -> Path:
+        return self.db_path if self.db_path is not None else self.data_dir / "orchestrator.sqlite"

@@ -1,0 +1,41 @@
+"""Perception settings: the dispatcher service (``GEONAV_PERCEPTION_*``) and workers (``GEONAV_WORKER_*``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from shared.settings import BusSettings, ServiceSettings, default_instance_id
+
+
+class PerceptionSettings(ServiceSettings):
+    model_config = SettingsConfigDict(env_prefix="GEONAV_PERCEPTION_", extra="forbid", env_nested_delimiter="__")
+
+    port: Annotated[int, Field(ge=0, le=65535)] = 8102
+    job_timeout_s: Annotated[float, Field(gt=0.0, le=600.0)] = 30.0  # backstop; liveliness is faster
+    max_inflight_per_worker: Annotated[int, Field(ge=1, le=64)] = 2
+    max_attempts: Annotated[int, Field(ge=1, le=20)] = 5
+
+
+class PerceptionWorkerSettings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="GEONAV_WORKER_", extra="forbid", env_nested_delimiter="__")
+
+    worker_id: str = Field(default_factory=default_instance_id)
+    backend: str = "classical"
+    host: str = "127.0.0.1"
+    port: Annotated[int, Field(ge=0, le=65535)] = 0  # 0 = no HTTP (metrics then via the dispatcher)
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    require_cuda: bool = False
+    gdino_dir: Path | None = None
+    sam_dir: Path | None = None
+    box_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.20
+    text_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.25
+    max_box_side_m: Annotated[float, Field(gt=0.0)] = 50.0
+    max_box_area_m2: Annotated[float, Field(gt=0.0)] = 3000.0
+    batch_size: Annotated[int, Field(ge=1, le=64)] = 1
+    torch_threads: Annotated[int, Field(ge=1, le=256)] = 1
+    log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
+    bus: BusSettings = Field(default_factory=BusSettings)
