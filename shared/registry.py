@@ -7,7 +7,7 @@ chains (habitat-lab's registry, with the type check).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 from shared.errors import ConfigError
 
@@ -15,7 +15,7 @@ T = TypeVar("T")
 
 
 class Registry(Generic[T]):
-    def __init__(self, kind: str, base: type[T]) -> None:
+    def __init__(self, kind: str, base: Any) -> None:
         self.kind = kind
         self.base = base
         self._items: dict[str, type[T]] = {}

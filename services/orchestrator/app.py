@@ -1,13 +1,87 @@
-"""Orchestrator service app factory."""
+"""Orchestrator service: the public REST API and the episode runner."""
 
 from __future__ import annotations
 
-from fastapi import FastAPI
+import ipaddress
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 
-from shared.service import create_service_app
+from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+from prometheus_client import Gauge
+
+from services.orchestrator.api.episodes import router as episodes_router
+from services.orchestrator.backends import Backends
+from services.orchestrator.events import EventHub
+from services.orchestrator.runner.pool import RunPool
+from services.orchestrator.store import EpisodeStore
+from shared.errors import ConfigError
+from shared.service import create_service_app, get_bus
 from shared.settings import OrchestratorSettings
+
+DESCRIPTION = """
+Submit language-goal navigation episodes and watch them run.
+
+An episode is a dataset episode (`"<map>:<object_id>:<description_id>"`) or a custom task (a map,
+an instruction, a start pose). Runs are queued (bounded; 429 with Retry-After when full), persisted
+in SQLite and survive a restart. When `GEONAV_API_TOKEN` is set, every route except `/live` and
+`/health` needs `Authorization: Bearer <token>`.
+"""
+
+
+def _is_loopback(host: str) -> bool:
+    if host in ("localhost", ""):
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _runtime(settings: OrchestratorSettings):  # type: ignore[no-untyped-def]
+    @asynccontextmanager
+    async def part(app: FastAPI) -> AsyncIterator[None]:
+        store = EpisodeStore(settings.resolved_db_path())
+        backends = Backends(settings, get_bus(app))
+        await backends.start()
+        hub = EventHub(store)
+        pool = RunPool(settings, store, hub, backends)
+        registry = app.state.metrics_registry
+        Gauge("geonav_episodes_queued", "episodes waiting to run", registry=registry).set_function(pool.queue_depth)
+        Gauge("geonav_episodes_running", "episodes running", registry=registry).set_function(
+            lambda: len(pool.running())
+        )
+        app.state.store, app.state.backends, app.state.hub, app.state.pool = store, backends, hub, pool
+        await pool.start()
+        try:
+            yield
+        finally:
+            await pool.stop()
+            await backends.close()
+            store.close()
+
+    return part
 
 
 def create_app(settings: OrchestratorSettings | None = None) -> FastAPI:
     settings = settings or OrchestratorSettings()
-    return create_service_app("orchestrator", settings, description="Public REST API and the episode runner.")
+    if settings.api_token is None and not _is_loopback(settings.host):
+        raise ConfigError(f"refusing to serve on {settings.host} without GEONAV_API_TOKEN set")
+    app = create_service_app(
+        "orchestrator",
+        settings,
+        parts=[_runtime(settings)],
+        routers=[episodes_router],
+        title="GeoNav API",
+        description=DESCRIPTION,
+        max_body_bytes=settings.max_body_bytes,
+    )
+    app.state.store = app.state.pool = app.state.hub = app.state.backends = None
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST"],
+            allow_headers=["Authorization", "Content-Type", "Idempotency-Key", "Last-Event-ID"],
+        )
+    return app

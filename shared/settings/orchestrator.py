@@ -27,6 +27,12 @@ class OrchestratorSettings(ServiceSettings):
     queue_size: Annotated[int, Field(ge=1, le=100_000)] = 256
     decision_interval: Annotated[int, Field(ge=1, le=200)] = 10
     step_timeout_s: Annotated[float, Field(gt=0.0, le=600.0)] = 10.0  # until a step's detections are applied
+    step_retries: Annotated[int, Field(ge=0, le=20)] = 5  # republish the frame this many times, then fail
+    use_bus_step: bool = True  # step over a Zenoh query (fast path); HTTP otherwise
+    navigate_budget: Annotated[int, Field(ge=1, le=1000)] = 120  # steps before Navigate is cut short
+    search_budget: Annotated[int, Field(ge=1, le=1000)] = 60  # steps of Search before Localize is forced
+    localize_reserve: Annotated[int, Field(ge=0, le=200)] = 30  # steps kept for the final approach
+    navigate_radius_m: Annotated[float, Field(gt=0.0)] = 50.0  # Navigate → Search switch distance
     reasoner_deadline_s: Annotated[float, Field(gt=0.0, le=600.0)] = 20.0
     reasoner_give_up_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 60.0  # then the offline backend
     max_body_bytes: Annotated[int, Field(ge=1024, le=100_000_000)] = 1_000_000

@@ -1,0 +1,1 @@
+"""Benchmarks (``geonav bench ...``): measured, reported with the machine and the command; not tests."""

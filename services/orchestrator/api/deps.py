@@ -1,0 +1,66 @@
+"""Dependencies of the public API: state accessors and bearer-token auth."""
+
+from __future__ import annotations
+
+import hmac
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from services.orchestrator.backends import Backends
+from services.orchestrator.events import EventHub
+from services.orchestrator.runner.pool import RunPool
+from services.orchestrator.store import EpisodeStore
+from shared.errors import Unauthorized, Unavailable
+from shared.settings import OrchestratorSettings
+
+
+def _state(request: Request, name: str) -> object:
+    value = getattr(request.app.state, name, None)
+    if value is None:
+        raise Unavailable(f"orchestrator is starting ({name} not ready)")
+    return value
+
+
+def get_store(request: Request) -> EpisodeStore:
+    store = _state(request, "store")
+    assert isinstance(store, EpisodeStore)
+    return store
+
+
+def get_pool(request: Request) -> RunPool:
+    pool = _state(request, "pool")
+    assert isinstance(pool, RunPool)
+    return pool
+
+
+def get_hub(request: Request) -> EventHub:
+    hub = _state(request, "hub")
+    assert isinstance(hub, EventHub)
+    return hub
+
+
+def get_backends(request: Request) -> Backends:
+    b = _state(request, "backends")
+    assert isinstance(b, Backends)
+    return b
+
+
+def require_token(request: Request) -> None:
+    """Bearer token from GEONAV_API_TOKEN; ``?access_token=`` also works for EventSource and <img>."""
+    settings: OrchestratorSettings = request.app.state.settings
+    if settings.api_token is None:
+        return
+    expected = settings.api_token.get_secret_value()
+    header = request.headers.get("authorization", "")
+    given = header[7:] if header.lower().startswith("bearer ") else None
+    if given is None and request.method == "GET":
+        given = request.query_params.get("access_token")
+    if given is None or not hmac.compare_digest(given.encode(), expected.encode()):
+        raise Unauthorized("missing or wrong bearer token")
+
+
+StoreDep = Annotated[EpisodeStore, Depends(get_store)]
+PoolDep = Annotated[RunPool, Depends(get_pool)]
+HubDep = Annotated[EventHub, Depends(get_hub)]
+BackendsDep = Annotated[Backends, Depends(get_backends)]

@@ -1,0 +1,255 @@
+"""The orchestrator's view of the other services: HTTP clients plus the Zenoh hot path.
+
+The step itself goes over a Zenoh query to the simulator (one round trip, no HTTP stack), and the
+step's completion is the memory service's ``AppliedAck`` on the bus; everything else is HTTP through
+``shared.clients``. Services are never imported.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import time
+from collections import defaultdict
+from dataclasses import dataclass
+
+from shared import topics
+from shared.bus import Bus, Overflow, Subscription
+from shared.clients.base import ServiceClient
+from shared.errors import BusTimeout, GeoNavError, NotFound, Unavailable, UpstreamError, UpstreamTimeout
+from shared.schemas import (
+    Action,
+    AppliedAck,
+    Decision,
+    DecisionRequest,
+    EpisodeMetrics,
+    MemoryEpisodeInit,
+    OpChainReply,
+    OpChainRequest,
+    ParsedInstruction,
+    ParseRequest,
+    PerceptionEpisodeConfig,
+    Plan,
+    PlanRequest,
+    QueryRequest,
+    QueryResult,
+    ScmLayers,
+    SimEpisodeCreate,
+    SimEpisodeInfo,
+    StepResult,
+)
+from shared.settings import OrchestratorSettings
+
+log = logging.getLogger("geonav.orchestrator.backends")
+
+
+def _client(name: str, url: str, timeout: float) -> ServiceClient:
+    c = ServiceClient(url, timeout=timeout)
+    c.service = name
+    return c
+
+
+class AckWaiter:
+    """Resolves ``(episode, step)`` futures from memory's AppliedAck stream."""
+
+    def __init__(self, sub: Subscription) -> None:
+        self._sub = sub
+        self._waiters: dict[tuple[str, int], asyncio.Future[AppliedAck]] = {}
+        self._latest: dict[str, int] = defaultdict(lambda: -1)
+        self._task: asyncio.Task[None] | None = None
+
+    def start(self) -> None:
+        self._task = asyncio.create_task(self._pump(), name="ack-waiter")
+
+    async def stop(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+
+    async def _pump(self) -> None:
+        async for _, ack in self._sub.models(AppliedAck):
+            latest = self._latest[ack.episode_id]
+            self._latest[ack.episode_id] = max(latest, ack.step)
+            fut = self._waiters.pop((ack.episode_id, ack.step), None)
+            if fut is not None and not fut.done():
+                fut.set_result(ack)
+
+    def expect(self, episode_id: str, step: int) -> asyncio.Future[AppliedAck]:
+        """Register interest before triggering the step (the ack may come back very fast)."""
+        fut: asyncio.Future[AppliedAck] = asyncio.get_running_loop().create_future()
+        self._waiters[(episode_id, step)] = fut
+        return fut
+
+    def forget(self, episode_id: str) -> None:
+        self._latest.pop(episode_id, None)
+        for key in [k for k in self._waiters if k[0] == episode_id]:
+            fut = self._waiters.pop(key)
+            if not fut.done():
+                fut.cancel()
+
+    def already_applied(self, episode_id: str, step: int) -> bool:
+        return self._latest.get(episode_id, -1) >= step
+
+
+@dataclass
+class StepTiming:
+    rpc_s: float
+    wait_s: float
+    republishes: int
+
+
+class Backends:
+    """Everything the runner calls, with errors in the shared.errors tree."""
+
+    def __init__(self, settings: OrchestratorSettings, bus: Bus) -> None:
+        self.settings = settings
+        self.bus = bus
+        self.sim = _client("simulator", settings.simulator_url, 30.0)
+        self.perception = _client("perception", settings.perception_url, 10.0)
+        self.memory = _client("memory", settings.memory_url, 30.0)
+        self.reasoner = _client("reasoner", settings.reasoner_url, settings.reasoner_deadline_s)
+        self.acks = AckWaiter(bus.subscribe(topics.applied_all(), maxsize=100_000, overflow=Overflow.DROP_OLDEST))
+
+    async def start(self) -> None:
+        self.acks.start()
+
+    async def close(self) -> None:
+        await self.acks.stop()
+        for c in (self.sim, self.perception, self.memory, self.reasoner):
+            await c.aclose()
+
+    # --- simulator ----------------------------------------------------------------------------
+
+    async def create_episode(self, spec: SimEpisodeCreate) -> SimEpisodeInfo:
+        return await self.sim.call("POST", "/v1/episodes", SimEpisodeInfo, json=spec.json_dict())
+
+    async def delete_sim_episode(self, episode_id: str) -> None:
+        try:
+            await self.sim.request("DELETE", f"/v1/episodes/{episode_id}")
+        except NotFound:
+            pass
+
+    async def metrics(self, episode_id: str) -> EpisodeMetrics:
+        return await self.sim.call("GET", f"/v1/episodes/{episode_id}/metrics", EpisodeMetrics)
+
+    async def _sim_rpc(self, key: str, payload: dict[str, str]) -> StepResult:
+        replies = await self.bus.get(key, payload=json.dumps(payload).encode(), timeout=10.0)
+        if not replies:
+            raise Unavailable("simulator did not answer the step query (no queryable reachable)")
+        reply = replies[0]
+        if not reply.ok:
+            raise _rpc_error(reply.payload)
+        return StepResult.model_validate_json(reply.payload)
+
+    async def step(self, episode_id: str, step: int, action: Action) -> tuple[StepResult, StepTiming]:
+        """Apply one action and wait until its observation's detections are in memory."""
+        ack = self.acks.expect(episode_id, step)
+        t0 = time.perf_counter()
+        result = await self._sim_rpc(topics.sim_step_rpc(), {"episode_id": episode_id, "action": action.value})
+        t1 = time.perf_counter()
+        republishes = await self._await_ack(episode_id, step, ack)
+        return result, StepTiming(t1 - t0, time.perf_counter() - t1, republishes)
+
+    async def republish(self, episode_id: str) -> StepResult:
+        """Ask the simulator to publish the current observation again."""
+        return await self._sim_rpc(topics.sim_republish_rpc(), {"episode_id": episode_id})
+
+    async def wait_initial(self, episode_id: str, ack: asyncio.Future[AppliedAck]) -> None:
+        await self._await_ack(episode_id, 0, ack)
+
+    async def _await_ack(self, episode_id: str, step: int, ack: asyncio.Future[AppliedAck]) -> int:
+        timeout = self.settings.step_timeout_s
+        for attempt in range(self.settings.step_retries + 1):
+            try:
+                await asyncio.wait_for(asyncio.shield(ack), timeout)
+                return attempt
+            except TimeoutError:
+                if attempt == self.settings.step_retries:
+                    break
+                log.warning("step %s/%d not applied after %.1fs: republishing the frame", episode_id, step, timeout)
+                try:
+                    await self.republish(episode_id)
+                except (GeoNavError, BusTimeout) as exc:
+                    log.warning("republish of %s/%d failed: %s", episode_id, step, exc)
+        ack.cancel()
+        raise UpstreamTimeout(
+            f"step {step} of {episode_id} was never applied by memory "
+            f"({self.settings.step_retries + 1} tries of {timeout:.0f}s)"
+        )
+
+    # --- perception / memory ------------------------------------------------------------------
+
+    async def configure_perception(self, episode_id: str, labels: list[str]) -> None:
+        body = PerceptionEpisodeConfig(labels=labels[:32])
+        await self.perception.request("PUT", f"/v1/episodes/{episode_id}", json=body.json_dict())
+
+    async def release(self, episode_id: str) -> None:
+        """Free per-episode state in the services (best effort: the episode is over)."""
+        for client, path in (
+            (self.perception, f"/v1/episodes/{episode_id}"),
+            (self.sim, f"/v1/episodes/{episode_id}"),
+        ):
+            try:
+                await client.request("DELETE", path)
+            except GeoNavError as exc:
+                log.info("release %s on %s: %s", episode_id, client.service, exc.message)
+        self.acks.forget(episode_id)
+
+    async def init_memory(self, episode_id: str, init: MemoryEpisodeInit) -> None:
+        try:
+            await self.memory.request("DELETE", f"/v1/episodes/{episode_id}")
+        except NotFound:
+            pass
+        await self.memory.request("POST", f"/v1/episodes/{episode_id}", json=init.json_dict())
+
+    async def query(self, episode_id: str, request: QueryRequest) -> QueryResult:
+        return await self.memory.call("POST", f"/v1/episodes/{episode_id}/query", QueryResult, json=request.json_dict())
+
+    async def scm_layers(self, episode_id: str) -> ScmLayers:
+        return await self.memory.call("GET", f"/v1/episodes/{episode_id}/scm", ScmLayers)
+
+    async def scm_png(self, episode_id: str, size: int = 1024) -> bytes:
+        r = await self.memory.request("GET", f"/v1/episodes/{episode_id}/scm.png", params={"size": size})
+        return r.content
+
+    async def hsg(self, episode_id: str) -> bytes:
+        return (await self.memory.request("GET", f"/v1/episodes/{episode_id}/hsg")).content
+
+    async def memory_summary(self, episode_id: str) -> bytes:
+        return (await self.memory.request("GET", f"/v1/episodes/{episode_id}/summary")).content
+
+    # --- reasoner -----------------------------------------------------------------------------
+
+    async def parse(self, req: ParseRequest) -> ParsedInstruction:
+        return await self.reasoner.call("POST", "/v1/parse", ParsedInstruction, json=req.json_dict())
+
+    async def plan(self, req: PlanRequest) -> Plan:
+        return await self.reasoner.call("POST", "/v1/plan", Plan, json=req.json_dict())
+
+    async def decide(self, req: DecisionRequest, timeout: float) -> Decision:
+        return await self.reasoner.call("POST", "/v1/decide", Decision, json=req.json_dict(), timeout=timeout)
+
+    async def opchain(self, req: OpChainRequest) -> OpChainReply:
+        return await self.reasoner.call("POST", "/v1/opchain", OpChainReply, json=req.json_dict())
+
+    # --- pass-through for the public API ----------------------------------------------------
+
+    async def maps(self) -> bytes:
+        return (await self.sim.request("GET", "/v1/maps")).content
+
+    async def map_episodes(self, map_name: str) -> bytes:
+        return (await self.sim.request("GET", f"/v1/maps/{map_name}/episodes")).content
+
+
+def _rpc_error(payload: bytes) -> GeoNavError:
+    try:
+        body = json.loads(payload)
+        code, message = str(body.get("code", "")), str(body.get("message", payload[:200]))
+    except (ValueError, AttributeError):
+        code, message = "", payload[:200].decode(errors="replace")
+    from shared.errors import Conflict, InvalidInput
+
+    cls: type[GeoNavError] = {"not_found": NotFound, "conflict": Conflict, "invalid_input": InvalidInput}.get(
+        code, UpstreamError
+    )
+    return cls(f"simulator: {message}")
