@@ -190,7 +190,7 @@ class Backends:
             (self.sim, f"/v1/episodes/{episode_id}"),
         ):
             try:
-                await client.request("DELETE", path)
+                await client.request("DELETE", path, timeout=5.0)
             except GeoNavError as exc:
                 log.info("release %s on %s: %s", episode_id, client.service, exc.message)
         self.acks.forget(episode_id)

@@ -12,7 +12,9 @@ from shared.settings import ServiceSettings
 
 
 class OrchestratorSettings(ServiceSettings):
-    model_config = SettingsConfigDict(env_prefix="GEONAV_ORCHESTRATOR_", extra="forbid", env_nested_delimiter="__")
+    model_config = SettingsConfigDict(
+        env_prefix="GEONAV_ORCHESTRATOR_", extra="forbid", env_nested_delimiter="__", populate_by_name=True
+    )
 
     port: Annotated[int, Field(ge=0, le=65535)] = 8105
     api_token: SecretStr | None = Field(

@@ -69,7 +69,8 @@ async def create_episode(
         pool.submit(view.id)
     url = f"/v1/episodes/{view.id}"
     response.headers["Location"] = url
-    return EpisodeAccepted(id=view.id, status=view.status, url=url)
+    # A replay answers exactly what the first request got (the episode's live state is one GET away).
+    return EpisodeAccepted(id=view.id, status=EpisodeState.QUEUED, url=url)
 
 
 @router.get("/episodes", response_model=EpisodePage)

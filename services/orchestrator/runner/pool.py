@@ -85,9 +85,11 @@ class RunPool:
             try:
                 await task
             except asyncio.CancelledError:
-                if not task.done():  # the pool itself is stopping
+                me = asyncio.current_task()
+                if me is not None and me.cancelling():  # the pool itself is stopping
                     task.cancel()
                     raise
+                # otherwise the episode alone was cancelled; _run_one recorded it
             finally:
                 self._running.pop(episode_id, None)
 
