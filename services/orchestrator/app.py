@@ -11,6 +11,7 @@ from fastapi.middleware.cors import CORSMiddleware
 from prometheus_client import Gauge
 
 from services.orchestrator.api.episodes import router as episodes_router
+from services.orchestrator.api.pages import mount_viewer
 from services.orchestrator.backends import Backends
 from services.orchestrator.events import EventHub
 from services.orchestrator.runner.pool import RunPool
@@ -77,6 +78,7 @@ def create_app(settings: OrchestratorSettings | None = None) -> FastAPI:
         max_body_bytes=settings.max_body_bytes,
     )
     app.state.store = app.state.pool = app.state.hub = app.state.backends = None
+    mount_viewer(app)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

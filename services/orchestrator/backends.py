@@ -237,8 +237,17 @@ class Backends:
     async def maps(self) -> bytes:
         return (await self.sim.request("GET", "/v1/maps")).content
 
-    async def map_episodes(self, map_name: str) -> bytes:
-        return (await self.sim.request("GET", f"/v1/maps/{map_name}/episodes")).content
+    async def map_episodes(self, map_name: str, params: dict[str, str] | None = None) -> bytes:
+        return (await self.sim.request("GET", f"/v1/maps/{map_name}/episodes", params=params)).content
+
+    async def map_priors(self, map_name: str) -> bytes:
+        return (await self.sim.request("GET", f"/v1/maps/{map_name}/priors")).content
+
+    async def orthophoto(self, map_name: str) -> bytes:
+        return (await self.sim.request("GET", f"/v1/maps/{map_name}/orthophoto")).content
+
+    async def frame(self, episode_id: str) -> bytes:
+        return (await self.sim.request("GET", f"/v1/episodes/{episode_id}/frame", params={"format": "jpeg"})).content
 
 
 def _rpc_error(payload: bytes) -> GeoNavError:

@@ -8,12 +8,12 @@ import uuid
 from collections.abc import AsyncIterator
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Header, Query, Request, Response
+from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel
 
 from services.orchestrator.api.deps import BackendsDep, HubDep, PoolDep, StoreDep, require_token
-from shared.errors import InvalidInput, NotFound
+from shared.errors import InvalidInput
 from shared.schemas import EpisodeAccepted, EpisodePage, EpisodeRequest, EpisodeState, EpisodeView
 from shared.schemas.base import EpisodeId
 from shared.service import ERROR_RESPONSES
@@ -207,15 +207,50 @@ async def read_hsg(episode_id: EpisodeId, store: StoreDep, backends: BackendsDep
     return Response(await backends.hsg(episode_id), media_type="application/json")
 
 
+@router.get("/episodes/{episode_id}/hsg/summary")
+async def read_hsg_summary(episode_id: EpisodeId, store: StoreDep, backends: BackendsDep) -> Response:
+    """Nodes per layer and object counts of the episode's scene graph."""
+    store.get(episode_id)
+    return Response(await backends.memory_summary(episode_id), media_type="application/json")
+
+
+@router.get("/episodes/{episode_id}/frame.jpg", response_class=Response)
+async def read_frame(episode_id: EpisodeId, store: StoreDep, backends: BackendsDep) -> Response:
+    """The current camera frame of a running episode (404 once the episode has ended)."""
+    store.get(episode_id)
+    return Response(await backends.frame(episode_id), media_type="image/jpeg", headers={"Cache-Control": "no-store"})
+
+
 @router.get("/maps")
 async def list_maps(backends: BackendsDep) -> Response:
     """Maps the simulator serves."""
     return Response(await backends.maps(), media_type="application/json")
 
 
+MapName = Annotated[str, Path(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.\-]+$")]
+
+
 @router.get("/maps/{map_name}/episodes")
-async def list_map_episodes(map_name: str, backends: BackendsDep) -> Response:
-    """Dataset episodes of a map (proxied from the simulator)."""
-    if not map_name.replace("_", "").replace("-", "").replace(".", "").isalnum():
-        raise NotFound(f"map {map_name!r} not found")
-    return Response(await backends.map_episodes(map_name), media_type="application/json")
+async def list_map_episodes(
+    map_name: MapName,
+    backends: BackendsDep,
+    split: Annotated[str | None, Query(max_length=32)] = None,
+    difficulty: Annotated[str | None, Query(max_length=16)] = None,
+) -> Response:
+    """Dataset episodes of a map (from the simulator)."""
+    params = {k: v for k, v in (("split", split), ("difficulty", difficulty)) if v}
+    return Response(await backends.map_episodes(map_name, params), media_type="application/json")
+
+
+@router.get("/maps/{map_name}/priors")
+async def read_map_priors(map_name: MapName, backends: BackendsDep) -> Response:
+    """The map's landmarks with contours, bounds and ground level."""
+    return Response(await backends.map_priors(map_name), media_type="application/json")
+
+
+@router.get("/maps/{map_name}/orthophoto", response_class=Response)
+async def read_orthophoto(map_name: MapName, backends: BackendsDep) -> Response:
+    """The map's orthophoto (PNG)."""
+    return Response(
+        await backends.orthophoto(map_name), media_type="image/png", headers={"Cache-Control": "max-age=3600"}
+    )
