@@ -36,9 +36,9 @@ test-fast: install  ## unit + contract tests only
 	$(PY) -m pytest -q -p no:cacheprovider tests/unit tests/contract
 
 lint: install  ## ruff (lint + format check) and mypy --strict
-	$(VENV)/bin/ruff check shared services tests
-	$(VENV)/bin/ruff format --check shared services tests
-	$(VENV)/bin/mypy shared services
+	$(VENV)/bin/ruff check shared services tests deploy
+	$(VENV)/bin/ruff format --check shared services tests deploy
+	$(VENV)/bin/mypy shared services deploy
 
 up: install  ## start router, five services and perception workers as processes (.geonav/run/)
 	$(GEONAV) up --perception-workers $${WORKERS:-1}

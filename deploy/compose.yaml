@@ -1,0 +1,206 @@
+# GeoNav on one Docker host: the Zenoh router, the five services and scalable perception workers.
+#
+#   export GEONAV_API_TOKEN=$(openssl rand -hex 32)
+#   docker compose -f deploy/compose.yaml up -d --build --scale perception-worker=4
+#   curl -H "Authorization: Bearer $GEONAV_API_TOKEN" http://127.0.0.1:8105/v1/episodes
+#
+# GPU workers (NVIDIA container toolkit; model directories under ${MODELS_DIR:-./models}):
+#   docker compose -f deploy/compose.yaml --profile gpu up -d --scale perception-worker=0 --scale perception-worker-gpu=2
+#
+# Settings are environment variables only (deploy/README.md lists every one). Every service binds
+# 0.0.0.0 inside its container and reaches the router at tcp/router:7447; only the orchestrator's
+# API (and the router, for linking other hosts) is published, on 127.0.0.1 unless you say otherwise.
+# Interpolated variables that are not GEONAV settings: IMAGE, GPU_IMAGE, API_PUBLISH, ROUTER_PUBLISH,
+# MODELS_DIR.
+
+name: geonav
+
+x-service: &service
+  image: ${IMAGE:-geonav:0.1.0}
+  build:
+    context: ..
+    dockerfile: deploy/Dockerfile
+  init: true  # reaps children and forwards SIGTERM; every process also handles SIGTERM itself
+  restart: unless-stopped
+  stop_grace_period: 15s
+
+x-bus: &bus
+  GEONAV_ZENOH_ENDPOINT: tcp/router:7447
+
+x-healthy: &healthy
+  interval: 5s
+  timeout: 3s
+  retries: 6
+  start_period: 300s  # failures only count after it; the first 200 from /health ends it early
+
+services:
+  router:
+    <<: *service
+    command: ["serve", "router"]
+    environment:
+      GEONAV_ROUTER_LISTEN: '["tcp/0.0.0.0:7447"]'
+      GEONAV_ROUTER_CONFIG_FILE: /etc/geonav/zenoh/router.json5
+      GEONAV_ROUTER_INSTANCE_ID: router
+    ports:
+      # Published for routers on other hosts (deploy/README.md, multi-host); loopback by default.
+      - "${ROUTER_PUBLISH:-127.0.0.1:7447}:7447"
+    healthcheck:
+      test: ["CMD", "python", "-c", "import socket; socket.create_connection(('127.0.0.1', 7447), 2).close()"]
+      <<: *healthy
+      start_period: 30s
+
+  simulator:
+    <<: *service
+    command: ["serve", "simulator"]
+    environment:
+      <<: *bus
+      GEONAV_SIMULATOR_HOST: 0.0.0.0
+      GEONAV_SIMULATOR_DATA_DIR: /var/lib/geonav/data
+    volumes:
+      - data:/var/lib/geonav/data
+    depends_on:
+      router: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8101/health', timeout=2)"]
+      <<: *healthy
+
+  perception:
+    <<: *service
+    command: ["serve", "perception"]
+    environment:
+      <<: *bus
+      GEONAV_PERCEPTION_HOST: 0.0.0.0
+      GEONAV_PERCEPTION_DATA_DIR: /var/lib/geonav/data
+    volumes:
+      - data:/var/lib/geonav/data
+    depends_on:
+      router: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8102/health', timeout=2)"]
+      <<: *healthy
+      start_period: 900s  # healthy once a worker is live, and GPU workers take minutes to load
+
+  memory:
+    <<: *service
+    command: ["serve", "memory"]
+    environment:
+      <<: *bus
+      GEONAV_MEMORY_HOST: 0.0.0.0
+      GEONAV_MEMORY_DATA_DIR: /var/lib/geonav/data
+      GEONAV_MEMORY_DB_PATH: /var/lib/geonav/state/memory.sqlite
+    volumes:
+      - data:/var/lib/geonav/data
+      - state:/var/lib/geonav/state
+    depends_on:
+      router: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8103/health', timeout=2)"]
+      <<: *healthy
+
+  reasoner:
+    <<: *service
+    command: ["serve", "reasoner"]
+    environment:
+      <<: *bus
+      GEONAV_REASONER_HOST: 0.0.0.0
+      GEONAV_REASONER_DATA_DIR: /var/lib/geonav/data
+      GEONAV_REASONER_BACKEND: ${GEONAV_REASONER_BACKEND:-offline}
+      # Passed through only when set in the shell (an unset key is left out of the container).
+      GEONAV_REASONER_LLM_BASE_URL:
+      GEONAV_REASONER_LLM_MODEL:
+      GEONAV_REASONER_LLM_API_KEY:
+    volumes:
+      - data:/var/lib/geonav/data
+    depends_on:
+      router: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8104/health', timeout=2)"]
+      <<: *healthy
+
+  orchestrator:
+    <<: *service
+    command: ["serve", "orchestrator"]
+    environment:
+      <<: *bus
+      GEONAV_ORCHESTRATOR_HOST: 0.0.0.0
+      # Required: the orchestrator refuses a non-loopback bind without a token.
+      GEONAV_API_TOKEN: ${GEONAV_API_TOKEN:?set GEONAV_API_TOKEN to a long random string, e.g. the output of openssl rand -hex 32}
+      GEONAV_ORCHESTRATOR_DATA_DIR: /var/lib/geonav/data
+      GEONAV_ORCHESTRATOR_DB_PATH: /var/lib/geonav/state/orchestrator.sqlite
+      GEONAV_ORCHESTRATOR_SIMULATOR_URL: http://simulator:8101
+      GEONAV_ORCHESTRATOR_PERCEPTION_URL: http://perception:8102
+      GEONAV_ORCHESTRATOR_MEMORY_URL: http://memory:8103
+      GEONAV_ORCHESTRATOR_REASONER_URL: http://reasoner:8104
+    ports:
+      - "${API_PUBLISH:-127.0.0.1:8105}:8105"
+    volumes:
+      - data:/var/lib/geonav/data
+      - state:/var/lib/geonav/state
+    depends_on:
+      router: {condition: service_healthy}
+      simulator: {condition: service_healthy}
+      perception: {condition: service_healthy}
+      memory: {condition: service_healthy}
+      reasoner: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8105/health', timeout=2)"]
+      <<: *healthy
+
+  # CPU workers (classical OpenCV backend). No container_name and no published port, so
+  # `--scale perception-worker=N` works; each worker's id defaults to <hostname>-<pid>, and the
+  # hostname of a container is its id, so ids are unique. Workers join and leave through their
+  # liveliness tokens: the dispatcher re-sends the frames of a worker that goes away.
+  perception-worker:
+    <<: *service
+    command: ["serve", "perception-worker"]
+    environment:
+      <<: *bus
+      GEONAV_WORKER_BACKEND: classical
+      GEONAV_WORKER_HOST: 0.0.0.0  # /health, /live, /metrics inside the compose network only
+      GEONAV_WORKER_PORT: "8110"
+      GEONAV_WORKER_TORCH_THREADS: "1"
+    depends_on:
+      router: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8110/health', timeout=2)"]
+      <<: *healthy
+
+  # GPU workers: `--profile gpu`. Same pool as the CPU workers (run one kind at a time: mixed
+  # backends would make detections depend on which worker got the frame).
+  perception-worker-gpu:
+    <<: *service
+    image: ${GPU_IMAGE:-geonav-gpu:0.1.0}
+    build:
+      context: ..
+      dockerfile: deploy/Dockerfile.gpu
+    profiles: ["gpu"]
+    command: ["serve", "perception-worker"]
+    environment:
+      <<: *bus
+      GEONAV_WORKER_BACKEND: gdino_sam
+      GEONAV_WORKER_DEVICE: cuda
+      GEONAV_WORKER_REQUIRE_CUDA: "true"
+      GEONAV_WORKER_GDINO_DIR: /models/grounding-dino
+      GEONAV_WORKER_SAM_DIR: /models/sam
+      GEONAV_WORKER_BATCH_SIZE: "4"
+      GEONAV_WORKER_HOST: 0.0.0.0
+      GEONAV_WORKER_PORT: "8110"
+    volumes:
+      - ${MODELS_DIR:-./models}:/models:ro
+    deploy:
+      resources:
+        reservations:
+          devices:
+            - driver: nvidia
+              count: 1
+              capabilities: [gpu]
+    depends_on:
+      router: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8110/health', timeout=2)"]
+      <<: *healthy
+      start_period: 600s  # loading two models onto the GPU
+
+volumes:
+  data: {}   # the data directory: the simulator's world (generated on first start) and other files
+  state: {}  # the SQLite files of memory and the orchestrator

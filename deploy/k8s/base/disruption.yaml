@@ -1,0 +1,26 @@
+# PodDisruptionBudgets for what runs more than one replica. A voluntary disruption (node drain,
+# cluster upgrade) takes at most one worker at a time, and always leaves a reasoner serving.
+# The single-replica Deployments (router, simulator, perception, memory, orchestrator) have none:
+# a budget on one replica either blocks every drain (minAvailable: 1) or allows everything; they
+# restart from their claims instead and their clients retry.
+apiVersion: policy/v1
+kind: PodDisruptionBudget
+metadata:
+  name: perception-worker
+  namespace: geonav
+  labels: {app.kubernetes.io/name: perception-worker, app.kubernetes.io/part-of: geonav}
+spec:
+  maxUnavailable: 1
+  selector:
+    matchLabels: {app.kubernetes.io/name: perception-worker}
+---
+apiVersion: policy/v1
+kind: PodDisruptionBudget
+metadata:
+  name: reasoner
+  namespace: geonav
+  labels: {app.kubernetes.io/name: reasoner, app.kubernetes.io/part-of: geonav}
+spec:
+  minAvailable: 1
+  selector:
+    matchLabels: {app.kubernetes.io/name: reasoner}

@@ -1,0 +1,83 @@
+# Schematic cognitive map and hierarchical scene graph, persisted in SQLite on its claim.
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: memory
+  namespace: geonav
+  labels: {app.kubernetes.io/name: memory, app.kubernetes.io/component: memory, app.kubernetes.io/part-of: geonav}
+spec:
+  replicas: 1
+  strategy: {type: Recreate}
+  selector:
+    matchLabels: {app.kubernetes.io/name: memory}
+  template:
+    metadata:
+      labels: {app.kubernetes.io/name: memory, app.kubernetes.io/component: memory, app.kubernetes.io/part-of: geonav}
+      annotations: {prometheus.io/scrape: "true", prometheus.io/port: "8103", prometheus.io/path: /metrics}
+    spec:
+      enableServiceLinks: false  # no <SERVICE>_PORT variables that could collide with GEONAV_* settings
+      automountServiceAccountToken: false
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile: {type: RuntimeDefault}
+      terminationGracePeriodSeconds: 30
+      containers:
+        - name: memory
+          image: geonav:0.1.0
+          imagePullPolicy: IfNotPresent
+          command: ["geonav", "serve", "memory"]
+          env:
+            - {name: GEONAV_ZENOH_ENDPOINT, value: tcp/router:7447}
+            - {name: GEONAV_MEMORY_HOST, value: 0.0.0.0}
+            - {name: GEONAV_MEMORY_DATA_DIR, value: /var/lib/geonav/data}
+            - {name: GEONAV_MEMORY_DB_PATH, value: /var/lib/geonav/state/memory.sqlite}
+          ports:
+            - {name: http, containerPort: 8103, protocol: TCP}
+          # /live answers once the app is up; start-up (router connection, world generation, models)
+          # may take minutes, hence the startup probe's budget of 60 x 5 s.
+          startupProbe:
+            httpGet: {path: /live, port: http}
+            periodSeconds: 5
+            failureThreshold: 60
+          readinessProbe:
+            httpGet: {path: /health, port: http}
+            periodSeconds: 5
+            timeoutSeconds: 3
+            failureThreshold: 3
+          livenessProbe:
+            httpGet: {path: /live, port: http}
+            periodSeconds: 10
+            timeoutSeconds: 3
+            failureThreshold: 3
+          resources:
+            requests: {cpu: 500m, memory: 1Gi}
+            limits: {cpu: "2", memory: 4Gi}
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities: {drop: [ALL]}
+          volumeMounts:
+            - {name: data, mountPath: /var/lib/geonav/data}
+            - {name: state, mountPath: /var/lib/geonav/state}
+            - {name: tmp, mountPath: /tmp}
+      volumes:
+        - name: data
+          emptyDir: {}
+        - name: state
+          persistentVolumeClaim: {claimName: memory-state}
+        - name: tmp
+          emptyDir: {}
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: memory
+  namespace: geonav
+  labels: {app.kubernetes.io/name: memory, app.kubernetes.io/part-of: geonav}
+spec:
+  selector: {app.kubernetes.io/name: memory}
+  ports:
+    - {name: http, port: 8103, targetPort: http, protocol: TCP}

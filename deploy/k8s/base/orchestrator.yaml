@@ -1,0 +1,90 @@
+# The public REST API (/v1) and the episode runner; runs survive restarts in SQLite.
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: orchestrator
+  namespace: geonav
+  labels: {app.kubernetes.io/name: orchestrator, app.kubernetes.io/component: api, app.kubernetes.io/part-of: geonav}
+spec:
+  replicas: 1
+  strategy: {type: Recreate}
+  selector:
+    matchLabels: {app.kubernetes.io/name: orchestrator}
+  template:
+    metadata:
+      labels: {app.kubernetes.io/name: orchestrator, app.kubernetes.io/component: api, app.kubernetes.io/part-of: geonav}
+      annotations: {prometheus.io/scrape: "true", prometheus.io/port: "8105", prometheus.io/path: /metrics}
+    spec:
+      enableServiceLinks: false  # no <SERVICE>_PORT variables that could collide with GEONAV_* settings
+      automountServiceAccountToken: false
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile: {type: RuntimeDefault}
+      terminationGracePeriodSeconds: 30
+      containers:
+        - name: orchestrator
+          image: geonav:0.1.0
+          imagePullPolicy: IfNotPresent
+          command: ["geonav", "serve", "orchestrator"]
+          env:
+            - {name: GEONAV_ZENOH_ENDPOINT, value: tcp/router:7447}
+            - {name: GEONAV_ORCHESTRATOR_HOST, value: 0.0.0.0}
+            - {name: GEONAV_ORCHESTRATOR_DATA_DIR, value: /var/lib/geonav/data}
+            - {name: GEONAV_ORCHESTRATOR_DB_PATH, value: /var/lib/geonav/state/orchestrator.sqlite}
+            - {name: GEONAV_ORCHESTRATOR_SIMULATOR_URL, value: http://simulator:8101}
+            - {name: GEONAV_ORCHESTRATOR_PERCEPTION_URL, value: http://perception:8102}
+            - {name: GEONAV_ORCHESTRATOR_MEMORY_URL, value: http://memory:8103}
+            - {name: GEONAV_ORCHESTRATOR_REASONER_URL, value: http://reasoner:8104}
+            - name: GEONAV_API_TOKEN
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: api-token, optional: false}
+          ports:
+            - {name: http, containerPort: 8105, protocol: TCP}
+          # /live answers once the app is up; start-up (router connection, world generation, models)
+          # may take minutes, hence the startup probe's budget of 60 x 5 s.
+          startupProbe:
+            httpGet: {path: /live, port: http}
+            periodSeconds: 5
+            failureThreshold: 60
+          readinessProbe:
+            httpGet: {path: /health, port: http}
+            periodSeconds: 5
+            timeoutSeconds: 3
+            failureThreshold: 3
+          livenessProbe:
+            httpGet: {path: /live, port: http}
+            periodSeconds: 10
+            timeoutSeconds: 3
+            failureThreshold: 3
+          resources:
+            requests: {cpu: 250m, memory: 512Mi}
+            limits: {cpu: "1", memory: 1Gi}
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities: {drop: [ALL]}
+          volumeMounts:
+            - {name: data, mountPath: /var/lib/geonav/data}
+            - {name: state, mountPath: /var/lib/geonav/state}
+            - {name: tmp, mountPath: /tmp}
+      volumes:
+        - name: data
+          emptyDir: {}
+        - name: state
+          persistentVolumeClaim: {claimName: orchestrator-state}
+        - name: tmp
+          emptyDir: {}
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: orchestrator
+  namespace: geonav
+  labels: {app.kubernetes.io/name: orchestrator, app.kubernetes.io/part-of: geonav}
+spec:
+  selector: {app.kubernetes.io/name: orchestrator}
+  ports:
+    - {name: http, port: 8105, targetPort: http, protocol: TCP}

@@ -1,0 +1,84 @@
+# Parser, planner, policies and LLM client. Stateless per request (a DecisionRequest carries the
+# whole context), so it runs two replicas behind its Service and keeps one through disruptions.
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: reasoner
+  namespace: geonav
+  labels: {app.kubernetes.io/name: reasoner, app.kubernetes.io/component: reasoning, app.kubernetes.io/part-of: geonav}
+spec:
+  replicas: 2
+  strategy: {type: RollingUpdate, rollingUpdate: {maxSurge: 1, maxUnavailable: 0}}
+  selector:
+    matchLabels: {app.kubernetes.io/name: reasoner}
+  template:
+    metadata:
+      labels: {app.kubernetes.io/name: reasoner, app.kubernetes.io/component: reasoning, app.kubernetes.io/part-of: geonav}
+      annotations: {prometheus.io/scrape: "true", prometheus.io/port: "8104", prometheus.io/path: /metrics}
+    spec:
+      enableServiceLinks: false  # no <SERVICE>_PORT variables that could collide with GEONAV_* settings
+      automountServiceAccountToken: false
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile: {type: RuntimeDefault}
+      terminationGracePeriodSeconds: 30
+      containers:
+        - name: reasoner
+          image: geonav:0.1.0
+          imagePullPolicy: IfNotPresent
+          command: ["geonav", "serve", "reasoner"]
+          env:
+            - {name: GEONAV_ZENOH_ENDPOINT, value: tcp/router:7447}
+            - {name: GEONAV_REASONER_HOST, value: 0.0.0.0}
+            - {name: GEONAV_REASONER_DATA_DIR, value: /var/lib/geonav/data}
+            - {name: GEONAV_REASONER_BACKEND, value: offline}
+            - name: GEONAV_REASONER_LLM_API_KEY
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: llm-api-key, optional: true}
+          ports:
+            - {name: http, containerPort: 8104, protocol: TCP}
+          # /live answers once the app is up; start-up (router connection, world generation, models)
+          # may take minutes, hence the startup probe's budget of 60 x 5 s.
+          startupProbe:
+            httpGet: {path: /live, port: http}
+            periodSeconds: 5
+            failureThreshold: 60
+          readinessProbe:
+            httpGet: {path: /health, port: http}
+            periodSeconds: 5
+            timeoutSeconds: 3
+            failureThreshold: 3
+          livenessProbe:
+            httpGet: {path: /live, port: http}
+            periodSeconds: 10
+            timeoutSeconds: 3
+            failureThreshold: 3
+          resources:
+            requests: {cpu: 250m, memory: 1Gi}
+            limits: {cpu: "1", memory: 2Gi}
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities: {drop: [ALL]}
+          volumeMounts:
+            - {name: data, mountPath: /var/lib/geonav/data}
+            - {name: tmp, mountPath: /tmp}
+      volumes:
+        - name: data
+          emptyDir: {}
+        - name: tmp
+          emptyDir: {}
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: reasoner
+  namespace: geonav
+  labels: {app.kubernetes.io/name: reasoner, app.kubernetes.io/part-of: geonav}
+spec:
+  selector: {app.kubernetes.io/name: reasoner}
+  ports:
+    - {name: http, port: 8104, targetPort: http, protocol: TCP}

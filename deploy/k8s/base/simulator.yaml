@@ -1,0 +1,80 @@
+# Worlds, episodes and rendering; publishes each step's frame on Zenoh. One replica: live
+# episodes are held in memory (the orchestrator resumes them after a restart).
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: simulator
+  namespace: geonav
+  labels: {app.kubernetes.io/name: simulator, app.kubernetes.io/component: simulation, app.kubernetes.io/part-of: geonav}
+spec:
+  replicas: 1
+  strategy: {type: Recreate}
+  selector:
+    matchLabels: {app.kubernetes.io/name: simulator}
+  template:
+    metadata:
+      labels: {app.kubernetes.io/name: simulator, app.kubernetes.io/component: simulation, app.kubernetes.io/part-of: geonav}
+      annotations: {prometheus.io/scrape: "true", prometheus.io/port: "8101", prometheus.io/path: /metrics}
+    spec:
+      enableServiceLinks: false  # no <SERVICE>_PORT variables that could collide with GEONAV_* settings
+      automountServiceAccountToken: false
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile: {type: RuntimeDefault}
+      terminationGracePeriodSeconds: 30
+      containers:
+        - name: simulator
+          image: geonav:0.1.0
+          imagePullPolicy: IfNotPresent
+          command: ["geonav", "serve", "simulator"]
+          env:
+            - {name: GEONAV_ZENOH_ENDPOINT, value: tcp/router:7447}
+            - {name: GEONAV_SIMULATOR_HOST, value: 0.0.0.0}
+            - {name: GEONAV_SIMULATOR_DATA_DIR, value: /var/lib/geonav/data}
+          ports:
+            - {name: http, containerPort: 8101, protocol: TCP}
+          # /live answers once the app is up; start-up (router connection, world generation, models)
+          # may take minutes, hence the startup probe's budget of 60 x 5 s.
+          startupProbe:
+            httpGet: {path: /live, port: http}
+            periodSeconds: 5
+            failureThreshold: 60
+          readinessProbe:
+            httpGet: {path: /health, port: http}
+            periodSeconds: 5
+            timeoutSeconds: 3
+            failureThreshold: 3
+          livenessProbe:
+            httpGet: {path: /live, port: http}
+            periodSeconds: 10
+            timeoutSeconds: 3
+            failureThreshold: 3
+          resources:
+            requests: {cpu: 500m, memory: 1Gi}
+            limits: {cpu: "2", memory: 4Gi}
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities: {drop: [ALL]}
+          volumeMounts:
+            - {name: data, mountPath: /var/lib/geonav/data}
+            - {name: tmp, mountPath: /tmp}
+      volumes:
+        - name: data
+          persistentVolumeClaim: {claimName: simulator-data}
+        - name: tmp
+          emptyDir: {}
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: simulator
+  namespace: geonav
+  labels: {app.kubernetes.io/name: simulator, app.kubernetes.io/part-of: geonav}
+spec:
+  selector: {app.kubernetes.io/name: simulator}
+  ports:
+    - {name: http, port: 8101, targetPort: http, protocol: TCP}

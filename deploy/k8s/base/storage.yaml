@@ -1,0 +1,52 @@
+# Persistent state. Each claim is ReadWriteOnce and belongs to one single-replica Deployment with
+# the Recreate strategy: SQLite files are never opened by two pods at once.
+apiVersion: v1
+kind: PersistentVolumeClaim
+metadata:
+  name: simulator-data
+  namespace: geonav
+  labels: {app.kubernetes.io/name: simulator, app.kubernetes.io/part-of: geonav}
+spec:
+  accessModes: [ReadWriteOnce]
+  resources:
+    requests:
+      storage: 10Gi  # the world (generated on first start, or a CityNav dataset copied in)
+---
+apiVersion: v1
+kind: PersistentVolumeClaim
+metadata:
+  name: memory-state
+  namespace: geonav
+  labels: {app.kubernetes.io/name: memory, app.kubernetes.io/part-of: geonav}
+spec:
+  accessModes: [ReadWriteOnce]
+  resources:
+    requests:
+      storage: 5Gi  # memory.sqlite (applied batches and snapshots)
+---
+apiVersion: v1
+kind: PersistentVolumeClaim
+metadata:
+  name: orchestrator-state
+  namespace: geonav
+  labels: {app.kubernetes.io/name: orchestrator, app.kubernetes.io/part-of: geonav}
+spec:
+  accessModes: [ReadWriteOnce]
+  resources:
+    requests:
+      storage: 1Gi  # orchestrator.sqlite (episodes, runs, results)
+---
+# The Grounding DINO and SAM directories (Hugging Face format), read by every GPU worker. Fill it
+# once (deploy/README.md); ReadOnlyMany needs a storage class that offers it (NFS, CephFS, a
+# pre-provisioned volume...). The CPU overlay removes this claim.
+apiVersion: v1
+kind: PersistentVolumeClaim
+metadata:
+  name: perception-models
+  namespace: geonav
+  labels: {app.kubernetes.io/name: perception-worker, app.kubernetes.io/part-of: geonav}
+spec:
+  accessModes: [ReadOnlyMany]
+  resources:
+    requests:
+      storage: 20Gi

@@ -1,0 +1,311 @@
+"""deploy/compose.yaml against the code: commands, ports, healthchecks, settings, scaling, GPU profile.
+
+No Docker engine runs here, so the file is read the way compose reads it (YAML merge keys, then
+``${VAR}`` interpolation with the ``:-`` and ``:?`` forms) and every value the code cares about is
+checked. The healthcheck commands themselves are run against a local HTTP server and socket.
+"""
+
+from __future__ import annotations
+
+import http.server
+import importlib.util
+import os
+import re
+import socket
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from services.cli.serve import ALL_SERVICES, HTTP_SERVICES
+from shared.settings import DEFAULT_PORTS
+
+REPO = Path(__file__).resolve().parents[2]
+COMPOSE = REPO / "deploy" / "compose.yaml"
+GPU_WORKER = "perception-worker-gpu"
+VAR = re.compile(
+    r"\$\$|\$\{(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:(?P<op>:?[-?])(?P<arg>[^}]*))?\}|\$(?P<bare>[A-Za-z_]\w*)"
+)
+
+
+def load_settings_table() -> Any:
+    """deploy/settings_table.py (deploy/ is not a package): the settings each process reads."""
+    name = "deploy_settings_table"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, REPO / "deploy" / "settings_table.py")
+        assert spec is not None and spec.loader is not None
+        sys.modules[name] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules[name])
+    return sys.modules[name]
+
+
+table = load_settings_table()
+
+
+class MissingVariable(Exception):
+    pass
+
+
+def interpolate(value: Any, env: dict[str, str]) -> Any:
+    if isinstance(value, dict):
+        return {k: interpolate(v, env) for k, v in value.items()}
+    if isinstance(value, list):
+        return [interpolate(v, env) for v in value]
+    if not isinstance(value, str):
+        return value
+
+    def sub(m: re.Match[str]) -> str:
+        if m.group(0) == "$$":
+            return "$"
+        name = m.group("name") or m.group("bare")
+        op, arg = m.group("op"), m.group("arg") or ""
+        current = env.get(name)
+        missing = current is None or (current == "" and op is not None and op.startswith(":"))
+        if op in (":-", "-"):
+            return arg if missing else str(current)
+        if op in (":?", "?"):
+            if missing:
+                raise MissingVariable(f"{name}: {arg}")
+            return str(current)
+        return current or ""
+
+    return VAR.sub(sub, value)
+
+
+def variables(value: Any) -> Iterator[str]:
+    if isinstance(value, dict):
+        for v in value.values():
+            yield from variables(v)
+    elif isinstance(value, list):
+        for v in value:
+            yield from variables(v)
+    elif isinstance(value, str):
+        for m in VAR.finditer(value):
+            if m.group(0) != "$$":
+                yield m.group("name") or m.group("bare")
+
+
+RAW = yaml.safe_load(COMPOSE.read_text())
+
+
+@pytest.fixture(scope="module")
+def compose() -> dict[str, Any]:
+    doc: dict[str, Any] = interpolate(RAW, {"GEONAV_API_TOKEN": "t0ken"})
+    return doc
+
+
+def services(doc: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    return dict(doc["services"])
+
+
+def served(svc: dict[str, Any]) -> str:
+    cmd = svc["command"]
+    assert cmd[0] == "serve" and len(cmd) == 2, cmd
+    assert cmd[1] in ALL_SERVICES
+    return str(cmd[1])
+
+
+def environment(svc: dict[str, Any]) -> dict[str, str | None]:
+    env = svc.get("environment", {})
+    assert isinstance(env, dict), "use the mapping form of environment"
+    return {k: (None if v is None else str(v)) for k, v in env.items()}
+
+
+def test_every_process_is_a_geonav_serve_command(compose):
+    s = services(compose)
+    assert {served(v) for v in s.values()} == set(ALL_SERVICES)
+    for name, svc in s.items():
+        assert served(svc) == (name if name != GPU_WORKER else "perception-worker")
+
+
+def test_workers_scale_no_fixed_names_or_host_ports(compose):
+    for name, svc in services(compose).items():
+        assert "container_name" not in svc, name
+        if served(svc) == "perception-worker":
+            assert "ports" not in svc and "hostname" not in svc, name
+            assert "GEONAV_WORKER_WORKER_ID" not in environment(svc)  # <hostname>-<pid>: unique per container
+    published = {n for n, svc in services(compose).items() if svc.get("ports")}
+    assert published == {"router", "orchestrator"}
+    for name in published:
+        for mapping in services(compose)[name]["ports"]:
+            assert mapping.startswith("127.0.0.1:"), f"{name} is published beyond loopback by default"
+
+
+def test_the_api_token_is_required():
+    with pytest.raises(MissingVariable, match="GEONAV_API_TOKEN"):
+        interpolate(RAW, {})
+    with pytest.raises(MissingVariable):
+        interpolate(RAW, {"GEONAV_API_TOKEN": ""})
+
+
+def test_variables_are_settings_the_process_reads(compose, monkeypatch):
+    for name, svc in services(compose).items():
+        process = served(svc)
+        env = environment(svc)
+        unknown = set(env) - table.env_names(process)
+        assert not unknown, f"{name}: no process reads {sorted(unknown)}"
+        for var in list(os.environ):
+            if var.startswith("GEONAV_"):
+                monkeypatch.delenv(var)
+        for var, value in env.items():
+            if value is not None:  # a null value is passed through from the shell only when set there
+                monkeypatch.setenv(var, value)
+        settings = table.settings_class(table.PROCESSES[process])()
+        if process in HTTP_SERVICES:
+            assert settings.host == "0.0.0.0", name
+        if process != "router":
+            assert table.settings_class("BusSettings")().endpoint == "tcp/router:7447", name
+    for var in variables(RAW):
+        if var.startswith("GEONAV_"):
+            assert any(var in table.env_names(p) for p in table.PROCESSES), f"${{{var}}} is not a setting"
+
+
+def test_the_orchestrator_finds_the_other_services(compose):
+    env = environment(services(compose)["orchestrator"])
+    assert env["GEONAV_API_TOKEN"] == "t0ken"
+    for name in ("simulator", "perception", "memory", "reasoner"):
+        assert env[f"GEONAV_ORCHESTRATOR_{name.upper()}_URL"] == f"http://{name}:{DEFAULT_PORTS[name]}"
+
+
+def test_start_order_waits_for_health(compose):
+    s = services(compose)
+    for name, svc in s.items():
+        deps = svc.get("depends_on", {})
+        assert isinstance(deps, dict), name
+        for dep, cond in deps.items():
+            assert cond == {"condition": "service_healthy"}, (name, dep)
+            assert "healthcheck" in s[dep]
+        if name != "router":
+            assert "router" in deps, name
+    assert set(s["orchestrator"]["depends_on"]) == {"router", *HTTP_SERVICES} - {"orchestrator"}
+
+
+def probe_target(svc: dict[str, Any]) -> tuple[str, int]:
+    code = svc["healthcheck"]["test"]
+    assert code[:3] == ["CMD", "python", "-c"], code  # the slim image has no curl
+    m = re.search(r"http://127\.0\.0\.1:(\d+)(/\w+)", code[3]) or re.search(r"\('127\.0\.0\.1', (\d+)\)", code[3])
+    assert m is not None, code[3]
+    return (m.group(2) if m.lastindex == 2 else "tcp"), int(m.group(1))
+
+
+def test_healthchecks_probe_each_process_where_it_serves(compose):
+    for name, svc in services(compose).items():
+        process = served(svc)
+        path, port = probe_target(svc)
+        env = environment(svc)
+        if process == "router":
+            assert path == "tcp" and f"tcp/0.0.0.0:{port}" in yaml.safe_load(env["GEONAV_ROUTER_LISTEN"] or "[]")
+        elif process == "perception-worker":
+            assert path == "/health" and env["GEONAV_WORKER_PORT"] == str(port), name
+        else:
+            assert path == "/health" and port == DEFAULT_PORTS[process], name
+
+
+class _Health(http.server.BaseHTTPRequestHandler):
+    status = 200
+
+    def do_GET(self) -> None:
+        self.send_response(self.status if self.path == "/health" else 404)
+        self.end_headers()
+
+    def log_message(self, *args: Any) -> None:
+        pass
+
+
+def run_probe(svc: dict[str, Any], port: int) -> int:
+    code = svc["healthcheck"]["test"][3]
+    code = re.sub(r"127\.0\.0\.1:\d+", f"127.0.0.1:{port}", code)
+    code = re.sub(r"\('127\.0\.0\.1', \d+\)", f"('127.0.0.1', {port})", code)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=30).returncode
+
+
+def test_the_healthcheck_commands_tell_ready_from_unready(compose):
+    s = services(compose)
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Health)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        port = server.server_address[1]
+        _Health.status = 200
+        assert run_probe(s["orchestrator"], port) == 0
+        _Health.status = 503
+        assert run_probe(s["orchestrator"], port) != 0
+    finally:
+        server.shutdown()
+        server.server_close()
+    with socket.socket() as listener:
+        listener.bind(("127.0.0.1", 0))
+        listener.listen()
+        port = listener.getsockname()[1]
+        assert run_probe(s["router"], port) == 0
+    assert run_probe(s["router"], port) != 0  # closed now
+
+
+def mounts(svc: dict[str, Any]) -> dict[str, tuple[str, bool]]:
+    """container path -> (source, read-only)."""
+    out = {}
+    for v in svc.get("volumes", []):
+        source, target, *mode = v.split(":")
+        out[target] = (source, mode == ["ro"])
+    return out
+
+
+def test_data_and_sqlite_files_live_on_volumes(compose):
+    declared = set(compose["volumes"])
+    for name, svc in services(compose).items():
+        m = mounts(svc)
+        for source, _ in m.values():
+            assert source in declared or source.startswith(("./", "/")), (name, source)
+        for var, value in environment(svc).items():
+            if value is not None and var.endswith(("_DATA_DIR", "_DB_PATH")):
+                (hit,) = [t for t in m if value == t or value.startswith(t + "/")]
+                assert m[hit][0] == ("state" if var.endswith("_DB_PATH") else "data"), (name, var)
+
+
+def test_the_gpu_profile_reserves_a_gpu_for_gpu_workers(compose):
+    s = services(compose)
+    gpu = s[GPU_WORKER]
+    assert gpu["profiles"] == ["gpu"]
+    assert [n for n, svc in s.items() if "profiles" in svc] == [GPU_WORKER]
+    (device,) = gpu["deploy"]["resources"]["reservations"]["devices"]
+    assert device["driver"] == "nvidia" and "gpu" in device["capabilities"] and device["count"] >= 1
+    env = environment(gpu)
+    assert env["GEONAV_WORKER_BACKEND"] == "gdino_sam" and env["GEONAV_WORKER_REQUIRE_CUDA"] == "true"
+    assert gpu["build"]["dockerfile"] == "deploy/Dockerfile.gpu"
+    m = mounts(gpu)
+    for var in ("GEONAV_WORKER_GDINO_DIR", "GEONAV_WORKER_SAM_DIR"):
+        value = env[var]
+        assert value is not None
+        assert any(value.startswith(t + "/") and ro for t, (_, ro) in m.items()), var
+    assert "deploy" not in s["perception-worker"]  # the CPU worker reserves nothing
+
+
+def test_images_build_from_the_repository(compose):
+    for name, svc in services(compose).items():
+        build = svc["build"]
+        context = (COMPOSE.parent / build["context"]).resolve()
+        assert context == REPO, name
+        assert (context / build["dockerfile"]).is_file(), name
+    router_conf = environment(services(compose)["router"])["GEONAV_ROUTER_CONFIG_FILE"]
+    assert router_conf == "/etc/geonav/zenoh/router.json5"  # baked into the image by deploy/Dockerfile
+    assert (
+        "COPY deploy/zenoh/router.json5 /etc/geonav/zenoh/router.json5" in (REPO / "deploy" / "Dockerfile").read_text()
+    )
+
+
+def test_the_host_b_override_makes_the_router_dial_host_a(monkeypatch):
+    override = yaml.safe_load((REPO / "deploy" / "compose.host-b.yaml").read_text())
+    assert set(override["services"]) == {"router"}
+    with pytest.raises(MissingVariable, match="ROUTER_A"):
+        interpolate(override, {})
+    env = environment(interpolate(override, {"ROUTER_A": "host-a.example.org:7447"})["services"]["router"])
+    assert set(env) <= table.env_names("router")
+    for var in list(os.environ):
+        if var.startswith("GEONAV_"):
+            monkeypatch.delenv(var)
+    monkeypatch.setenv("GEONAV_ROUTER_CONNECT", str(env["GEONAV_ROUTER_CONNECT"]))
+    assert table.settings_class("RouterSettings")().connect == ["tcp/host-a.example.org:7447"]

@@ -1,0 +1,386 @@
+"""deploy/k8s: schema-valid for a real Kubernetes version, and consistent with what the code serves.
+
+The manifests are built the way ``kubectl apply -k`` builds them. Where kubectl (with its bundled
+kustomize) is installed, the test also checks that the small builder here gives the same objects;
+elsewhere the builder alone is used. It knows exactly the kustomize features the manifests use
+(resources, namespace, images, JSON 6902 patches, ``$patch: delete``) and refuses any other.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import kubernetes_validate
+import pytest
+import yaml
+
+from services.cli.serve import ALL_SERVICES, HTTP_SERVICES
+from shared.settings import DEFAULT_PORTS, ServiceSettings
+
+REPO = Path(__file__).resolve().parents[2]
+K8S = REPO / "deploy" / "k8s"
+VARIANTS = {"gpu": K8S, "cpu": K8S / "overlays" / "cpu"}
+KUBERNETES_VERSION = "1.33.0"  # schemas shipped by kubernetes-validate 1.37 (offline)
+SUPPORTED_KUSTOMIZE_KEYS = {"apiVersion", "kind", "namespace", "resources", "images", "patches"}
+
+Obj = dict[str, Any]
+
+
+def load_settings_table() -> Any:
+    """deploy/settings_table.py (deploy/ is not a package): the settings each process reads."""
+    name = "deploy_settings_table"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, REPO / "deploy" / "settings_table.py")
+        assert spec is not None and spec.loader is not None
+        sys.modules[name] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules[name])
+    return sys.modules[name]
+
+
+table = load_settings_table()
+
+
+# --- a minimal kustomize ----------------------------------------------------------------------
+
+
+def build(root: Path) -> list[Obj]:
+    k = yaml.safe_load((root / "kustomization.yaml").read_text())
+    unknown = set(k) - SUPPORTED_KUSTOMIZE_KEYS
+    assert not unknown, f"{root}: kustomize features this test cannot build: {unknown}"
+    objs: list[Obj] = []
+    for res in k.get("resources", []):
+        path = (root / res).resolve()
+        objs += build(path) if path.is_dir() else [d for d in yaml.safe_load_all(path.read_text()) if d]
+    for patch in k.get("patches", []):
+        objs = apply_patch(objs, patch)
+    if "namespace" in k:
+        for o in objs:
+            if o["kind"] != "Namespace":
+                o["metadata"]["namespace"] = k["namespace"]
+    for image in k.get("images", []):
+        for o in objs:
+            for c in pod_containers(o):
+                name, _, _ = c["image"].partition(":")
+                if name == image["name"]:
+                    c["image"] = f"{image.get('newName', name)}:{image['newTag']}"
+    return objs
+
+
+def matches(o: Obj, target: dict[str, str]) -> bool:
+    group, _, version = str(o["apiVersion"]).rpartition("/")
+    return bool(
+        o["kind"] == target["kind"]
+        and o["metadata"]["name"] == target["name"]
+        and target.get("group", group) == group
+        and target.get("version", version) == version
+    )
+
+
+def apply_patch(objs: list[Obj], patch: dict[str, Any]) -> list[Obj]:
+    body = yaml.safe_load(patch["patch"])
+    if "target" in patch:
+        hits = [o for o in objs if matches(o, patch["target"])]
+        assert hits, f"patch target {patch['target']} matches nothing"
+        for o in hits:
+            for op in body:
+                json_patch(o, op)
+        return objs
+    assert isinstance(body, dict) and body.get("$patch") == "delete", "only `$patch: delete` is supported"
+    target = {"kind": body["kind"], "name": body["metadata"]["name"]}
+    kept = [o for o in objs if not matches(o, target)]
+    assert len(kept) == len(objs) - 1, f"delete patch for {target} matches nothing"
+    return kept
+
+
+def json_patch(doc: Obj, op: dict[str, Any]) -> None:
+    *parents, last = [p.replace("~1", "/").replace("~0", "~") for p in op["path"].lstrip("/").split("/")]
+    node: Any = doc
+    for p in parents:
+        node = node[int(p)] if isinstance(node, list) else node[p]
+    key: Any = int(last) if isinstance(node, list) and last != "-" else last
+    if op["op"] == "remove":
+        del node[key]
+    elif op["op"] == "replace":
+        assert (key in node) if isinstance(node, dict) else key < len(node), f"nothing to replace at {op['path']}"
+        node[key] = copy.deepcopy(op["value"])
+    elif op["op"] == "add":
+        if isinstance(node, list):
+            node.insert(len(node) if key == "-" else key, copy.deepcopy(op["value"]))
+        else:
+            node[key] = copy.deepcopy(op["value"])
+    else:
+        raise AssertionError(f"unsupported JSON patch op {op['op']}")
+
+
+def pod_spec(o: Obj) -> Obj | None:
+    if o["kind"] == "Deployment":
+        spec: Obj = o["spec"]["template"]["spec"]
+        return spec
+    return None
+
+
+def pod_containers(o: Obj) -> list[Obj]:
+    spec = pod_spec(o)
+    return list(spec["containers"]) if spec else []
+
+
+def key(o: Obj) -> tuple[str, str, str, str]:
+    return (o["apiVersion"], o["kind"], o["metadata"].get("namespace", ""), o["metadata"]["name"])
+
+
+@pytest.fixture(scope="module", params=sorted(VARIANTS))
+def manifests(request: pytest.FixtureRequest) -> tuple[str, list[Obj]]:
+    return request.param, build(VARIANTS[request.param])
+
+
+def deployments(objs: list[Obj]) -> dict[str, Obj]:
+    return {o["metadata"]["name"]: o for o in objs if o["kind"] == "Deployment"}
+
+
+def by_kind(objs: list[Obj], kind: str) -> dict[str, Obj]:
+    return {o["metadata"]["name"]: o for o in objs if o["kind"] == kind}
+
+
+def served(d: Obj) -> str:
+    (c,) = pod_containers(d)
+    argv = [*c.get("command", []), *c.get("args", [])]
+    assert argv[:2] == ["geonav", "serve"] and len(argv) == 3, f"{d['metadata']['name']}: {argv}"
+    return str(argv[2])
+
+
+def container_env(c: Obj) -> dict[str, str]:
+    """The container's variables; values from a Secret become a placeholder."""
+    return {e["name"]: e.get("value", "from-a-secret") for e in c.get("env", [])}
+
+
+def named_port(c: Obj, port: int | str) -> int:
+    if isinstance(port, int):
+        return port
+    (number,) = [p["containerPort"] for p in c["ports"] if p["name"] == port]
+    return int(number)
+
+
+# --- tests -----------------------------------------------------------------------------------
+
+
+@pytest.mark.skipif(shutil.which("kubectl") is None, reason="kubectl (with kustomize) is not installed")
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_the_builder_here_agrees_with_kustomize(variant):
+    out = subprocess.run(
+        ["kubectl", "kustomize", str(VARIANTS[variant])], capture_output=True, text=True, timeout=60, check=True
+    ).stdout
+    real = sorted((d for d in yaml.safe_load_all(out) if d), key=key)
+    ours = sorted(build(VARIANTS[variant]), key=key)
+    assert [key(o) for o in ours] == [key(o) for o in real]
+    for a, b in zip(ours, real, strict=True):
+        assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True), key(a)
+
+
+def test_every_object_is_valid_for_kubernetes(manifests):
+    _, objs = manifests
+    for o in objs:
+        kubernetes_validate.validate(o, KUBERNETES_VERSION, strict=True)
+
+
+def test_the_validator_is_strict():
+    bad = {"apiVersion": "apps/v1", "kind": "Deployment", "metadata": {"name": "x"}, "spec": {"replicaz": 1}}
+    with pytest.raises(kubernetes_validate.ValidationError):
+        kubernetes_validate.validate(bad, KUBERNETES_VERSION, strict=True)
+
+
+def test_every_process_runs_as_geonav_serve(manifests):
+    _, objs = manifests
+    assert sorted(served(d) for d in deployments(objs).values()) == sorted(ALL_SERVICES)
+    for name, d in deployments(objs).items():
+        assert served(d) == name
+
+
+def probe_paths() -> set[str]:
+    """The paths the service factory serves, each answering 200 on an app with nothing to wait for."""
+    from fastapi.testclient import TestClient
+
+    from shared.service import create_service_app
+
+    app = create_service_app("probe", ServiceSettings.model_construct(), use_bus=False)
+    paths = set(app.openapi()["paths"])
+    client = TestClient(app)
+    assert all(client.get(p).status_code == 200 for p in paths)
+    return paths
+
+
+def test_http_ports_and_probes_match_the_code(manifests):
+    routes = probe_paths()
+    assert {"/live", "/health"} <= routes
+    for d in deployments(objs := manifests[1]).values():
+        svc = served(d)
+        if svc == "router":
+            continue
+        (c,) = pod_containers(d)
+        env = container_env(c)
+        port = int(env["GEONAV_WORKER_PORT"]) if svc == "perception-worker" else DEFAULT_PORTS[svc]
+        assert [p["containerPort"] for p in c["ports"]] == [port], svc
+        assert f"GEONAV_{svc.upper()}_PORT" not in env  # the default port is the contract
+        assert c["readinessProbe"]["httpGet"]["path"] == "/health", svc
+        assert c["livenessProbe"]["httpGet"]["path"] == "/live", svc
+        for probe in ("readinessProbe", "livenessProbe", "startupProbe"):
+            get = c[probe]["httpGet"]
+            assert get["path"] in routes and named_port(c, get["port"]) == port, (svc, probe)
+    assert objs
+
+
+def test_the_router_listens_where_its_probe_and_service_look(manifests):
+    _, objs = manifests
+    (c,) = pod_containers(deployments(objs)["router"])
+    (listen,) = json.loads(container_env(c)["GEONAV_ROUTER_LISTEN"])
+    assert listen.startswith("tcp/0.0.0.0:")
+    port = int(listen.rsplit(":", 1)[1])
+    assert named_port(c, c["readinessProbe"]["tcpSocket"]["port"]) == port
+    assert named_port(c, c["livenessProbe"]["tcpSocket"]["port"]) == port
+    assert by_kind(objs, "Service")["router"]["spec"]["ports"][0]["port"] == port
+
+
+def test_services_select_their_pods_and_urls_resolve(manifests):
+    _, objs = manifests
+    deps, services = deployments(objs), by_kind(objs, "Service")
+    assert set(services) == {"router", *HTTP_SERVICES}
+    ports = {}
+    for name, s in services.items():
+        labels = deps[name]["spec"]["template"]["metadata"]["labels"]
+        assert s["spec"]["selector"].items() <= labels.items()
+        (c,) = pod_containers(deps[name])
+        (p,) = s["spec"]["ports"]
+        assert named_port(c, p["targetPort"]) == p["port"]
+        ports[name] = p["port"]
+    for d in deps.values():
+        (c,) = pod_containers(d)
+        env = container_env(c)
+        if served(d) != "router":
+            assert env["GEONAV_ZENOH_ENDPOINT"] == f"tcp/router:{ports['router']}"
+        for var, value in env.items():
+            if var.startswith("GEONAV_ORCHESTRATOR_") and var.endswith("_URL"):
+                target = var.removeprefix("GEONAV_ORCHESTRATOR_").removesuffix("_URL").lower()
+                assert value == f"http://{target}:{ports[target]}"
+
+
+def test_every_variable_is_a_setting_the_process_reads(manifests, monkeypatch):
+    _, objs = manifests
+    for d in deployments(objs).values():
+        svc = served(d)
+        (c,) = pod_containers(d)
+        env = container_env(c)
+        unknown = set(env) - table.env_names(svc)
+        assert not unknown, f"{svc}: no process reads {sorted(unknown)}"
+        for var in list(os.environ):
+            if var.startswith("GEONAV_"):
+                monkeypatch.delenv(var)
+        for var, value in env.items():
+            monkeypatch.setenv(var, value)
+        settings = table.settings_class(table.PROCESSES[svc])()
+        if svc in HTTP_SERVICES:
+            assert settings.host == "0.0.0.0"
+        table.settings_class("BusSettings")()
+
+
+def test_secrets_are_referenced_never_shipped(manifests):
+    _, objs = manifests
+    assert not [o for o in objs if o["kind"] == "Secret"]
+    example = yaml.safe_load((K8S / "secret.example.yaml").read_text())
+    assert all(v.startswith("REPLACE-ME") for v in example["stringData"].values())
+    refs = {}
+    for d in deployments(objs).values():
+        for e in pod_containers(d)[0].get("env", []):
+            if "valueFrom" in e:
+                ref = e["valueFrom"]["secretKeyRef"]
+                assert ref["name"] == example["metadata"]["name"]
+                refs[e["name"]] = ref
+    assert set(refs) == {"GEONAV_API_TOKEN", "GEONAV_REASONER_LLM_API_KEY"}
+    assert refs["GEONAV_API_TOKEN"]["optional"] is False
+    assert refs["GEONAV_API_TOKEN"]["key"] in example["stringData"]
+    assert refs["GEONAV_REASONER_LLM_API_KEY"]["optional"] is True
+
+
+def test_gpu_workers_request_a_gpu_and_scale_on_their_own(manifests):
+    variant, objs = manifests
+    worker = deployments(objs)["perception-worker"]
+    (c,) = pod_containers(worker)
+    env = container_env(c)
+    assert "replicas" not in worker["spec"]  # owned by the HorizontalPodAutoscaler
+    (hpa,) = [o for o in objs if o["kind"] == "HorizontalPodAutoscaler"]
+    assert hpa["spec"]["scaleTargetRef"] == {"apiVersion": "apps/v1", "kind": "Deployment", "name": "perception-worker"}
+    assert 1 <= hpa["spec"]["minReplicas"] < hpa["spec"]["maxReplicas"]
+    if variant == "gpu":
+        assert c["resources"]["requests"]["nvidia.com/gpu"] == c["resources"]["limits"]["nvidia.com/gpu"] == 1
+        assert c["image"].startswith("geonav-gpu:")
+        assert env["GEONAV_WORKER_BACKEND"] == "gdino_sam" and env["GEONAV_WORKER_REQUIRE_CUDA"] == "true"
+        mounts = {m["mountPath"]: m for m in c["volumeMounts"]}
+        for var in ("GEONAV_WORKER_GDINO_DIR", "GEONAV_WORKER_SAM_DIR"):
+            assert any(env[var].startswith(p + "/") and m.get("readOnly") for p, m in mounts.items()), var
+    else:
+        assert "nvidia.com/gpu" not in json.dumps(objs)
+        assert c["image"].startswith("geonav:") and env["GEONAV_WORKER_BACKEND"] == "classical"
+
+
+def test_disruption_budgets_cover_the_scaled_deployments(manifests):
+    _, objs = manifests
+    deps = deployments(objs)
+    pdbs = by_kind(objs, "PodDisruptionBudget")
+    assert set(pdbs) == {"perception-worker", "reasoner"}
+    for name, pdb in pdbs.items():
+        assert (
+            pdb["spec"]["selector"]["matchLabels"].items()
+            <= deps[name]["spec"]["template"]["metadata"]["labels"].items()
+        )
+    assert deps["reasoner"]["spec"]["replicas"] > pdb_min(pdbs["reasoner"])
+
+
+def pdb_min(pdb: Obj) -> int:
+    return int(pdb["spec"]["minAvailable"])
+
+
+def test_pods_are_bounded_unprivileged_and_their_claims_exist(manifests):
+    _, objs = manifests
+    claims = set(by_kind(objs, "PersistentVolumeClaim"))
+    dockerfile_uid = 10001  # USER in deploy/Dockerfile and deploy/Dockerfile.gpu (test_deploy_images)
+    for name, d in deployments(objs).items():
+        spec = pod_spec(d)
+        assert spec is not None
+        assert spec["enableServiceLinks"] is False, name  # <SERVICE>_PORT would collide with GEONAV_*_PORT
+        assert spec["securityContext"]["runAsNonRoot"] is True
+        assert spec["securityContext"]["runAsUser"] == dockerfile_uid
+        (c,) = spec["containers"]
+        assert c["securityContext"]["allowPrivilegeEscalation"] is False
+        assert c["securityContext"]["readOnlyRootFilesystem"] is True
+        assert {m["mountPath"] for m in c["volumeMounts"]} >= {"/tmp"}
+        for part in ("requests", "limits"):
+            assert {"cpu", "memory"} <= set(c["resources"][part]), (name, part)
+        for v in spec["volumes"]:
+            if "persistentVolumeClaim" in v:
+                assert v["persistentVolumeClaim"]["claimName"] in claims, (name, v)
+        env = container_env(c)
+        mounts = {m["mountPath"] for m in c["volumeMounts"]}
+        for var, value in env.items():
+            if var.endswith(("_DB_PATH", "_DATA_DIR")):
+                assert any(value == m or value.startswith(m + "/") for m in mounts), (name, var)
+        if any(
+            "persistentVolumeClaim" in v and v["persistentVolumeClaim"].get("readOnly") is not True
+            for v in spec["volumes"]
+        ):
+            assert d["spec"]["strategy"]["type"] == "Recreate", f"{name}: a ReadWriteOnce claim needs Recreate"
+
+
+def test_the_router_configmap_is_deploy_zenoh_router_json5(manifests):
+    _, objs = manifests
+    cm = by_kind(objs, "ConfigMap")["zenoh-router"]
+    assert cm["data"]["router.json5"] == (REPO / "deploy" / "zenoh" / "router.json5").read_text()
+    (c,) = pod_containers(deployments(objs)["router"])
+    path = Path(container_env(c)["GEONAV_ROUTER_CONFIG_FILE"])
+    (mount,) = [m for m in c["volumeMounts"] if m["name"] == "config"]
+    assert path.parent == Path(mount["mountPath"]) and path.name in cm["data"]
