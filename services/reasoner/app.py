@@ -1,13 +1,50 @@
-"""Reasoner service app factory."""
+"""Reasoner service app factory.
+
+The reasoner is built when the app is (not in the lifespan), so tests can drive it through
+``httpx.ASGITransport`` without a bus; the lifespan only closes the LLM link.
+"""
 
 from __future__ import annotations
 
-from fastapi import FastAPI
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 
+import httpx
+from fastapi import FastAPI
+from prometheus_client import CollectorRegistry
+
+from services.reasoner.api import router
+from services.reasoner.service import Reasoner
 from shared.service import create_service_app
 from shared.settings import ReasonerSettings
 
 
-def create_app(settings: ReasonerSettings | None = None) -> FastAPI:
+def create_app(
+    settings: ReasonerSettings | None = None,
+    *,
+    llm_transport: httpx.AsyncBaseTransport | None = None,
+    use_bus: bool = True,
+) -> FastAPI:
     settings = settings or ReasonerSettings()
-    return create_service_app("reasoner", settings, description="Parser, stage scheduler, policies, LLM backends.")
+    registry = CollectorRegistry()
+    reasoner = Reasoner(settings, registry, transport=llm_transport)
+
+    @asynccontextmanager
+    async def lifecycle(_app: FastAPI) -> AsyncIterator[None]:
+        try:
+            yield
+        finally:
+            await reasoner.aclose()
+
+    app = create_service_app(
+        "reasoner",
+        settings,
+        parts=[lifecycle],
+        routers=[router],
+        description="Instruction parser, stage scheduler, stage policies, op chains; offline and LLM backends.",
+        use_bus=use_bus,
+        max_body_bytes=settings.max_body_bytes,
+        registry=registry,
+    )
+    app.state.reasoner = reasoner
+    return app

@@ -103,6 +103,7 @@ class Decision(Message):
     backend: Annotated[str, Field(max_length=32)] = "offline"
     fallback: Annotated[str, Field(max_length=500)] | None = None  # why the offline backend answered
     usage: TokenUsage = Field(default_factory=TokenUsage)
+    op_chain: OpChain | None = None  # Localize: the chain for the memory service (also /v1/opchain)
 
 
 class OpChainRequest(Message):
@@ -115,6 +116,7 @@ class OpChainRequest(Message):
         default_factory=list
     )
     backend: Annotated[str, Field(max_length=32)] | None = None
+    episode_id: EpisodeId | None = None  # counts the LLM usage to this episode
 
 
 class OpChainReply(Message):

@@ -6,7 +6,7 @@ from typing import Annotated
 
 from pydantic import Field
 
-from shared.schemas.base import Message
+from shared.schemas.base import EpisodeId, Message
 from shared.schemas.query import OpChain
 from shared.schemas.vocab import Color, ObjectClass, Relation
 
@@ -59,3 +59,4 @@ class ParseRequest(Message):
     instruction: InstructionText
     landmarks: LandmarkNames = Field(default_factory=list)
     backend: Annotated[str, Field(max_length=32)] | None = None
+    episode_id: EpisodeId | None = None  # counts the LLM usage to this episode

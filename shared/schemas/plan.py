@@ -6,7 +6,7 @@ from typing import Annotated
 
 from pydantic import Field, field_validator
 
-from shared.schemas.base import Message
+from shared.schemas.base import EpisodeId, Message
 from shared.schemas.instruction import InstructionText, ParsedInstruction
 from shared.schemas.priors import Landmark
 from shared.schemas.vocab import Strategy
@@ -53,3 +53,4 @@ class PlanRequest(Message):
     landmarks: Annotated[list[Landmark], Field(max_length=5000)] = Field(default_factory=list)
     parsed: ParsedInstruction | None = None
     backend: Annotated[str, Field(max_length=32)] | None = None
+    episode_id: EpisodeId | None = None  # counts the LLM usage to this episode

@@ -1,0 +1,1 @@
+"""The OpenAI-compatible LLM client, its reply schemas, breaker and prompt templates."""

@@ -1,0 +1,175 @@
+"""Relation tags of a description and the relation cue in front of a mention.
+
+Tags come from phrase patterns over the normalised words. "Above"/"below"/"left"/"right" are image
+words: CityNav annotators looked at a north-up top-down view, so they are read as north/south/west/
+east when a compass side is needed (documented guess; the tags themselves stay left_of/right_of).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+
+from shared.schemas.vocab import Relation
+
+_TAG_PATTERNS: tuple[tuple[Relation, str], ...] = (
+    (Relation.BETWEEN, r"\bbetween\b"),
+    (
+        Relation.NEXT_TO,
+        r"\bnext to\b|\bbesides?\b|\badjacent\b|\badjoining\b|\battached to\b|\bconnected to\b|\balongside\b"
+        r"|\bside by side\b|\bby (?:the|a|an|its)\b",
+    ),
+    (Relation.IN_FRONT_OF, r"\bin front\b|\bfront of\b|\bfacing\b|\bfaces\b"),
+    (Relation.BEHIND, r"\bbehind\b|\bat the back\b|\bin the back\b|\bback side\b|\bat the rear\b|\bbackyard\b"),
+    (Relation.ACROSS_FROM, r"\bacross\b|\bopposite\b"),
+    (Relation.CORNER, r"\bcorner\b|\bintersection\b|\bjunction\b|\bwhere [a-z ]{3,60} meet\b"),
+    (Relation.NORTH_OF, r"\bnorth(?:ern|ernmost|east|west)?\b|\babove\b|\bnorth ?- ?(?:east|west)\b"),
+    (Relation.SOUTH_OF, r"\bsouth(?:ern|ernmost|east|west)?\b|\bbelow\b|\bsouth ?- ?(?:east|west)\b"),
+    (Relation.EAST_OF, r"\beast(?:ern|ernmost)?\b|\b(?:north|south) ?-? ?east\b"),
+    (Relation.WEST_OF, r"\bwest(?:ern|ernmost)?\b|\b(?:north|south) ?-? ?west\b"),
+    (Relation.LEFT_OF, r"\bleft\b"),
+    (Relation.RIGHT_OF, r"\bright (?:of|side|hand)\b|\bto (?:the|its|your) right\b|\bon (?:the|its|your) right\b"),
+    (
+        Relation.INSIDE,
+        r"\binside\b|\bwithin\b|\bin (?:the|a|an|its|this|his) (?:\w+ ){0,2}(?:parking|lot|driveway|drive|yard|garden"
+        r"|grounds|car park)\b",
+    ),
+    (
+        Relation.ON_ROAD,
+        r"\bon (?:the|a) (?:road|street)\b|\bon the street\b|\bin the middle of the (?:road|street)\b"
+        r"|\bparked on (?:the )?\w+ (?:road|avenue|street|drive|grove|lane)\b",
+    ),
+    (Relation.NEAR, r"\bnear(?:by)?\b|\bclose to\b|\bclosed to\b|\baround\b|\bunder (?:a|the)\b"),
+    (
+        Relation.ORDINAL,
+        r"\b(?:first|second|third|fourth|fifth|sixth|seventh|eighth|ninth|tenth|last|1st|2nd|3rd|\d+th|middle"
+        r"|farthest|furthest|nearest|closest|top ?-?most|bottom ?-?most|upmost)\b"
+        r"|\b\d+ (?:houses|buildings|cars|homes)\b",
+    ),
+    (Relation.ROW, r"\brows?\b|\bcolumns?\b|\bline of\b|\bin line\b|\bin a line\b|\bmiddle lane\b"),
+    (
+        Relation.EDGE_OF_MAP,
+        r"\b(?:edge|corner|end|side|border) of the (?:map|scene|image|picture|area)\b|\bcut off\b"
+        r"|\bpartially (?:visible|shown)\b|\bof the map\b",
+    ),
+)
+_COMPILED = tuple((rel, re.compile(p)) for rel, p in _TAG_PATTERNS)
+
+
+def relation_tags(words: Sequence[str]) -> list[Relation]:
+    """Relation tags in order of first appearance."""
+    text = " ".join(words)
+    hits: list[tuple[int, Relation]] = []
+    for rel, pattern in _COMPILED:
+        m = pattern.search(text)
+        if m:
+            hits.append((m.start(), rel))
+    return [rel for _, rel in sorted(hits, key=lambda h: h[0])]
+
+
+#: Phrases just before a mention and the relation they give it (longest first).
+_CUES: tuple[tuple[tuple[str, ...], Relation], ...] = tuple(
+    sorted(
+        (
+            (("in", "between"), Relation.BETWEEN),
+            (("between",), Relation.BETWEEN),
+            (("next", "to"), Relation.NEXT_TO),
+            (("beside",), Relation.NEXT_TO),
+            (("besides",), Relation.NEXT_TO),
+            (("adjacent", "to"), Relation.NEXT_TO),
+            (("attached", "to"), Relation.NEXT_TO),
+            (("connected", "to"), Relation.NEXT_TO),
+            (("adjoining",), Relation.NEXT_TO),
+            (("by",), Relation.NEXT_TO),
+            (("against",), Relation.NEXT_TO),
+            (("in", "front", "of"), Relation.IN_FRONT_OF),
+            (("front", "of"), Relation.IN_FRONT_OF),
+            (("facing",), Relation.IN_FRONT_OF),
+            (("behind",), Relation.BEHIND),
+            (("back", "of"), Relation.BEHIND),
+            (("across", "from"), Relation.ACROSS_FROM),
+            (("across", "the", "street", "from"), Relation.ACROSS_FROM),
+            (("across", "the", "road", "from"), Relation.ACROSS_FROM),
+            (("across",), Relation.ACROSS_FROM),
+            (("opposite", "of"), Relation.ACROSS_FROM),
+            (("opposite",), Relation.ACROSS_FROM),
+            (("corner", "of"), Relation.CORNER),
+            (("intersection", "of"), Relation.CORNER),
+            (("near",), Relation.NEAR),
+            (("close", "to"), Relation.NEAR),
+            (("closed", "to"), Relation.NEAR),
+            (("around",), Relation.NEAR),
+            (("under",), Relation.NEAR),
+            (("north", "of"), Relation.NORTH_OF),
+            (("south", "of"), Relation.SOUTH_OF),
+            (("east", "of"), Relation.EAST_OF),
+            (("west", "of"), Relation.WEST_OF),
+            (("above",), Relation.NORTH_OF),
+            (("below",), Relation.SOUTH_OF),
+            (("left", "of"), Relation.LEFT_OF),
+            (("right", "of"), Relation.RIGHT_OF),
+            (("inside",), Relation.INSIDE),
+            (("within",), Relation.INSIDE),
+            (("in",), Relation.INSIDE),
+            (("on",), Relation.ON_ROAD),
+            (("along",), Relation.ON_ROAD),
+            (("off",), Relation.ON_ROAD),
+            (("of",), Relation.INSIDE),  # "the parking lot of X": the target is in X's grounds
+        ),
+        key=lambda c: -len(c[0]),
+    )
+)
+_DETS = frozenset({"the", "a", "an", "its", "this", "that", "his", "her", "their"})
+_SIDE_FILLERS = frozenset({"the", "a", "an", "its", "of", "side", "part", "end", "tip", "to", "hand", "-", "edge"})
+
+_SIDES: dict[str, str] = {
+    "north": "north",
+    "northern": "north",
+    "northernmost": "north",
+    "south": "south",
+    "southern": "south",
+    "southernmost": "south",
+    "east": "east",
+    "eastern": "east",
+    "easternmost": "east",
+    "west": "west",
+    "western": "west",
+    "westernmost": "west",
+    "northeast": "northeast",
+    "northwest": "northwest",
+    "southeast": "southeast",
+    "southwest": "southwest",
+    "above": "north",
+    "top": "north",
+    "below": "south",
+    "bottom": "south",
+    "left": "west",
+    "right": "east",
+}
+
+
+def cue_before(words: Sequence[str], index: int, floor: int) -> Relation | None:
+    """The relation phrase ending just before ``index`` (determiners skipped), not before ``floor``."""
+    j = index
+    while j > floor and words[j - 1] in _DETS:
+        j -= 1
+    for phrase, rel in _CUES:
+        n = len(phrase)
+        if j - n >= floor and tuple(words[j - n : j]) == phrase:
+            return rel
+    return None
+
+
+def side_before(words: Sequence[str], index: int, floor: int) -> str | None:
+    """Compass side named just before a mention: "north of X", "on the south side of X", "left of X"."""
+    j = index
+    skipped: set[str] = set()
+    while j > floor and words[j - 1] in _SIDE_FILLERS:
+        skipped.add(words[j - 1])
+        j -= 1
+    if j <= floor or words[j - 1] not in _SIDES:
+        return None
+    w = words[j - 1]
+    if w in ("top", "bottom", "left", "right") and "of" not in skipped:
+        return None
+    return _SIDES[w]
