@@ -48,8 +48,15 @@ class OrchestratorClient(ServiceClient):
     async def maps(self) -> Any:
         return (await self.request("GET", "/v1/maps")).json()
 
-    async def map_episodes(self, map_name: str) -> Any:
-        return (await self.request("GET", f"/v1/maps/{map_name}/episodes")).json()
+    async def map_episodes(self, map_name: str, *, split: str | None = None, difficulty: str | None = None) -> Any:
+        params = {k: v for k, v in (("split", split), ("difficulty", difficulty)) if v}
+        return (await self.request("GET", f"/v1/maps/{map_name}/episodes", params=params)).json()
+
+    async def priors(self, map_name: str) -> Any:
+        return (await self.request("GET", f"/v1/maps/{map_name}/priors")).json()
+
+    async def orthophoto(self, map_name: str) -> bytes:
+        return (await self.request("GET", f"/v1/maps/{map_name}/orthophoto")).content
 
     async def events(self, episode_id: str, *, after: int = -1) -> AsyncIterator[tuple[int, str, dict[str, Any]]]:
         """Server-sent events of an episode until it ends: (id, event, data)."""
