@@ -264,8 +264,9 @@ def _parse_env(items: list[str]) -> dict[str, str]:
 
 
 def build_layout(args: argparse.Namespace) -> StackLayout:
-    if args.perception_workers < 0 or args.perception_workers > 64:
-        raise ConfigError("--perception-workers must be between 0 and 64")
+    if args.perception_workers < 1 or args.perception_workers > 64:
+        # perception's /health is 503 without a live worker, so a stack needs at least one to be up
+        raise ConfigError("--perception-workers must be between 1 and 64")
     ports = {name: args.base_port + i for i, name in enumerate(HTTP_ORDER)}
     layout = StackLayout(
         run_dir=args.run_dir,
@@ -304,9 +305,9 @@ def start_stack(layout: StackLayout, *, timeout: float, out: Any = sys.stdout) -
             _fail(layout, "router", "did not open its listen endpoint")
         for name in HTTP_ORDER:
             spawn(layout, name, _service_argv(layout, name))
-        _wait_healthy(layout, deadline)
-        for wid in layout.workers:
+        for wid in layout.workers:  # workers need only the router; perception is healthy once one is live
             spawn(layout, f"worker-{wid}", _worker_argv(layout, wid))
+        _wait_healthy(layout, deadline)
         _wait_workers(layout, set(layout.workers), deadline)
     except BaseException:
         stop(layout.run_dir, _all_names(layout), grace=3.0)

@@ -7,6 +7,7 @@ from typing import Annotated
 from pydantic import Field
 
 from shared.schemas.base import EpisodeId, Finite, Message, Point, Polygon, Pose
+from shared.schemas.observation import Envelope
 from shared.schemas.vocab import Color, ObjectClass
 
 Score = Annotated[float, Field(ge=0.0, le=1.0)]
@@ -60,3 +61,43 @@ class PerceptionEpisodeConfig(Message):
     labels: Annotated[list[Annotated[str, Field(min_length=1, max_length=100)]], Field(max_length=32)] = Field(
         default_factory=list
     )
+
+
+Label = Annotated[str, Field(min_length=1, max_length=100)]
+
+
+class DetectJob(Message):
+    """Attachment of a perception worker job; the payload is the observation (``shared.frames`` layout).
+
+    ``labels`` are the captions to look for (the episode's labels, or every class when the episode
+    has no config); ``attempt`` counts dispatches of the same frame (failover re-dispatch).
+    """
+
+    schema_name = "detect_job"
+
+    envelope: Envelope
+    labels: Annotated[list[Label], Field(max_length=32)] = Field(default_factory=list)
+    attempt: Annotated[int, Field(ge=0, le=1000)] = 0
+
+
+class WorkerStatus(Message):
+    """One perception worker as the dispatcher sees it."""
+
+    schema_name = "perception_worker"
+
+    worker_id: Annotated[str, Field(max_length=128)]
+    usable: bool  # alive and not marked unusable by a failed dispatch
+    inflight: Annotated[int, Field(ge=0)] = 0
+    processed: Annotated[int, Field(ge=0)] = 0
+    failures: Annotated[int, Field(ge=0)] = 0
+    mean_latency_ms: Annotated[float, Field(ge=0.0)] = 0.0
+
+
+class WorkersView(Message):
+    """``GET /v1/workers`` of the perception service."""
+
+    schema_name = "perception_workers"
+
+    workers: list[WorkerStatus] = Field(default_factory=list)
+    queued: Annotated[int, Field(ge=0)] = 0  # frames waiting for a worker
+    inflight: Annotated[int, Field(ge=0)] = 0

@@ -18,6 +18,12 @@ class PerceptionSettings(ServiceSettings):
     job_timeout_s: Annotated[float, Field(gt=0.0, le=600.0)] = 30.0  # backstop; liveliness is faster
     max_inflight_per_worker: Annotated[int, Field(ge=1, le=64)] = 2
     max_attempts: Annotated[int, Field(ge=1, le=20)] = 5
+    #: Frames accepted but not yet answered (queued + in flight); beyond it the frame subscription
+    #: backs up and then drops (the orchestrator asks the simulator to republish a lost frame).
+    max_pending: Annotated[int, Field(ge=1, le=100_000)] = 512
+    frame_queue: Annotated[int, Field(ge=1, le=10_000)] = 64  # bus-side queue of raw frames
+    max_episodes: Annotated[int, Field(ge=1, le=1_000_000)] = 10_000  # per-episode label configs kept
+    retry_backoff_s: Annotated[float, Field(ge=0.0, le=10.0)] = 0.05  # pause before re-dispatching a frame
 
 
 class PerceptionWorkerSettings(BaseSettings):
@@ -35,7 +41,9 @@ class PerceptionWorkerSettings(BaseSettings):
     text_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.25
     max_box_side_m: Annotated[float, Field(gt=0.0)] = 50.0
     max_box_area_m2: Annotated[float, Field(gt=0.0)] = 3000.0
+    max_detections: Annotated[int, Field(ge=1, le=2000)] = 300  # per frame, highest scores kept
     batch_size: Annotated[int, Field(ge=1, le=64)] = 1
+    batch_wait_ms: Annotated[float, Field(ge=0.0, le=1000.0)] = 2.0  # how long a batch waits to fill up
     torch_threads: Annotated[int, Field(ge=1, le=256)] = 1
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
     bus: BusSettings = Field(default_factory=BusSettings)

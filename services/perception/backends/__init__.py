@@ -1,0 +1,1 @@
+"""Detector backends; each module registers its class in ``services.perception.detector.DETECTORS``."""

@@ -1,0 +1,324 @@
+"""The dispatcher: every observation to exactly one live worker, results back in order.
+
+Frames arrive on ``topics.observations_all()``. Each becomes a :class:`FrameJob` that goes to the
+least-loaded usable worker with ``bus.get(topics.worker_job(id))`` — one explicit key per worker,
+never identical queryables with BEST_MATCHING (which always picks the same one). Failover:
+
+- a liveliness DELETE (a crash within milliseconds, a hang within the lease) cancels that worker's
+  attempts and puts its frames back at the front of the queue;
+- a get with no reply marks the worker unusable until its token reappears;
+- an error reply or an unreadable reply is retried elsewhere; after ``max_attempts`` the frame is
+  published as a batch with ``error`` set, so the step is never silently lost;
+- an ``invalid_input`` error reply is final: another worker would refuse the same frame.
+
+Each frame's batch is published once (the first result wins; a cancelled attempt never publishes),
+with a BLOCK put on ``topics.detections(episode)``, in arrival order per episode (:class:`Sequencer`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+import json
+import logging
+import time
+from collections import deque
+from collections.abc import Callable
+
+from pydantic import ValidationError
+
+from services.perception.dispatcher_metrics import DispatcherMetrics
+from services.perception.jobs import error_batch
+from services.perception.pool import WorkerPool
+from services.perception.sequencer import FrameJob, Sequencer
+from shared import topics
+from shared.bus import Bus, BusMessage, Reply
+from shared.errors import BusError, InvalidInput
+from shared.frames import unpack_observation
+from shared.schemas.detection import DetectionBatch, DetectJob, WorkersView
+from shared.schemas.observation import Envelope
+from shared.settings import PerceptionSettings
+
+log = logging.getLogger("geonav.perception.dispatcher")
+
+WORKER_SERVICE = "perception-worker"
+RECONCILE_S = 2.0  # how often unusable-but-listed workers are re-checked
+PUBLISH_RETRIES = 5
+
+LabelsFor = Callable[[str], tuple[str, ...]]
+
+
+class Dispatcher:
+    def __init__(
+        self, bus: Bus, settings: PerceptionSettings, metrics: DispatcherMetrics, labels_for: LabelsFor
+    ) -> None:
+        self.bus = bus
+        self.settings = settings
+        self.metrics = metrics
+        self.labels_for = labels_for
+        self.pool = WorkerPool(settings.max_inflight_per_worker)
+        self.ready: deque[FrameJob] = deque()
+        self.jobs: dict[int, FrameJob] = {}
+        self.sequencer = Sequencer()
+        self._ids = itertools.count(1)
+        self._room = asyncio.Event()
+        self._publish_q: asyncio.Queue[FrameJob] = asyncio.Queue()
+        self._tasks: list[asyncio.Task[None]] = []
+        self._retry_handles: set[asyncio.TimerHandle] = set()
+        self._seq = itertools.count()
+        self.frames_sub = None
+
+    # --- lifecycle -----------------------------------------------------------------------
+
+    def start(self) -> None:
+        watch = self.bus.watch_liveliness(topics.liveliness_of(WORKER_SERVICE))
+        sub = self.bus.subscribe(topics.observations_all(), maxsize=self.settings.frame_queue)
+        self.frames_sub = sub  # type: ignore[assignment]
+        loop = asyncio.get_running_loop()
+        self._tasks = [
+            loop.create_task(self._membership(watch), name="perception-membership"),
+            loop.create_task(self._frames(sub), name="perception-frames"),
+            loop.create_task(self._dispatch_loop(), name="perception-dispatch"),
+            loop.create_task(self._publisher(), name="perception-publish"),
+            loop.create_task(self._reconcile(), name="perception-reconcile"),
+        ]
+
+    async def close(self) -> None:
+        for h in self._retry_handles:
+            h.cancel()
+        for w in list(self.pool.workers.values()):
+            for t in w.inflight.values():
+                t.cancel()
+        for t in self._tasks:
+            t.cancel()
+        for t in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await t
+
+    def readiness(self) -> str | None:
+        if self.pool.usable_count() == 0:
+            return "no perception worker is alive"
+        return None
+
+    def view(self) -> WorkersView:
+        return WorkersView(workers=self.pool.statuses(), queued=len(self.ready), inflight=self.pool.inflight())
+
+    # --- intake --------------------------------------------------------------------------
+
+    async def _frames(self, sub: object) -> None:
+        async for msg in sub:  # type: ignore[attr-defined]
+            await self.accept(msg)
+
+    async def accept(self, msg: BusMessage) -> None:
+        """Queue one observation for dispatch (waits while too many frames are pending)."""
+        self.metrics.received.inc()
+        try:
+            header, _ = unpack_observation(msg.payload)
+        except InvalidInput as exc:
+            self.metrics.invalid.inc()
+            log.warning("dropped observation on %s: %s", msg.key, exc.message)
+            return
+        envelope = _envelope(msg.attachment, header.episode_id, header.step)
+        while len(self.jobs) >= self.settings.max_pending:
+            self._room.clear()
+            await self._room.wait()
+        job = FrameJob(next(self._ids), header, envelope, msg.payload, self.labels_for(header.episode_id))
+        self.jobs[job.id] = job
+        self.sequencer.admit(job)
+        self.ready.append(job)
+        self._gauges()
+        self.pool.changed.set()
+
+    # --- membership ----------------------------------------------------------------------
+
+    async def _membership(self, watch: object) -> None:
+        async for ev in watch:  # type: ignore[attr-defined]
+            try:
+                _, wid = topics.parse_liveliness(ev.key)
+            except ValueError:
+                continue
+            if ev.alive:
+                log.info("worker %s joined", wid)
+                self.pool.add(wid)
+            else:
+                lost = self.pool.remove(wid)
+                log.info("worker %s left with %d frame(s) in flight", wid, len(lost))
+                with contextlib.suppress(KeyError):
+                    self.metrics.worker_inflight.remove(wid)
+                self._requeue_front([self.jobs[i] for i in lost if i in self.jobs], "worker_lost")
+            self.metrics.live_workers.set(self.pool.usable_count())
+
+    async def _reconcile(self) -> None:
+        """Give a worker marked unusable a new chance while its token is still alive."""
+        while True:
+            await asyncio.sleep(RECONCILE_S)
+            if all(w.usable for w in self.pool.workers.values()):
+                continue
+            try:
+                keys = await self.bus.alive_tokens(topics.liveliness_of(WORKER_SERVICE))
+            except (BusError, TimeoutError):
+                continue
+            alive = [topics.parse_liveliness(k)[1] for k in keys]
+            self.pool.restore_listed(alive, RECONCILE_S)
+            self.metrics.live_workers.set(self.pool.usable_count())
+
+    # --- dispatch ------------------------------------------------------------------------
+
+    async def _dispatch_loop(self) -> None:
+        while True:
+            self.pool.changed.clear()
+            while self.ready:
+                worker = self.pool.pick()
+                if worker is None:
+                    break
+                job = self.ready.popleft()
+                if job.result is not None or job.id not in self.jobs:
+                    continue
+                job.attempts += 1
+                task = asyncio.get_running_loop().create_task(self._attempt(job, worker.worker_id))
+                worker.inflight[job.id] = task
+                self.metrics.worker_inflight.labels(worker.worker_id).set(len(worker.inflight))
+            self._gauges()
+            await self.pool.changed.wait()
+
+    async def _attempt(self, job: FrameJob, wid: str) -> None:
+        started = time.monotonic()
+        env = job.envelope.model_copy(update={"attempt": job.attempts - 1})
+        attachment = DetectJob(envelope=env, labels=list(job.labels), attempt=job.attempts - 1).to_bytes()
+        replies: list[Reply] = []
+        failure = ""
+        try:
+            replies = await self.bus.get(
+                topics.worker_job(wid), payload=job.payload, attachment=attachment, timeout=self.settings.job_timeout_s
+            )
+        except BusError as exc:
+            failure = exc.message
+        finally:
+            state = self.pool.workers.get(wid)
+            if state is not None:
+                state.inflight.pop(job.id, None)
+                self.metrics.worker_inflight.labels(wid).set(len(state.inflight))
+            self.pool.changed.set()
+        self._judge(job, wid, replies, failure, time.monotonic() - started)
+
+    def _judge(self, job: FrameJob, wid: str, replies: list[Reply], failure: str, elapsed: float) -> None:
+        state = self.pool.workers.get(wid)
+        if not replies:
+            self.pool.mark_unusable(wid)
+            self._failed(job, wid, "no_reply", failure or f"worker {wid} gave no reply")
+            return
+        reply = replies[0]
+        if not reply.ok:
+            code, message = _error_of(reply.payload)
+            if code == "invalid_input":  # final: any worker would refuse this frame
+                self.metrics.worker_frames.labels(wid, "invalid").inc()
+                self._complete(job, error_batch(job.header, f"worker {wid}: {message}", worker_id=wid))
+                return
+            self._failed(job, wid, "error_reply", f"worker {wid}: {message}")
+            return
+        try:
+            batch = DetectionBatch.from_bytes(reply.payload)
+        except ValidationError as exc:
+            self._failed(job, wid, "bad_reply", f"worker {wid} sent an invalid batch: {exc.errors()[0]['msg']}")
+            return
+        if state is not None:
+            state.processed += 1
+            state.latency_total_s += elapsed
+        self.metrics.worker_frames.labels(wid, "ok" if batch.error is None else "frame_error").inc()
+        self.metrics.worker_latency.labels(wid).observe(elapsed)
+        self._complete(job, batch)
+
+    def _failed(self, job: FrameJob, wid: str, reason: str, message: str) -> None:
+        state = self.pool.workers.get(wid)
+        if state is not None:
+            state.failures += 1
+        self.metrics.worker_frames.labels(wid, reason).inc()
+        job.last_error = message
+        if job.attempts >= self.settings.max_attempts:
+            log.error("frame %s/%s failed %d times: %s", job.episode_id, job.header.step, job.attempts, message)
+            self._complete(job, error_batch(job.header, f"gave up after {job.attempts} attempts: {message}"))
+            return
+        log.warning("re-dispatching %s/%s (%s): %s", job.episode_id, job.header.step, reason, message)
+        self.metrics.redispatched.labels(reason).inc()
+        loop = asyncio.get_running_loop()
+        handle: asyncio.TimerHandle
+
+        def again() -> None:
+            self._retry_handles.discard(handle)
+            self._requeue_front([job], None)
+
+        handle = loop.call_later(self.settings.retry_backoff_s, again)
+        self._retry_handles.add(handle)
+
+    def _requeue_front(self, jobs: list[FrameJob], reason: str | None) -> None:
+        for job in sorted(jobs, key=lambda j: j.id, reverse=True):
+            if job.result is None and job.id in self.jobs:
+                self.ready.appendleft(job)
+                if reason is not None:
+                    self.metrics.redispatched.labels(reason).inc()
+        self.pool.changed.set()
+
+    def _complete(self, job: FrameJob, batch: DetectionBatch) -> None:
+        if job.result is not None:
+            return
+        job.result = batch
+        for done in self.sequencer.complete(job):
+            self.jobs.pop(done.id, None)
+            self._publish_q.put_nowait(done)
+        self._room.set()
+        self._gauges()
+
+    # --- publish -------------------------------------------------------------------------
+
+    async def _publisher(self) -> None:
+        while True:
+            job = await self._publish_q.get()
+            assert job.result is not None
+            env = Envelope(
+                episode_id=job.episode_id,
+                step=job.header.step,
+                seq=next(self._seq),
+                producer=f"perception/{self.settings.instance_id}",
+                schema_ref=DetectionBatch.schema_id(),
+                attempt=max(job.attempts - 1, 0),
+            )
+            await self._put(job, env)
+
+    async def _put(self, job: FrameJob, env: Envelope) -> None:
+        assert job.result is not None
+        data = job.result.to_bytes()
+        for attempt in range(PUBLISH_RETRIES):
+            try:
+                await self.bus.put(topics.detections(job.episode_id), data, attachment=env.to_bytes())
+            except BusError as exc:
+                log.warning("publishing %s/%s failed (%s), retrying", job.episode_id, job.header.step, exc.message)
+                await asyncio.sleep(0.1 * (attempt + 1))
+                continue
+            self.metrics.published.labels("ok" if job.result.error is None else "error").inc()
+            self.metrics.end_to_end.observe(time.monotonic() - job.received_at)
+            return
+        log.error(
+            "dropped the batch of %s/%s: the bus refused it %d times", job.episode_id, job.header.step, PUBLISH_RETRIES
+        )
+
+    def _gauges(self) -> None:
+        self.metrics.queue_depth.set(len(self.ready))
+        self.metrics.pending.set(len(self.jobs))
+
+
+def _envelope(attachment: bytes | None, episode_id: str, step: int) -> Envelope:
+    if attachment:
+        try:
+            return Envelope.from_bytes(attachment)
+        except ValidationError:
+            log.debug("observation %s/%s has an unreadable envelope; using the header", episode_id, step)
+    return Envelope(episode_id=episode_id, step=step, producer="unknown")
+
+
+def _error_of(payload: bytes) -> tuple[str, str]:
+    try:
+        body = json.loads(payload)
+        return str(body.get("code", "internal")), str(body.get("message", ""))[:500]
+    except (ValueError, AttributeError):
+        return "internal", payload[:200].decode(errors="replace")

@@ -1,0 +1,88 @@
+"""A worker job on the wire: parse and validate it, and wrap detections (or the error) in a batch.
+
+A job is the observation payload (``shared.frames`` layout) plus a :class:`DetectJob` attachment.
+An attachment or header that cannot be read is an :class:`InvalidInput` (the worker answers with an
+error reply: without a valid header there is no pose to put in a batch); everything wrong with a
+readable frame — size, dtype, encoding, altitude, labels — becomes a :class:`DetectionBatch` with
+``error`` set, so one bad frame never costs a worker.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import ValidationError
+
+from services.perception.detector import RGBImage
+from shared.errors import InvalidInput
+from shared.frames import decode_frame, unpack_observation
+from shared.schemas.detection import DetectionBatch, DetectJob
+from shared.schemas.observation import ObservationHeader
+
+
+@dataclass(frozen=True, slots=True)
+class ParsedJob:
+    """A job whose header is valid; ``frame`` is None when ``error`` says why it cannot be used."""
+
+    job: DetectJob
+    header: ObservationHeader
+    frame: RGBImage | None
+    error: str | None = None
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(self.job.labels)
+
+
+def parse_job(payload: bytes, attachment: bytes | None, *, need_labels: bool = False) -> ParsedJob:
+    """Validate a job; raises InvalidInput only when no batch can be formed at all."""
+    if not attachment:
+        raise InvalidInput("job has no DetectJob attachment")
+    try:
+        job = DetectJob.from_bytes(attachment)
+    except ValidationError as exc:
+        raise InvalidInput(f"bad DetectJob attachment: {exc.errors()[0]['msg']}") from None
+    header, data = unpack_observation(payload)
+    error = _header_problem(job, header)
+    if error is None and need_labels and not job.labels:
+        error = "empty label list: this backend needs at least one label to look for"
+    if error is not None:
+        return ParsedJob(job, header, None, error)
+    try:
+        frame = decode_frame(data, header.encoding, header.image_size)
+    except InvalidInput as exc:
+        return ParsedJob(job, header, None, exc.message)
+    if frame.dtype != np.uint8 or frame.shape != (header.image_size, header.image_size, 3):
+        return ParsedJob(job, header, None, f"frame must be {header.image_size}²×3 uint8, got {frame.shape}")
+    return ParsedJob(job, header, frame)
+
+
+def _header_problem(job: DetectJob, header: ObservationHeader) -> str | None:
+    env = job.envelope
+    if (env.episode_id, env.step) != (header.episode_id, header.step):
+        return (
+            f"envelope is {env.episode_id}/{env.step} but the observation header is {header.episode_id}/{header.step}"
+        )
+    if header.altitude <= 0.0:
+        return f"camera altitude {header.altitude:.2f} m is not above the ground"
+    return None
+
+
+def batch_for(header: ObservationHeader, *, worker_id: str = "", backend: str = "") -> DetectionBatch:
+    """An empty batch for the frame of ``header``."""
+    return DetectionBatch(
+        episode_id=header.episode_id,
+        step=header.step,
+        pose=header.pose,
+        ground_level=header.ground_level,
+        image_size=header.image_size,
+        worker_id=worker_id,
+        backend=backend,
+    )
+
+
+def error_batch(header: ObservationHeader, error: str, *, worker_id: str = "", backend: str = "") -> DetectionBatch:
+    batch = batch_for(header, worker_id=worker_id, backend=backend)
+    batch.error = error[:2000]
+    return batch

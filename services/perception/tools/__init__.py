@@ -1,0 +1,1 @@
+"""Developer tools of the perception service (GPU benchmark, tiny offline models)."""
