@@ -1,13 +1,91 @@
-"""Simulator service app factory."""
+"""Simulator service app factory.
+
+Lifespan parts: ``world`` loads (or first generates) the dataset in a worker thread while the app
+already serves ``/live`` and a 503 ``/health``; ``zenoh`` wires the observation publisher and the
+step/republish queryables onto the bus (when the app has one).
+"""
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import AsyncIterator
+
 from fastapi import FastAPI
 
-from shared.service import create_service_app
+from services.simulator.api import router
+from services.simulator.core import Simulator
+from services.simulator.loading import load_dataset
+from services.simulator.state import SimMetrics, SimState
+from services.simulator.zenoh_io import ObservationPublisher, declare_rpcs
+from shared.errors import GeoNavError
+from shared.service import LifespanPart, create_service_app
 from shared.settings import SimulatorSettings
 
+log = logging.getLogger("geonav.simulator")
 
-def create_app(settings: SimulatorSettings | None = None) -> FastAPI:
+
+def _world_part(settings: SimulatorSettings) -> LifespanPart:
+    @contextlib.asynccontextmanager
+    async def part(app: FastAPI) -> AsyncIterator[None]:
+        state: SimState = app.state.sim
+
+        async def load() -> None:
+            t0 = time.monotonic()
+            try:
+                ds = await asyncio.to_thread(load_dataset, settings, lambda msg: log.info("world: %s", msg))
+            except GeoNavError as exc:
+                state.error = exc.message
+                log.error("world not loaded: %s", exc.message)
+                return
+            except Exception as exc:  # a bug, not bad input: keep the reason visible in /health
+                state.error = f"{type(exc).__name__}: {exc}"
+                log.exception("world not loaded")
+                return
+            state.simulator = Simulator(ds, max_episodes=settings.max_episodes)
+            log.info(
+                "world ready: %d maps, %d episodes in %.1f s",
+                len(ds.map_names()),
+                len(ds.episodes()),
+                time.monotonic() - t0,
+            )
+
+        app.state.health.add("world", state.readiness)
+        task = asyncio.create_task(load())
+        try:
+            yield
+        finally:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+
+    return part
+
+
+@contextlib.asynccontextmanager
+async def _zenoh_part(app: FastAPI) -> AsyncIterator[None]:
+    settings: SimulatorSettings = app.state.settings
+    state: SimState = app.state.sim
+    bus = app.state.bus
+    if bus is not None:
+        if settings.publish_observations:
+            state.publisher = ObservationPublisher(bus, settings.frame_encoding, settings.jpeg_quality)
+        declare_rpcs(bus, state)
+    yield
+
+
+def create_app(settings: SimulatorSettings | None = None, *, use_bus: bool = True) -> FastAPI:
     settings = settings or SimulatorSettings()
-    return create_service_app("simulator", settings, description="Worlds, renderer, dynamics and measures.")
+    app = create_service_app(
+        "simulator",
+        settings,
+        parts=[_world_part(settings), _zenoh_part],
+        routers=[router],
+        description="Worlds (synthetic cities, CityNav loader), renderer, dynamics, measures.",
+        use_bus=use_bus,
+        max_body_bytes=1 << 20,
+    )
+    app.state.sim = SimState(SimMetrics(app.state.metrics_registry))
+    return app

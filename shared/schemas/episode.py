@@ -11,7 +11,7 @@ from pydantic import Field, model_validator
 from shared.schemas.actions import Action
 from shared.schemas.base import EpisodeId, Finite, Message, Point, Pose
 from shared.schemas.instruction import InstructionText
-from shared.schemas.priors import GeoPriors
+from shared.schemas.priors import BoundsModel, GeoPriors
 from shared.schemas.vocab import Difficulty, Split, Strategy
 
 DatasetEpisodeId = Annotated[str, Field(min_length=3, max_length=200, pattern=r"^[A-Za-z0-9_.\-]+:\d+:\d+$")]
@@ -83,15 +83,36 @@ class StepRequest(Message):
     action: Action
 
 
+class StepCall(Message):
+    """Payload of the simulator's Zenoh step queryable (``shared.topics.sim_step_rpc``)."""
+
+    schema_name = "step_call"
+
+    episode_id: EpisodeId
+    action: Action
+
+
+class RepublishCall(Message):
+    """Payload of the simulator's Zenoh republish queryable (``shared.topics.sim_republish_rpc``)."""
+
+    schema_name = "republish_call"
+
+    episode_id: EpisodeId
+
+
 class EvalInfo(Message):
     """Evaluator-only figures (never an input to the agent's decisions)."""
 
     schema_name = "eval_info"
 
+    # True 2D distance to the target; only for logs, the viewer and the evaluator — an agent that
+    # reads it is cheating. None for a custom task without a target.
     distance_to_goal: Annotated[float, Field(ge=0.0)] | None = None
 
 
 class StepResult(Message):
+    """The outcome of one action; ``pose`` is what the agent is told (GPS noise included)."""
+
     schema_name = "step_result"
 
     episode_id: EpisodeId
@@ -102,6 +123,48 @@ class StepResult(Message):
     stopped: bool = False
     frame_url: str = ""
     evaluation: EvalInfo = Field(default_factory=EvalInfo)
+
+
+class MapInfo(Message):
+    """One entry of ``GET /v1/maps``."""
+
+    schema_name = "map_info"
+
+    name: str
+    bounds: BoundsModel
+    ground_level: Finite
+    mpp: Annotated[float, Field(gt=0.0)]
+    landmarks: int = 0
+    episodes: dict[str, int] = Field(default_factory=dict)  # per split
+
+
+class MapList(Message):
+    schema_name = "map_list"
+
+    dataset: str = ""
+    maps: list[MapInfo] = Field(default_factory=list)
+
+
+class DatasetEpisodeInfo(Message):
+    """One dataset episode as listed by ``GET /v1/maps/{map}/episodes`` (no target position)."""
+
+    schema_name = "dataset_episode"
+
+    id: str
+    map_name: str
+    split: Split
+    difficulty: Difficulty
+    instruction: str
+    start_pose: Pose
+    reference_length_m: Annotated[float, Field(ge=0.0)] | None = None
+
+
+class EpisodeList(Message):
+    schema_name = "dataset_episode_list"
+
+    map_name: str
+    total: int
+    items: list[DatasetEpisodeInfo] = Field(default_factory=list)
 
 
 class EpisodeMetrics(Message):
@@ -117,6 +180,7 @@ class EpisodeMetrics(Message):
     reference_length: Annotated[float, Field(ge=0.0)]
     steps: Annotated[int, Field(ge=0)]
     stopped: bool
+    done: bool = False  # STOP or the step limit; success is only possible once done
     start_distance: Annotated[float, Field(ge=0.0)] = 0.0
     distances: list[float] = Field(default_factory=list)  # distance to goal per pose, start included
 

@@ -18,12 +18,25 @@ class SimulatorSettings(ServiceSettings):
     port: Annotated[int, Field(ge=0, le=65535)] = 8101
     #: Dataset root in the CityNav layout; when absent, a synthetic world is generated into it.
     world_dir: Path | None = None
-    generate_seed: int = 7
+    #: Dataset implementation (``citynav`` reads ``world_dir``; ``synthetic`` generates in memory only).
+    dataset: Annotated[str, Field(pattern=r"^[a-z0-9_\-]{1,32}$")] = "citynav"
+    #: Generate a synthetic world into ``world_dir`` on first start when the directory is absent.
+    generate_if_missing: bool = True
+    generate_seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 7
     generate_blocks: Annotated[int, Field(ge=1, le=64)] = 4
+    generate_size_m: Annotated[float, Field(ge=120.0, le=1000.0)] = 400.0
+    generate_mpp: Annotated[float, Field(ge=0.05, le=1.0)] = 0.2
+    #: CityRefer box sizes for the generator (default: ``../shared/realdata`` when present, else built-in).
+    sizes_csv: Path | None = None
+    #: ``citynav_map_metadata.json`` for a real CityNav release without ``rgbd/<map>.json`` files.
+    metadata_file: Path | None = None
+    #: Decode every orthophoto before /health turns ready (a real 40-map release needs ~2 GB; turn off there).
+    preload_rasters: bool = True
     frame_encoding: FrameEncoding = FrameEncoding.RAW
     jpeg_quality: Annotated[int, Field(ge=10, le=100)] = 90
     image_size: Annotated[int, Field(ge=64, le=2048)] = 512
     max_episodes: Annotated[int, Field(ge=1, le=100_000)] = 1000  # live episodes kept in memory
+    publish_observations: bool = True  # put every step's observation on Zenoh
 
     def resolved_world_dir(self) -> Path:
         return self.world_dir if self.world_dir is not None else self.data_dir / "world"

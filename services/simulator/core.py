@@ -1,0 +1,208 @@
+"""The simulator as one in-process object: maps, episodes, steps. HTTP and Zenoh both call it.
+
+It owns the dataset and the live episodes (at most ``max_episodes``; when full, the oldest finished
+ones are dropped first, and a new episode is refused with 429 when none has finished).
+"""
+
+from __future__ import annotations
+
+import logging
+import uuid
+from collections import OrderedDict
+from functools import lru_cache
+
+import cv2
+
+from services.simulator.episode import SimEpisode, Task
+from services.simulator.render import Renderer
+from services.simulator.world import Dataset, World
+from shared.errors import Conflict, InvalidInput, NotFound, TooManyRequests
+from shared.geometry import Point2D, Pose4D
+from shared.schemas.actions import Action
+from shared.schemas.episode import (
+    DatasetEpisodeInfo,
+    EpisodeList,
+    MapInfo,
+    MapList,
+    SimEpisodeCreate,
+    StepResult,
+)
+from shared.schemas.priors import BoundsModel, GeoPriors
+from shared.schemas.vocab import Difficulty, Split
+
+log = logging.getLogger("geonav.simulator.core")
+
+FRAME_URL = "/v1/episodes/{id}/frame"
+
+
+class Simulator:
+    def __init__(self, dataset: Dataset, *, max_episodes: int = 1000) -> None:
+        self.dataset = dataset
+        self.max_episodes = max_episodes
+        self._episodes: OrderedDict[str, SimEpisode] = OrderedDict()
+        self._priors: dict[str, GeoPriors] = {}
+        self._renderers: dict[tuple[str, int], Renderer] = {}
+        self.steps_total = 0
+
+    # --- maps ----------------------------------------------------------------------------
+
+    def world(self, map_name: str) -> World:
+        return self.dataset.world(map_name)
+
+    def maps(self) -> MapList:
+        items = []
+        for name in self.dataset.map_names():
+            w = self.dataset.world(name)
+            counts: dict[str, int] = {}
+            for e in self.dataset.episodes(map_name=name):
+                counts[e.split.value] = counts.get(e.split.value, 0) + 1
+            items.append(
+                MapInfo(
+                    name=name,
+                    bounds=BoundsModel.of(w.bounds),
+                    ground_level=w.ground_level,
+                    mpp=w.mpp,
+                    landmarks=len(w.landmarks),
+                    episodes=counts,
+                )
+            )
+        return MapList(dataset=self.dataset.kind, maps=items)
+
+    def map_episodes(
+        self,
+        map_name: str,
+        split: Split | None = None,
+        difficulty: Difficulty | None = None,
+        limit: int = 1000,
+        offset: int = 0,
+    ) -> EpisodeList:
+        self.world(map_name)  # 404 for an unknown map
+        eps = self.dataset.episodes(map_name=map_name, split=split, difficulty=difficulty)
+        page = eps[offset : offset + limit]
+        return EpisodeList(
+            map_name=map_name,
+            total=len(eps),
+            items=[
+                DatasetEpisodeInfo(
+                    id=e.episode_id,
+                    map_name=e.map_name,
+                    split=e.split,
+                    difficulty=e.difficulty,
+                    instruction=e.instruction,
+                    start_pose=e.start_pose,
+                    reference_length_m=e.reference_length_m,
+                )
+                for e in page
+            ],
+        )
+
+    def priors(self, map_name: str) -> GeoPriors:
+        p = self._priors.get(map_name)
+        if p is None:
+            p = self.world(map_name).priors()
+            self._priors[map_name] = p
+        return p
+
+    def orthophoto_png(self, map_name: str) -> bytes:
+        return _png(self.world(map_name))
+
+    # --- episodes ------------------------------------------------------------------------
+
+    def _task(self, req: SimEpisodeCreate) -> Task:
+        if req.dataset_episode is not None:
+            e = self.dataset.episode(req.dataset_episode)
+            start = e.start_pose
+            return Task(
+                map_name=e.map_name,
+                instruction=e.instruction,
+                start_pose=start,
+                target=e.target_position,
+                reference_length_m=e.reference_length_m,
+                dataset_episode=e.episode_id,
+                split=e.split,
+                difficulty=e.difficulty,
+            )
+        assert req.custom is not None
+        c = req.custom
+        self.world(c.map_name)
+        return Task(
+            map_name=c.map_name,
+            instruction=c.instruction,
+            start_pose=Pose4D(*c.start_pose),
+            target=Point2D(*c.target_position) if c.target_position is not None else None,
+            reference_length_m=c.reference_length_m,
+        )
+
+    def create(self, req: SimEpisodeCreate) -> SimEpisode:
+        eid = req.episode_id or f"sim-{uuid.uuid4().hex[:12]}"
+        if eid in self._episodes:
+            raise Conflict(f"episode {eid} already exists")
+        task = self._task(req)
+        world = self.world(task.map_name)
+        if req.altitude_m is not None:
+            s = task.start_pose
+            task = Task(**{**task.__dict__, "start_pose": Pose4D(s.x, s.y, world.ground_level + req.altitude_m, s.yaw)})
+        self._make_room()
+        renderer = self._renderers.get((world.name, req.image_size))
+        if renderer is None:
+            renderer = self._renderers[(world.name, req.image_size)] = Renderer(world, req.image_size)
+        ep = SimEpisode(
+            eid,
+            world,
+            task,
+            image_size=req.image_size,
+            max_steps=req.max_steps,
+            gps_noise_m=req.gps_noise_m,
+            seed=req.seed,
+            renderer=renderer,
+        )
+        self._episodes[eid] = ep
+        log.info("episode %s on %s (%s)", eid, task.map_name, task.dataset_episode or "custom")
+        return ep
+
+    def _make_room(self) -> None:
+        if len(self._episodes) < self.max_episodes:
+            return
+        for eid, ep in list(self._episodes.items()):
+            if ep.done:
+                del self._episodes[eid]
+                if len(self._episodes) < self.max_episodes:
+                    return
+        raise TooManyRequests(f"the simulator already runs {self.max_episodes} unfinished episodes", retry_after=5.0)
+
+    def get(self, episode_id: str) -> SimEpisode:
+        try:
+            return self._episodes[episode_id]
+        except KeyError:
+            raise NotFound(f"unknown episode {episode_id[:128]!r}") from None
+
+    def step(self, episode_id: str, action: Action | str) -> StepResult:
+        ep = self.get(episode_id)
+        try:
+            act = Action(action)
+        except ValueError:
+            raise InvalidInput(
+                f"unknown action {str(action)[:40]!r} (one of {', '.join(a.value for a in Action)})"
+            ) from None
+        ep.apply(act)
+        self.steps_total += 1
+        return ep.result(FRAME_URL.format(id=ep.id))
+
+    def delete(self, episode_id: str) -> None:
+        self.get(episode_id)
+        del self._episodes[episode_id]
+
+    def live(self) -> int:
+        return sum(1 for e in self._episodes.values() if not e.done)
+
+    def count(self) -> int:
+        return len(self._episodes)
+
+
+@lru_cache(maxsize=4)
+def _png(world: World) -> bytes:
+    bgr = cv2.cvtColor(world.raster(), cv2.COLOR_RGB2BGR)
+    ok, buf = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    if not ok:
+        raise InvalidInput(f"could not encode the orthophoto of {world.name}")
+    return bytes(buf.tobytes())

@@ -1,0 +1,1 @@
+"""Dataset implementations (CityNav layout on disk; synthetic in memory) and their file formats."""

@@ -1,0 +1,1 @@
+"""The synthetic city generator: UK-style blocks written in the CityNav file layout."""

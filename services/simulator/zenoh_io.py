@@ -1,0 +1,82 @@
+"""The simulator on Zenoh: observation publishing and the step/republish queryables.
+
+Each step's observation goes to ``shared.topics.observation(episode_id)`` as
+``pack_observation(ObservationHeader, frame)`` with the :class:`Envelope` (producer "simulator",
+per-episode ``seq``, ``attempt`` = republish count of the step) in the attachment, put with
+congestion control DROP: a lost frame is recovered by the orchestrator through the republish
+queryable, never by blocking the simulator.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from pydantic import ValidationError
+
+from services.simulator.core import FRAME_URL
+from services.simulator.episode import SimEpisode
+from services.simulator.state import SimState
+from shared import topics
+from shared.bus import Answer, Bus, IncomingQuery
+from shared.errors import InvalidInput
+from shared.frames import encode_frame, pack_observation
+from shared.schemas.episode import RepublishCall, StepCall
+from shared.schemas.observation import Envelope, FrameEncoding, ObservationHeader
+
+log = logging.getLogger("geonav.simulator.zenoh")
+PRODUCER = "simulator"
+
+
+class ObservationPublisher:
+    def __init__(self, bus: Bus, encoding: FrameEncoding, jpeg_quality: int = 90) -> None:
+        self.bus = bus
+        self.encoding = encoding
+        self.jpeg_quality = jpeg_quality
+        self.published = 0
+
+    def payload(self, ep: SimEpisode) -> tuple[bytes, bytes]:
+        """(payload, attachment) of the episode's current observation; advances its ``seq``."""
+        frame = encode_frame(ep.frame(), self.encoding, jpeg_quality=self.jpeg_quality)
+        env = Envelope(
+            episode_id=ep.id,
+            step=ep.step,
+            seq=ep.seq,
+            producer=PRODUCER,
+            schema_ref=ObservationHeader.schema_id(),
+            attempt=ep.attempt,
+        )
+        ep.seq += 1
+        return pack_observation(ep.header(self.encoding), frame), env.to_bytes()
+
+    async def publish(self, ep: SimEpisode) -> None:
+        payload, attachment = self.payload(ep)
+        await self.bus.put(topics.observation(ep.id), payload, attachment=attachment, drop=True)
+        self.published += 1
+
+
+def _parse(model: type[StepCall] | type[RepublishCall], data: bytes) -> StepCall | RepublishCall:
+    try:
+        return model.model_validate_json(data)
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        raise InvalidInput(f"bad {model.schema_name}: {'.'.join(str(p) for p in e['loc'])}: {e['msg']}") from None
+
+
+def declare_rpcs(bus: Bus, state: SimState) -> None:
+    """Serve ``sim_step_rpc`` and ``sim_republish_rpc`` (503-style errors while the world loads)."""
+
+    async def on_step(q: IncomingQuery) -> Answer:
+        call = _parse(StepCall, q.payload)
+        assert isinstance(call, StepCall)
+        result = await state.step(call.episode_id, call.action, "zenoh")
+        return Answer(result.to_bytes())
+
+    async def on_republish(q: IncomingQuery) -> Answer:
+        call = _parse(RepublishCall, q.payload)
+        ep = state.require().get(call.episode_id)
+        ep.attempt += 1
+        await state.publish(ep)
+        return Answer(ep.result(FRAME_URL.format(id=ep.id)).to_bytes())
+
+    bus.declare_queryable(topics.sim_step_rpc(), on_step)
+    bus.declare_queryable(topics.sim_republish_rpc(), on_republish)

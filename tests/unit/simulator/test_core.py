@@ -1,0 +1,46 @@
+"""The in-process simulator: shared renderers, episode capacity, altitude override."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from services.simulator.core import Simulator
+from shared.errors import TooManyRequests
+from shared.schemas.actions import Action
+from shared.schemas.episode import SimEpisodeCreate
+
+
+def test_interleaved_episodes_share_a_renderer_and_keep_their_frames(dataset):
+    sim = Simulator(dataset)
+    e1, e2 = dataset.episodes(map_name="synthetic_block_0")[:2]
+    a = sim.create(SimEpisodeCreate(dataset_episode=e1.episode_id))
+    b = sim.create(SimEpisodeCreate(dataset_episode=e2.episode_id))
+    assert a.renderer is b.renderer
+    sim.step(a.id, Action.NORTH)
+    fa = a.frame().copy()
+    sim.step(b.id, Action.SOUTH)
+    fb = b.frame().copy()
+    assert not np.array_equal(fa, fb)
+    assert np.array_equal(a.frame(), fa)  # rendered again for a, not b's picture
+    assert np.array_equal(b.frame(), fb)
+
+
+def test_capacity_drops_finished_episodes_first(dataset):
+    sim = Simulator(dataset, max_episodes=2)
+    eid = dataset.episodes()[0].episode_id
+    first = sim.create(SimEpisodeCreate(dataset_episode=eid))
+    sim.create(SimEpisodeCreate(dataset_episode=eid))
+    sim.step(first.id, Action.STOP)
+    third = sim.create(SimEpisodeCreate(dataset_episode=eid))  # the finished one made room
+    assert sim.count() == 2 and third.id != first.id
+    with pytest.raises(TooManyRequests):
+        sim.create(SimEpisodeCreate(dataset_episode=eid))
+
+
+def test_altitude_override(dataset):
+    sim = Simulator(dataset)
+    e = dataset.episodes()[0]
+    ep = sim.create(SimEpisodeCreate(dataset_episode=e.episode_id, altitude_m=100.0))
+    assert ep.pose.z - ep.world.ground_level == pytest.approx(100.0)
+    assert ep.frame().shape == (512, 512, 3)
