@@ -1,13 +1,65 @@
-"""Memory service app factory."""
+"""Memory service app factory: the store, the episode manager, the bus subscription, the HTTP API."""
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
 from fastapi import FastAPI
 
+from services.memory import api
+from services.memory.ingest import consume
+from services.memory.manager import AckSink, BusAcks, EpisodeManager, NoAcks
+from services.memory.metrics import MemoryMetrics
+from services.memory.store import AsyncStore
+from shared import topics
 from shared.service import create_service_app
 from shared.settings import MemorySettings
 
+log = logging.getLogger("geonav.memory")
 
-def create_app(settings: MemorySettings | None = None) -> FastAPI:
+SUBSCRIPTION_QUEUE = 4096
+
+
+@asynccontextmanager
+async def memory_part(app: FastAPI) -> AsyncIterator[None]:
+    """Open the store, rebuild every episode, then start taking detections from the bus."""
+    settings: MemorySettings = app.state.settings
+    metrics = MemoryMetrics(app.state.metrics_registry)
+    store = await AsyncStore.open(settings.resolved_db_path(), settings.sqlite_synchronous)
+    bus = app.state.bus
+    acks: AckSink = BusAcks(bus) if bus is not None else NoAcks()
+    manager = EpisodeManager(store, settings, metrics, acks)
+    app.state.memory = manager
+    app.state.health.add("store", lambda: None if manager.ready else "restoring episodes")
+    task: asyncio.Task[None] | None = None
+    try:
+        await manager.restore()
+        if bus is not None:
+            sub = bus.subscribe(topics.detections_all(), maxsize=SUBSCRIPTION_QUEUE)
+            metrics.watch_subscription(sub)
+            task = asyncio.create_task(consume(sub, manager, metrics), name="memory-ingest")
+        log.info("memory store %s", settings.resolved_db_path())
+        yield
+    finally:
+        if task is not None:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        await store.close()
+
+
+def create_app(settings: MemorySettings | None = None, *, use_bus: bool = True) -> FastAPI:
     settings = settings or MemorySettings()
-    return create_service_app("memory", settings, description="Schematic cognitive map and hierarchical scene graph.")
+    return create_service_app(
+        "memory",
+        settings,
+        parts=[memory_part],
+        routers=[api.router],
+        description="Schematic cognitive map and hierarchical scene graph.",
+        use_bus=use_bus,
+        max_body_bytes=settings.max_body_bytes,
+    )

@@ -27,6 +27,7 @@ class MemoryEpisodeInit(Message):
     priors: GeoPriors
     hsg_enabled: bool = True
     scm_enabled: bool = True
+    first_step: Annotated[int, Field(ge=0, le=100_000)] = 0  # the step of the episode's first batch
 
 
 class AppliedAck(Message):
@@ -39,6 +40,7 @@ class AppliedAck(Message):
     detections: Annotated[int, Field(ge=0)] = 0
     objects_total: Annotated[int, Field(ge=0)] = 0
     duplicate: bool = False  # the step had been applied before; nothing changed
+    buffered: bool = False  # (HTTP only) a future step, held until the steps before it are applied
 
 
 class SceneNode(Message):
@@ -58,6 +60,8 @@ class SceneNode(Message):
     last_seen: int = -1
     sightings: Annotated[int, Field(ge=0)] = 0
     attributes: dict[str, str] = Field(default_factory=dict)
+    polygon: list[Point] | None = None  # world outline, when asked for (``?polygons=true``)
+    embedding: list[Finite] | None = None  # the merged feature vector, when asked for (``?embeddings=true``)
 
 
 class SceneEdge(Message):
@@ -77,3 +81,25 @@ class SceneGraphView(Message):
     nodes: list[SceneNode] = Field(default_factory=list)
     edges: list[SceneEdge] = Field(default_factory=list)
     counts: dict[str, int] = Field(default_factory=dict)
+
+
+class MemorySummary(Message):
+    """``GET /v1/episodes/{id}/summary`` (and the reply of the init): what memory holds for an episode."""
+
+    schema_name = "memory_summary"
+
+    episode_id: EpisodeId
+    map_name: str
+    hsg_enabled: bool = True
+    scm_enabled: bool = True
+    created: bool = False  # (init reply) the episode did not exist before this request
+    first_step: int = 0
+    last_applied_step: int | None = None
+    next_step: int = 0
+    buffered_steps: list[int] = Field(default_factory=list)
+    nodes_per_layer: dict[str, int] = Field(default_factory=dict)
+    edges: Annotated[int, Field(ge=0)] = 0
+    edges_per_relation: dict[str, int] = Field(default_factory=dict)
+    objects_per_class: dict[str, int] = Field(default_factory=dict)
+    poses: Annotated[int, Field(ge=0)] = 0
+    explored_m2: Annotated[float, Field(ge=0.0)] = 0.0

@@ -11,7 +11,7 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from shared.schemas.base import Message, Point
 from shared.schemas.vocab import Color, EdgeRelation, ObjectClass
@@ -78,19 +78,85 @@ def _class_name(v: str) -> str:
     return v.strip().lower().replace(" ", "_")
 
 
+#: Unambiguous spellings of edge relations a chain generator may use ("next to" → adjacent_to).
+RELATION_ALIASES: dict[str, EdgeRelation] = {
+    "next_to": EdgeRelation.ADJACENT_TO,
+    "beside": EdgeRelation.ADJACENT_TO,
+    "adjacent": EdgeRelation.ADJACENT_TO,
+    "in": EdgeRelation.CONTAINS,
+    "inside": EdgeRelation.CONTAINS,
+    "within": EdgeRelation.CONTAINS,
+    "corner": EdgeRelation.NEAR_CORNER,
+    "at_corner": EdgeRelation.NEAR_CORNER,
+    "north": EdgeRelation.NORTH_OF,
+    "northeast": EdgeRelation.NORTHEAST_OF,
+    "east": EdgeRelation.EAST_OF,
+    "southeast": EdgeRelation.SOUTHEAST_OF,
+    "south": EdgeRelation.SOUTH_OF,
+    "southwest": EdgeRelation.SOUTHWEST_OF,
+    "west": EdgeRelation.WEST_OF,
+    "northwest": EdgeRelation.NORTHWEST_OF,
+}
+
+
+def _relation(item: Any) -> EdgeRelation:
+    key = str(item).strip().lower().replace(" ", "_").replace("-", "_")
+    if key in RELATION_ALIASES:
+        return RELATION_ALIASES[key]
+    try:
+        return EdgeRelation(key)
+    except ValueError:
+        allowed = ", ".join(r.value for r in EdgeRelation)
+        raise ValueError(f"unknown relation {item!r} (allowed: {allowed})") from None
+
+
 def _relations(v: Any) -> tuple[EdgeRelation, ...]:
     if isinstance(v, str):
         v = [p for p in (s.strip() for s in v.split(",")) if p]
     if not isinstance(v, list | tuple) or not v:
         raise ValueError("relation_type must be a relation name or a non-empty list of them")
-    out = []
+    out: list[EdgeRelation] = []
     for item in v:
-        try:
-            out.append(EdgeRelation(str(item).strip().lower()))
-        except ValueError:
-            allowed = ", ".join(r.value for r in EdgeRelation)
-            raise ValueError(f"unknown relation {item!r} (allowed: {allowed})") from None
+        rel = _relation(item)
+        if rel not in out:
+            out.append(rel)
     return tuple(out)
+
+
+#: Colour words a chain generator may use besides :class:`Color` values.
+COLOR_SYNONYMS: dict[str, Color] = {
+    "grey": Color.GRAY,
+    "dark_gray": Color.GRAY,
+    "dark_grey": Color.GRAY,
+    "light_gray": Color.SILVER,
+    "light_grey": Color.SILVER,
+    "maroon": Color.DARK_RED,
+    "burgundy": Color.DARK_RED,
+    "crimson": Color.RED,
+    "navy": Color.DARK_BLUE,
+    "navy_blue": Color.DARK_BLUE,
+    "sky_blue": Color.LIGHT_BLUE,
+    "cyan": Color.LIGHT_BLUE,
+    "tan": Color.BEIGE,
+    "cream": Color.BEIGE,
+    "violet": Color.PURPLE,
+    "golden": Color.GOLD,
+}
+
+
+def normalize_color(name: str) -> Color:
+    """A colour word (``"Grey"``, ``"dark red"``, ``"navy"``) → :class:`Color` (ValueError if unknown)."""
+    key = name.strip().lower().replace(" ", "_").replace("-", "_")
+    if key in COLOR_SYNONYMS:
+        return COLOR_SYNONYMS[key]
+    try:
+        return Color(key)
+    except ValueError:
+        raise ValueError(f"unknown colour {name!r}") from None
+
+
+def _color(v: Any) -> Any:
+    return normalize_color(v) if isinstance(v, str) else v
 
 
 class GetGeonodeByName(OpParams):
@@ -120,8 +186,16 @@ class FilterByClass(OpParams):
 
 
 class FilterByAttribute(OpParams):
+    """Keep nodes whose attribute matches; a ``color`` value is normalised to a :class:`Color` name."""
+
     key: Literal["color", "shape", "size", "roof", "kind"]
     value: Annotated[str, Field(min_length=1, max_length=64)]
+
+    @model_validator(mode="after")
+    def _colour_value(self) -> FilterByAttribute:
+        if self.key == "color":
+            object.__setattr__(self, "value", normalize_color(self.value).value)
+        return self
 
 
 class FilterByRelation(OpParams):
@@ -155,6 +229,11 @@ class FilterByRelation(OpParams):
     @classmethod
     def _cls(cls, v: str | None) -> str | None:
         return None if v is None else _class_name(v)
+
+    @field_validator("color", "other_color", mode="before")
+    @classmethod
+    def _col(cls, v: Any) -> Any:
+        return _color(v)
 
 
 Side = Literal["left", "right", "north", "south", "east", "west", "top", "bottom"]
@@ -230,8 +309,9 @@ def bind_operation(op: Operation, index: int = 0) -> BoundOp:
         return BoundOp(method=op.method, params=model(**values))
     except ValidationError as exc:
         first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"]) or op.method.value
-        raise ChainError(index, f"{op.method.value}: {where}: {first['msg']}") from None
+        where = ".".join(str(p) for p in first["loc"])
+        prefix = f"{op.method.value}: {where}" if where else op.method.value
+        raise ChainError(index, f"{prefix}: {first['msg']}") from None
 
 
 def parse_chain(raw: Any) -> list[Operation]:

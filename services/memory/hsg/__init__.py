@@ -1,0 +1,1 @@
+"""The hierarchical scene graph: nodes, merging, rule edges, rows, the query executor."""

@@ -1,0 +1,255 @@
+"""Episodes, step ordering and durability: the memory service's core loop.
+
+Per episode, batches are applied strictly in step order: the batch of ``next_step`` is applied,
+committed to SQLite, and only then acknowledged (``AppliedAck`` on the bus, BLOCK put); a batch of
+an earlier step is a duplicate (re-acknowledged with ``duplicate=True``, nothing changes); a later
+step is held until the steps before it arrive (a bounded buffer). A failed commit or apply reloads
+the episode from the store, so the in-memory state never runs ahead of what a restart would rebuild.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hashlib
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from services.memory.episode import EpisodeMemory
+from services.memory.metrics import MemoryMetrics
+from services.memory.store import AsyncStore, Store, StoredEpisode
+from shared import topics
+from shared.bus import Bus
+from shared.errors import Conflict, GeoNavError, InvalidInput, NotFound, TooManyRequests
+from shared.schemas.detection import DetectionBatch
+from shared.schemas.memory import AppliedAck, MemoryEpisodeInit, MemorySummary
+from shared.schemas.query import QueryRequest, QueryResult
+from shared.settings.memory import MemorySettings
+
+log = logging.getLogger("geonav.memory.manager")
+
+
+class AckSink(Protocol):
+    async def publish(self, ack: AppliedAck) -> None: ...
+
+
+class BusAcks:
+    """Acks on ``topics.applied(episode)`` with congestion control BLOCK (a step depends on them)."""
+
+    def __init__(self, bus: Bus) -> None:
+        self.bus = bus
+
+    async def publish(self, ack: AppliedAck) -> None:
+        await self.bus.put(topics.applied(ack.episode_id), ack.to_bytes())
+
+
+class NoAcks:
+    async def publish(self, ack: AppliedAck) -> None:
+        return None
+
+
+@dataclass
+class Slot:
+    memory: EpisodeMemory
+    init_hash: str
+    lock: asyncio.Lock = field(default_factory=asyncio.Lock)
+    pending: dict[int, DetectionBatch] = field(default_factory=dict)
+    since_snapshot: int = 0
+
+
+def init_hash(init: MemoryEpisodeInit) -> str:
+    return hashlib.sha256(init.to_bytes()).hexdigest()
+
+
+class EpisodeManager:
+    def __init__(self, store: AsyncStore, settings: MemorySettings, metrics: MemoryMetrics, acks: AckSink) -> None:
+        self.store = store
+        self.settings = settings
+        self.metrics = metrics
+        self.acks = acks
+        self.ready = False
+        self._slots: dict[str, Slot] = {}
+        self._admin = asyncio.Lock()
+
+    # --- lifecycle -------------------------------------------------------------------------
+
+    async def restore(self) -> None:
+        """Rebuild every stored episode (snapshot + replay) before the service reports ready."""
+        started = time.perf_counter()
+        rows = await self.store.run(self.store.store.episodes)
+        for row in rows:
+            slot = await self.store.run(self._load, row)
+            self._slots[row.episode_id] = slot
+        self._gauges()
+        self.ready = True
+        if rows:
+            log.info("restored %d episodes in %.2fs", len(rows), time.perf_counter() - started)
+
+    def _load(self, row: StoredEpisode) -> Slot:
+        """(store thread) One episode from its init, snapshot and batches."""
+        store: Store = self.store.store
+        init = MemoryEpisodeInit.from_bytes(row.init_json)
+        if row.snapshot is not None:
+            after = [DetectionBatch.from_bytes(b) for b in store.batches(row.episode_id, row.snapshot_step)]
+            try:
+                mem = EpisodeMemory.restore(row.episode_id, init, self.settings, row.snapshot, after)
+                return Slot(mem, row.init_hash, since_snapshot=len(after))
+            except (GeoNavError, ValueError, KeyError) as exc:
+                log.warning("snapshot of %s unusable (%s): replaying every batch", row.episode_id, exc)
+        batches = [DetectionBatch.from_bytes(b) for b in store.batches(row.episode_id)]
+        mem = EpisodeMemory.restore(row.episode_id, init, self.settings, None, batches)
+        return Slot(mem, row.init_hash, since_snapshot=len(batches))
+
+    async def _reload(self, episode_id: str) -> None:
+        rows = [r for r in await self.store.run(self.store.store.episodes) if r.episode_id == episode_id]
+        if not rows:
+            self._slots.pop(episode_id, None)
+            return
+        fresh = await self.store.run(self._load, rows[0])
+        old = self._slots.get(episode_id)
+        if old is not None:
+            fresh.pending = old.pending
+            fresh.lock = old.lock
+        self._slots[episode_id] = fresh
+
+    def _gauges(self) -> None:
+        self.metrics.episodes.set(len(self._slots))
+        self.metrics.objects.set(sum(len(s.memory.graph.objects) for s in self._slots.values()))
+
+    # --- episodes --------------------------------------------------------------------------
+
+    def episode_ids(self) -> list[str]:
+        return sorted(self._slots)
+
+    def get(self, episode_id: str) -> Slot:
+        slot = self._slots.get(episode_id)
+        if slot is None:
+            raise NotFound(f"memory has no episode {episode_id!r} (POST /v1/episodes/{episode_id} first)")
+        return slot
+
+    def summary(self, episode_id: str) -> MemorySummary:
+        slot = self.get(episode_id)
+        return slot.memory.summary(slot.pending)
+
+    async def create(self, episode_id: str, init: MemoryEpisodeInit) -> MemorySummary:
+        """Idempotent for the same body; a different body for an existing id is a conflict."""
+        digest = init_hash(init)
+        async with self._admin:
+            slot = self._slots.get(episode_id)
+            if slot is not None:
+                if slot.init_hash != digest:
+                    raise Conflict(
+                        f"episode {episode_id!r} exists with other priors or flags (DELETE it first to re-initialise)"
+                    )
+                return slot.memory.summary(slot.pending)
+            mem = EpisodeMemory(episode_id, init, self.settings)
+            await self.store.run(self.store.store.put_episode, episode_id, init.to_bytes(), digest, time.time_ns())
+            self._slots[episode_id] = Slot(mem, digest)
+            self._gauges()
+            log.info(
+                "episode %s initialised (%s, %d landmarks)",
+                episode_id,
+                init.priors.map_name,
+                len(init.priors.landmarks),
+            )
+            return mem.summary(created=True)
+
+    async def delete(self, episode_id: str) -> None:
+        async with self._admin:
+            slot = self.get(episode_id)
+            async with slot.lock:
+                await self.store.run(self.store.store.delete_episode, episode_id)
+                self._slots.pop(episode_id, None)
+            self._gauges()
+            log.info("episode %s deleted", episode_id)
+
+    # --- batches ---------------------------------------------------------------------------
+
+    async def submit(self, batch: DetectionBatch) -> AppliedAck:
+        """Apply (in order), buffer (future step) or re-acknowledge (duplicate) one batch."""
+        slot = self.get(batch.episode_id)
+        if batch.pose.z - batch.ground_level <= 0:
+            raise InvalidInput(f"step {batch.step}: the pose is not above the ground (z ≤ ground level)")
+        if batch.step < slot.memory.init.first_step:
+            raise InvalidInput(f"step {batch.step} is before the episode's first step {slot.memory.init.first_step}")
+        async with slot.lock:
+            slot = self.get(batch.episode_id)  # a reload may have replaced it while we waited
+            mem = slot.memory
+            if batch.step < mem.next_step:
+                self.metrics.batches.labels("duplicate").inc()
+                ack = AppliedAck(
+                    episode_id=batch.episode_id,
+                    step=batch.step,
+                    detections=len(batch.detections),
+                    objects_total=len(mem.graph.objects),
+                    duplicate=True,
+                )
+                await self.acks.publish(ack)
+                return ack
+            if batch.step > mem.next_step:
+                if batch.step not in slot.pending and len(slot.pending) >= self.settings.max_buffered_steps:
+                    self.metrics.dropped.labels("buffer_full").inc()
+                    raise TooManyRequests(
+                        f"episode {batch.episode_id}: {len(slot.pending)} future steps already held "
+                        f"while waiting for step {mem.next_step}"
+                    )
+                slot.pending.setdefault(batch.step, batch)
+                self.metrics.batches.labels("buffered").inc()
+                return AppliedAck(
+                    episode_id=batch.episode_id,
+                    step=batch.step,
+                    detections=len(batch.detections),
+                    objects_total=len(mem.graph.objects),
+                    buffered=True,
+                )
+            first = await self._commit(slot, batch)
+            await self.acks.publish(first)
+            while True:
+                slot = self.get(batch.episode_id)
+                nxt = slot.pending.pop(slot.memory.next_step, None)
+                if nxt is None:
+                    break
+                await self.acks.publish(await self._commit(slot, nxt))
+        self._gauges()
+        return first
+
+    async def _commit(self, slot: Slot, batch: DetectionBatch) -> AppliedAck:
+        mem = slot.memory
+        t0 = time.perf_counter()
+        try:
+            mem.apply(batch)
+        except Exception:
+            log.exception("applying step %d of %s failed; reloading the episode", batch.step, batch.episode_id)
+            await self._reload(batch.episode_id)
+            self.metrics.dropped.labels("apply_error").inc()
+            raise
+        t1 = time.perf_counter()
+        self.metrics.apply_seconds.observe(t1 - t0)
+        snap = mem.snapshot() if slot.since_snapshot + 1 >= self.settings.snapshot_every else None
+        try:
+            await self.store.run(self.store.store.append_batch, batch.episode_id, batch.step, batch.to_bytes(), snap)
+        except GeoNavError:
+            log.exception("committing step %d of %s failed; reloading the episode", batch.step, batch.episode_id)
+            await self._reload(batch.episode_id)
+            self.metrics.dropped.labels("store_error").inc()
+            raise
+        self.metrics.commit_seconds.observe(time.perf_counter() - t1)
+        slot.since_snapshot = 0 if snap is not None else slot.since_snapshot + 1
+        self.metrics.batches.labels("applied").inc()
+        return AppliedAck(
+            episode_id=batch.episode_id,
+            step=batch.step,
+            detections=len(batch.detections),
+            objects_total=len(mem.graph.objects),
+        )
+
+    # --- queries ---------------------------------------------------------------------------
+
+    def query(self, episode_id: str, req: QueryRequest) -> QueryResult:
+        mem = self.get(episode_id).memory
+        t0 = time.perf_counter()
+        result = mem.query(req)
+        self.metrics.query_seconds.observe(time.perf_counter() - t0)
+        self.metrics.queries.labels(str(result.found).lower()).inc()
+        return result

@@ -1,0 +1,1 @@
+"""The schematic cognitive map: state (trajectory, explored area), rendering, array layers."""

@@ -1,0 +1,166 @@
+"""Step ordering, duplicates, buffering, durability before the ack, and recovery from a failed commit."""
+
+from __future__ import annotations
+
+import pytest
+from prometheus_client import CollectorRegistry
+
+from services.memory.manager import EpisodeManager
+from services.memory.metrics import MemoryMetrics
+from services.memory.store import AsyncStore
+from services.memory.toyscene import batch, lawnmower, toy_city
+from shared.errors import Conflict, InvalidInput, NotFound, TooManyRequests, Unavailable
+from shared.schemas import AppliedAck, DetectionBatch
+from shared.schemas.memory import MemoryEpisodeInit
+from shared.settings.memory import MemorySettings
+
+pytestmark = pytest.mark.anyio
+
+SCENE = toy_city(2, lots=2, n_rows=2, per_row=6)
+POSES = lawnmower(SCENE, stride=60.0)
+INIT = MemoryEpisodeInit(priors=SCENE.priors)
+
+
+class RecordingAcks:
+    """Records acks and checks, at publish time, that the step is already in the database."""
+
+    def __init__(self) -> None:
+        self.acks: list[AppliedAck] = []
+        self.store: AsyncStore | None = None
+
+    async def publish(self, ack: AppliedAck) -> None:
+        if self.store is not None and not ack.duplicate:
+            steps = [DetectionBatch.from_bytes(raw).step for raw in self.store.store.batches(ack.episode_id)]
+            assert ack.step in steps, "acknowledged before the commit"
+        self.acks.append(ack)
+
+
+def b(step: int, episode: str = "e1"):
+    return batch(episode, step, SCENE.objects, POSES[step % len(POSES)])
+
+
+async def make(tmp_path, **settings) -> tuple[EpisodeManager, RecordingAcks, AsyncStore]:
+    s = MemorySettings(data_dir=tmp_path, **settings)
+    store = await AsyncStore.open(s.resolved_db_path())
+    acks = RecordingAcks()
+    acks.store = store
+    m = EpisodeManager(store, s, MemoryMetrics(CollectorRegistry()), acks)
+    await m.restore()
+    return m, acks, store
+
+
+async def test_in_order_steps_are_committed_then_acknowledged(tmp_path):
+    m, acks, store = await make(tmp_path)
+    summary = await m.create("e1", INIT)
+    assert summary.created and summary.next_step == 0
+    for k in range(3):
+        ack = await m.submit(b(k))
+        assert (ack.step, ack.duplicate, ack.buffered) == (k, False, False)
+    assert [a.step for a in acks.acks] == [0, 1, 2]
+    assert m.summary("e1").last_applied_step == 2
+    await store.close()
+
+
+async def test_future_steps_wait_for_the_gap_and_acks_stay_in_order(tmp_path):
+    m, acks, store = await make(tmp_path)
+    await m.create("e1", INIT)
+    assert (await m.submit(b(2))).buffered
+    assert (await m.submit(b(1))).buffered
+    assert acks.acks == [] and m.summary("e1").buffered_steps == [1, 2]
+    await m.submit(b(0))
+    assert [a.step for a in acks.acks] == [0, 1, 2]
+    assert m.summary("e1").next_step == 3 and m.summary("e1").buffered_steps == []
+    await store.close()
+
+
+async def test_a_duplicate_is_reacknowledged_and_changes_nothing(tmp_path):
+    m, acks, store = await make(tmp_path)
+    await m.create("e1", INIT)
+    await m.submit(b(0))
+    await m.submit(b(1))
+    before = m.get("e1").memory.hsg().model_dump_json()
+    ack = await m.submit(b(0))
+    assert ack.duplicate and acks.acks[-1].duplicate
+    assert m.get("e1").memory.hsg().model_dump_json() == before
+    assert len(list(store.store.batches("e1"))) == 2
+    await store.close()
+
+
+async def test_unknown_episodes_and_bad_poses(tmp_path):
+    m, _, store = await make(tmp_path)
+    with pytest.raises(NotFound):
+        await m.submit(b(0, "nope"))
+    await m.create("e1", INIT)
+    bad = b(0)
+    bad.pose = (10.0, 10.0, -1.0, 0.0)  # validated on assignment
+    with pytest.raises(InvalidInput, match="above the ground"):
+        await m.submit(bad)
+    await m.create("e3", MemoryEpisodeInit(priors=SCENE.priors, first_step=1))
+    with pytest.raises(InvalidInput, match="before the episode's first step"):
+        await m.submit(b(0, "e3"))
+    assert (await m.submit(b(1, "e3"))).step == 1
+    await store.close()
+
+
+async def test_init_is_idempotent_and_conflicting_priors_are_refused(tmp_path):
+    m, _, store = await make(tmp_path)
+    assert (await m.create("e1", INIT)).created
+    await m.submit(b(0))
+    again = await m.create("e1", INIT)
+    assert not again.created and again.last_applied_step == 0
+    with pytest.raises(Conflict):
+        await m.create("e1", MemoryEpisodeInit(priors=SCENE.priors, hsg_enabled=False))
+    await m.delete("e1")
+    with pytest.raises(NotFound):
+        m.get("e1")
+    assert (await m.create("e1", INIT)).created
+    await store.close()
+
+
+async def test_the_future_buffer_is_bounded(tmp_path):
+    m, _, store = await make(tmp_path, max_buffered_steps=2)
+    await m.create("e1", INIT)
+    await m.submit(b(3))
+    await m.submit(b(4))
+    with pytest.raises(TooManyRequests):
+        await m.submit(b(5))
+    await store.close()
+
+
+async def test_a_failed_commit_leaves_no_trace_in_memory(tmp_path, monkeypatch):
+    m, acks, store = await make(tmp_path)
+    await m.create("e1", INIT)
+    await m.submit(b(0))
+    before = m.get("e1").memory.hsg().model_dump_json()
+    real = store.store.append_batch
+
+    def broken(*args: object) -> None:
+        raise Unavailable("disk full")
+
+    monkeypatch.setattr(store.store, "append_batch", broken)
+    with pytest.raises(Unavailable):
+        await m.submit(b(1))
+    assert m.summary("e1").next_step == 1  # reloaded from the store: step 1 never happened
+    assert m.get("e1").memory.hsg().model_dump_json() == before
+    assert [a.step for a in acks.acks] == [0]
+    monkeypatch.setattr(store.store, "append_batch", real)
+    assert (await m.submit(b(1))).step == 1
+    await store.close()
+
+
+async def test_a_new_manager_restores_every_episode(tmp_path):
+    m, _, store = await make(tmp_path, snapshot_every=2)
+    await m.create("e1", INIT)
+    await m.create("e2", INIT)
+    for k in range(5):
+        await m.submit(b(k))
+    await m.submit(b(0, "e2"))
+    views = {e: m.get(e).memory.hsg(polygons=True).model_dump_json() for e in ("e1", "e2")}
+    layers = m.get("e1").memory.layers(2.0)
+    await store.close()
+    m2, _, store2 = await make(tmp_path, snapshot_every=2)
+    assert m2.episode_ids() == ["e1", "e2"]
+    assert {e: m2.get(e).memory.hsg(polygons=True).model_dump_json() for e in ("e1", "e2")} == views
+    assert m2.get("e1").memory.layers(2.0) == layers
+    assert m2.summary("e1").next_step == 5
+    await store2.close()
