@@ -10,6 +10,7 @@ recomputed from the current geometry (:mod:`rules`) and the parking rows through
 from __future__ import annotations
 
 import itertools
+import logging
 import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -18,6 +19,7 @@ from typing import Any
 import networkx as nx
 import numpy as np
 import shapely
+import shapely.errors
 
 from services.memory.hsg.edges import EdgeStore
 from services.memory.hsg.index import GridIndex
@@ -28,6 +30,7 @@ from services.memory.hsg.nodes import (
     Node,
     ObjectNode,
     as_outline,
+    make_polygon,
     outline_centroid,
     rect_dims,
 )
@@ -45,6 +48,8 @@ from shared.schemas.priors import GeoPriors
 from shared.schemas.vocab import Color, EdgeRelation, ObjectClass
 from shared.settings.memory import RelationParams
 
+log = logging.getLogger("geonav.memory.hsg")
+
 BLOCK_ID = "block"
 GRID_CELL_M = 8.0
 UNION_SIMPLIFY_M = 0.1
@@ -55,6 +60,7 @@ REPUBLISH_AREA = 0.02  # an extended object republishes when its united outline 
 class ApplyStats:
     created: list[str] = field(default_factory=list)
     merged: list[str] = field(default_factory=list)
+    skipped: int = 0
 
 
 class SceneGraph:
@@ -186,15 +192,20 @@ class SceneGraph:
         targets = assign(sightings, self._merge_candidates, self.merge)
         touched: list[ObjectNode] = []
         for s, target in zip(sightings, targets, strict=True):
-            if target is None:
-                node = self._create(s, step)
-                stats.created.append(node.id)
-                touched.append(node)
-            else:
-                node = self.objects[target]
-                if self._absorb(node, s, step):
+            try:
+                if target is None:
+                    node = self._create(s, step)
+                    stats.created.append(node.id)
                     touched.append(node)
-                stats.merged.append(node.id)
+                else:
+                    node = self.objects[target]
+                    if self._absorb(node, s, step):
+                        touched.append(node)
+                    stats.merged.append(node.id)
+            except (shapely.errors.GEOSException, ValueError) as exc:
+                # One unusable outline must not stall the episode: skip that detection, keep the frame.
+                stats.skipped += 1
+                log.warning("step %d: skipped a %s detection with unusable geometry: %s", step, s.object_class, exc)
         self._refresh(touched)
         self.version += 1
         return stats
@@ -265,12 +276,12 @@ class SceneGraph:
                 reshaped = True
         else:
             before = float(node.geom.area)
-            node.best_outline = _union_outline(shapely.Polygon(node.best_outline), s.geom)
+            node.best_outline = _union_outline(make_polygon(node.best_outline), s.geom)
             node.estimate = node.best_centroid = outline_centroid(node.best_outline)
             node.best_score = max(node.best_score, s.score)
             node.weight += w
             node.est_dims = rect_dims(node.best_outline)
-            reshaped = abs(float(shapely.Polygon(node.best_outline).area) - before) > REPUBLISH_AREA * max(before, 1.0)
+            reshaped = abs(float(make_polygon(node.best_outline).area) - before) > REPUBLISH_AREA * max(before, 1.0)
         return self._publish(node, reshaped)
 
     def _publish(self, node: ObjectNode, reshaped: bool) -> bool:
@@ -438,14 +449,26 @@ class SceneGraph:
 
 
 def _union_outline(a: shapely.Polygon, b: shapely.Polygon) -> np.ndarray:
-    """Outline of the union of two sightings of an extended object (largest part, holes dropped)."""
-    u = shapely.union(a, b)
+    """Outline of the union of two sightings of an extended object (largest part, holes dropped).
+
+    Perception masks can be self-intersecting; both inputs are repaired first, and if GEOS still
+    rejects the union the larger sighting is kept rather than failing the whole frame.
+    """
+    a, b = _valid(a), _valid(b)
+    try:
+        u = shapely.union(a, b)
+    except shapely.errors.GEOSException:
+        u = a if a.area >= b.area else b
     parts = [g for g in getattr(u, "geoms", [u]) if isinstance(g, shapely.Polygon) and not g.is_empty]
     best = max(parts, key=lambda g: g.area) if parts else a
     simple = shapely.Polygon(best.exterior).simplify(UNION_SIMPLIFY_M)
-    if not isinstance(simple, shapely.Polygon) or simple.is_empty:
+    if not isinstance(simple, shapely.Polygon) or simple.is_empty or not simple.is_valid:
         simple = shapely.Polygon(best.exterior)
     return np.asarray(simple.exterior.coords, dtype=np.float64)[:-1]
+
+
+def _valid(p: shapely.Polygon) -> shapely.Polygon:
+    return p if p.is_valid else make_polygon(np.asarray(p.exterior.coords, dtype=np.float64)[:-1])
 
 
 def _vote(votes: dict[str, float], s: Sighting) -> dict[str, float]:

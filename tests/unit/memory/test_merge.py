@@ -107,3 +107,30 @@ def test_parts_of_a_road_seen_in_two_frames_unite():
     (node,) = g.objects.values()
     assert node.length == pytest.approx(100.0, abs=0.5)
     assert node.centroid[0] == pytest.approx(120.0, abs=0.5)
+
+
+def test_self_intersecting_masks_of_an_extended_object_do_not_break_the_frame():
+    """Perception can emit bow-tie outlines; repeated sightings of a lot must still merge and apply."""
+    from shared.schemas import Detection, ObjectClass
+
+    from tests.unit.memory.helpers import graph_with
+
+    def lot(dx: float) -> Detection:
+        # a figure-eight outline (self-intersecting) plus a rectangle, around (50, 50)
+        poly = [(30 + dx, 30), (70 + dx, 70), (70 + dx, 30), (30 + dx, 70), (30 + dx, 40), (29 + dx, 30.5)]
+        return Detection(
+            label=ObjectClass.PARKING_LOT,
+            score=0.8,
+            box_px=[0, 0, 10, 10],
+            world_polygon=poly,
+            centroid=(50 + dx, 50),
+            area_m2=1000.0,
+            length_m=40.0,
+            width_m=40.0,
+        )
+
+    g = graph_with([], [lot(0.0)], step=0)
+    for step in range(1, 5):
+        g.apply([lot(0.7 * step)], step)
+    lots = [n for n in g.objects.values() if n.object_class is ObjectClass.PARKING_LOT]
+    assert len(lots) == 1
