@@ -43,6 +43,7 @@ class Run:
     episode_id: str | None = None
     view: EpisodeView | None = None
     wall_s: float = 0.0
+    failure: str | None = None  # the failure mode (services.bench.taxonomy) of an unsuccessful run
 
     @property
     def ok(self) -> bool:
@@ -234,6 +235,7 @@ def result_rows(runs: Sequence[Run]) -> list[dict[str, Any]]:
                 "error": r.view.error if r.view else None,
                 "metrics": m.json_dict() if m else None,
                 "reasoner_calls": r.view.reasoner_calls if r.view else None,
+                "failure": r.failure,
                 "wall_s": round(r.wall_s, 3),
             }
         )

@@ -100,6 +100,7 @@ class Decision(Message):
     actions: Annotated[list[Action], Field(max_length=MAX_ACTIONS_PER_DECISION)] = Field(default_factory=list)
     waypoint: Point | None = None
     stage_done: bool = False  # the policy judges the sub-goal's desired state reached
+    coverage: Annotated[float, Field(ge=0.0, le=1.0)] | None = None  # Search: fraction of its area seen
     backend: Annotated[str, Field(max_length=32)] = "offline"
     fallback: Annotated[str, Field(max_length=500)] | None = None  # why the offline backend answered
     usage: TokenUsage = Field(default_factory=TokenUsage)

@@ -30,6 +30,7 @@ from shared.schemas import (
     Decision,
     DecisionRequest,
     Landmark,
+    LandmarkCategory,
     ObjectClass,
     OpChainRequest,
     ParsedInstruction,
@@ -198,7 +199,10 @@ class GeoNavAgent(Agent):
             self._advance("no landmark to navigate to")
             return
         d = ctx.distance_to(lm)
-        if d <= ctx.settings.navigate_radius_m:
+        # The paper's switch (within 50 m of the landmark region) applies as is to compact landmarks;
+        # for a road the policy judges it on the stretch the text is about (a 400 m road is "near"
+        # from almost anywhere), so only its stage_done ends Navigate there.
+        if lm.category is not LandmarkCategory.ROAD and d <= ctx.settings.navigate_radius_m:
             self._advance(f"within {ctx.settings.navigate_radius_m:.0f} m of {lm.name} ({d:.0f} m)")
             return
         if self.stage_steps >= ctx.settings.navigate_budget or self._must_localize():
@@ -246,7 +250,25 @@ class GeoNavAgent(Agent):
         if not decision.actions:
             self._advance("reasoner returned no search actions")
             return
+        if await self._confident_candidate(decision):
+            return
         self._take(decision)
+
+    async def _confident_candidate(self, decision: Decision) -> bool:
+        """The paper's "confident candidate" switch: the full chain matches with no relaxation."""
+        ctx = self.ctx
+        need = ctx.settings.strict_match_min_coverage
+        if ctx.has(Ablation.NO_HSG) or decision.coverage is None or decision.coverage < need:
+            return False
+        assert self.parsed is not None
+        result = await ctx.backends.query(
+            ctx.episode_id,
+            QueryRequest(chain=self.parsed.op_chain, relax=False, uav_position=(ctx.pose.x, ctx.pose.y)),
+        )
+        if not (result.found and result.node_layer == "object"):
+            return False
+        self._advance(f"confident candidate: {result.node_id} matches every constraint ({decision.coverage:.0%} seen)")
+        return True
 
     # --- Localize -------------------------------------------------------------------------------
 

@@ -2,8 +2,8 @@
 
 Heads for the nearest point of the landmark's *focus* (the side the relation points to, or the
 stretch of a road nearest another landmark) and stops planning once the UAV will be within
-``nav_done_distance_m`` (50 m, the paper's switch) of the landmark region, so no step is spent
-past the switch; ``stage_done`` is set when it already is.
+``nav_done_distance_m`` (50 m, the paper's switch) of that focus, so no step is spent past the
+switch; ``stage_done`` is set when it already is.
 """
 
 from __future__ import annotations
@@ -38,7 +38,9 @@ class NavigatePolicy(StagePolicy):
                 reasoning="Navigate: the sub-goal names no known landmark; nothing to fly to.", stage_done=True
             )
         f = focus_for(req, ctx, lm)
-        d = distance_to(f.region, x, y)
+        # The switch is judged on the focus: for "near the corner with X" on a 400 m road, being
+        # 50 m from some other stretch of the road is not being at the landmark the text is about.
+        d = distance_to(f.focus, x, y)
         c = lm.center
         if d <= done_m:
             text = f"Navigate: within {d:.0f} m of {lm.name} (≤ {done_m:.0f} m); the landmark region is reached."
@@ -53,13 +55,13 @@ class NavigatePolicy(StagePolicy):
             gy,
             limit=req.max_actions,
             bounds=bounds,
-            until=lambda px, py: distance_to(f.region, px, py) <= done_m,
+            until=lambda px, py: distance_to(f.focus, px, py) <= done_m,
         )
         if not actions:  # the map edge is in the way: nothing gets closer, so hand over to Search
             text = f"Navigate: {lm.name} is {d:.0f} m away but no move inside the map gets closer; stopping here."
             return Decision(reasoning=text, waypoint=(gx, gy), stage_done=True)
         end = replay(x, y, actions)[-1]
-        left = distance_to(f.region, *end)
+        left = distance_to(f.focus, *end)
         text = (
             f"Navigate: {lm.name} is {where(x, y, c.x, c.y)} (centroid), its region {d:.0f} m away. "
             f"Heading for {f.note} at ({gx:.0f}, {gy:.0f}), {where(x, y, gx, gy)}. "

@@ -225,14 +225,18 @@ class SearchPolicy(StagePolicy):
                 f"(confidence {o.confidence:.2f}, {o.sightings} sightings, {cand.neighbours} named neighbours) "
                 f"{where(x, y, o.position.x, o.position.y)}."
             )
-            return Decision(reasoning=text, waypoint=(o.position.x, o.position.y), stage_done=True)
+            return Decision(reasoning=text, waypoint=(o.position.x, o.position.y), stage_done=True, coverage=coverage)
         if coverage >= s.search_coverage_done:
             return Decision(
-                reasoning=f"{head} Coverage reached {s.search_coverage_done:.0%}; search done.", stage_done=True
+                reasoning=f"{head} Coverage reached {s.search_coverage_done:.0%}; search done.",
+                stage_done=True,
+                coverage=coverage,
             )
         if req.stage_steps >= s.search_step_budget:
             return Decision(
-                reasoning=f"{head} The Search step budget ({s.search_step_budget}) is spent.", stage_done=True
+                reasoning=f"{head} The Search step budget ({s.search_step_budget}) is spent.",
+                stage_done=True,
+                coverage=coverage,
             )
         todo = region & ~covered
         footprint_cells = max(1, int((2 * half / grid.cell) ** 2))
@@ -248,14 +252,20 @@ class SearchPolicy(StagePolicy):
             min_gain=max(1, footprint_cells // 200),
         )
         if not plan.actions:
-            return Decision(reasoning=f"{head} No reachable uncovered ground is left; search done.", stage_done=True)
+            return Decision(
+                reasoning=f"{head} No reachable uncovered ground is left; search done.",
+                stage_done=True,
+                coverage=coverage,
+            )
         self._remember(state, grid, x, y, half, plan.actions)
         wx, wy = plan.waypoints[0]
         text = (
             f"{head} Next viewpoint ({wx:.0f}, {wy:.0f}), {where(x, y, wx, wy)}, over the largest uncovered part; "
             f"moves: {summarize(plan.actions)}."
         )
-        return Decision(reasoning=text[:4000], actions=plan.actions, waypoint=(wx, wy), stage_done=False)
+        return Decision(
+            reasoning=text[:4000], actions=plan.actions, waypoint=(wx, wy), stage_done=False, coverage=coverage
+        )
 
     def _covered(
         self, req: DecisionRequest, ctx: PolicyContext, state: EpisodeState, bounds: Bounds, half: float

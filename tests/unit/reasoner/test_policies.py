@@ -123,12 +123,16 @@ def test_search_ends_on_a_confident_candidate():
     req = request(
         "the white car next to the One Stop", S, (230.0, 180.0, 55.0, math.pi / 2), scm=layers(g, [cand, other])
     )
-    d = decide(req, search_counts_earlier_views=False)
+    # the candidate rule applies once the configured share of the area is seen (41 % here)
+    d = decide(req, search_counts_earlier_views=False, search_candidate_min_coverage=0.25)
     assert d.stage_done and "obj_7" in d.reasoning and d.waypoint == (230.0, 250.0)
+    assert not decide(req, search_counts_earlier_views=False, search_candidate_min_coverage=0.6).stage_done
     req = request(
         "the black car next to the One Stop", S, (230.0, 180.0, 55.0, math.pi / 2), scm=layers(g, [cand, other])
     )
-    assert "candidate" not in decide(req, search_counts_earlier_views=False).reasoning
+    assert (
+        "candidate" not in decide(req, search_counts_earlier_views=False, search_candidate_min_coverage=0.25).reasoning
+    )
 
 
 def test_ground_seen_before_search_counts_unless_configured_otherwise():
@@ -148,12 +152,9 @@ def test_search_candidate_needs_the_named_neighbours():
     g = explored_grid(rows_north=40)
     text = "the black car between a red car and a white car next to the One Stop"
     pose = (230.0, 180.0, 55.0, math.pi / 2)
-    assert not decide(
-        request(text, S, pose, scm=layers(g, [target, red])), search_counts_earlier_views=False
-    ).stage_done
-    assert decide(
-        request(text, S, pose, scm=layers(g, [target, red, white])), search_counts_earlier_views=False
-    ).stage_done
+    kw = {"search_counts_earlier_views": False, "search_candidate_min_coverage": 0.25}
+    assert not decide(request(text, S, pose, scm=layers(g, [target, red])), **kw).stage_done
+    assert decide(request(text, S, pose, scm=layers(g, [target, red, white])), **kw).stage_done
 
 
 def test_search_stops_when_the_budget_is_spent():

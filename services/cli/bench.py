@@ -1,0 +1,132 @@
+"""``geonav bench ...``: benchmarks and the evaluation report (measured, never asserted by tests).
+
+- ``bench nav``: episodes of a world through the full stack and the REST API, paper-style table.
+- ``bench transport``: a 512×512 frame over Zenoh vs HTTP, same payload, same run.
+- ``bench perf`` / ``bench report`` / ``bench all``: the speed report and the navigation report that
+  ``make bench`` writes to docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from shared.errors import ConfigError
+
+DIFFICULTIES = ("easy", "medium", "hard")
+
+
+def _csv(value: str) -> list[str]:
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    bench = sub.add_parser("bench", help="benchmarks and the evaluation report")
+    bsub = bench.add_subparsers(dest="bench", metavar="WHAT", required=True)
+
+    nav = bsub.add_parser("nav", help="navigation metrics of agents/ablations through the full stack")
+    src = nav.add_mutually_exclusive_group(required=True)
+    src.add_argument("--world", type=Path, help="a dataset directory in the CityNav layout")
+    src.add_argument("--seed", type=int, help="generate a synthetic world with this seed")
+    nav.add_argument("--blocks", type=int, default=4, help="blocks of a generated world (default 4)")
+    nav.add_argument("--split", default="test_unseen")
+    nav.add_argument("--difficulty", default="easy,medium,hard", help="comma list (default all three)")
+    nav.add_argument("--episodes", type=int, default=None, help="episodes per difficulty (default: all)")
+    nav.add_argument("--agents", default="geonav,greedy,random", help="comma list of agents")
+    nav.add_argument(
+        "--ablations", default="", help="comma list of ablation sets for geonav, '+'-joined, e.g. no_scm,no_hsg+no_mns"
+    )
+    nav.add_argument("--repeats", type=int, default=1, help="repeats with different seeds (mean ± std)")
+    nav.add_argument("--altitude", type=float, default=None, help="start altitude above ground (m)")
+    nav.add_argument("--json", dest="json_out", type=Path, default=None, help="write per-episode rows here")
+    _stack_flags(nav)
+    nav.set_defaults(handler=_nav)
+
+    tr = bsub.add_parser("transport", help="512×512 frame over Zenoh vs HTTP (round trip, same payload)")
+    tr.add_argument("--n", type=int, default=300)
+    tr.add_argument("--json", dest="json_out", type=Path, default=None)
+    tr.set_defaults(handler=_transport)
+
+    for name, helptext in (
+        ("perf", "the speed report (latency breakdown, transport, HSG scaling, throughput, memory)"),
+        ("report", "the navigation report (the paper's tables on our worlds)"),
+        ("all", "perf + report, written to docs/benchmarks.md (what `make bench` runs)"),
+    ):
+        p = bsub.add_parser(name, help=helptext)
+        p.add_argument(
+            "--quick", action="store_true", help="a minutes-long run for checks (numbers not for the report)"
+        )
+        p.add_argument("--out", type=Path, default=Path("docs"), help="docs directory (default docs)")
+        _stack_flags(p)
+        p.set_defaults(handler=_report, what=name)
+
+
+def _stack_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--perception-workers", type=int, default=2)
+    p.add_argument("--parallel", type=int, default=4, help="episodes in parallel in the orchestrator")
+    p.add_argument("--base-port", type=int, default=8101)
+    p.add_argument("--zenoh", dest="endpoint", default="tcp/127.0.0.1:7447")
+    p.add_argument("--run-dir", type=Path, default=Path(".geonav/bench/run"))
+    p.add_argument("--data-dir", type=Path, default=Path(".geonav/bench/data"))
+    p.add_argument("--timeout", type=float, default=300.0)
+    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE")
+
+
+def _transport(args: argparse.Namespace) -> int:
+    from services.bench.transport import run
+
+    result = run(args.n)
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.json_out:
+        args.json_out.write_text(text)
+    return 0
+
+
+def _nav(args: argparse.Namespace) -> int:
+    from services.bench.navbench import NavPlan, run_nav
+
+    world = args.world
+    if world is None:
+        world = Path(f".geonav/bench/worlds/seed{args.seed}-b{args.blocks}")
+    elif not (world / "cityrefer").is_dir():
+        raise ConfigError(f"{world} is not a dataset directory (no cityrefer/)")
+    plan = NavPlan(
+        world=world,
+        seed=args.seed,
+        blocks=args.blocks,
+        split=args.split,
+        difficulties=_csv(args.difficulty),
+        per_difficulty=args.episodes,
+        agents=_csv(args.agents),
+        ablation_sets=[a.split("+") for a in _csv(args.ablations)],
+        repeats=args.repeats,
+        altitude=args.altitude,
+    )
+    result = run_nav(plan, args)
+    print(result.markdown)
+    if args.json_out:
+        args.json_out.parent.mkdir(parents=True, exist_ok=True)
+        args.json_out.write_text("".join(json.dumps(r) + "\n" for r in result.rows))
+        print(f"wrote {len(result.rows)} rows to {args.json_out}", file=sys.stderr)
+    return 0 if not result.failed else 1
+
+
+def _report(args: argparse.Namespace) -> int:
+    from services.bench import report
+
+    out: dict[str, Any] = {}
+    if args.what in ("perf", "all"):
+        out["perf"] = report.perf(args)
+    if args.what in ("report", "all"):
+        out["nav"] = report.navigation(args)
+    report.write(args.out, out, quick=args.quick)
+    return 0
+
+
+def run_async(coro: Any) -> Any:
+    return asyncio.run(coro)
