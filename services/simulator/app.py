@@ -44,7 +44,9 @@ def _world_part(settings: SimulatorSettings) -> LifespanPart:
                 state.error = f"{type(exc).__name__}: {exc}"
                 log.exception("world not loaded")
                 return
-            state.simulator = Simulator(ds, max_episodes=settings.max_episodes)
+            state.simulator = Simulator(
+                ds, max_episodes=settings.max_episodes, frame_noise_sigma=settings.frame_noise_sigma
+            )
             log.info(
                 "world ready: %d maps, %d episodes in %.1f s",
                 len(ds.map_names()),

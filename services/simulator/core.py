@@ -36,7 +36,8 @@ FRAME_URL = "/v1/episodes/{id}/frame"
 
 
 class Simulator:
-    def __init__(self, dataset: Dataset, *, max_episodes: int = 1000) -> None:
+    def __init__(self, dataset: Dataset, *, max_episodes: int = 1000, frame_noise_sigma: float = 0.0) -> None:
+        self.frame_noise_sigma = frame_noise_sigma
         self.dataset = dataset
         self.max_episodes = max_episodes
         self._episodes: OrderedDict[str, SimEpisode] = OrderedDict()
@@ -145,7 +146,9 @@ class Simulator:
         self._make_room()
         renderer = self._renderers.get((world.name, req.image_size))
         if renderer is None:
-            renderer = self._renderers[(world.name, req.image_size)] = Renderer(world, req.image_size)
+            renderer = self._renderers[(world.name, req.image_size)] = Renderer(
+                world, req.image_size, noise_sigma=self.frame_noise_sigma
+            )
         ep = SimEpisode(
             eid,
             world,

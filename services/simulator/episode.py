@@ -70,6 +70,7 @@ class SimEpisode:
         self.seq = 0  # observations published (republishes included)
         self.attempt = 0  # republishes of the current step
         self._rng = np.random.default_rng(seed)
+        self.seed = seed
         self.reported = self._noisy(self.pose)
         if renderer is not None and (renderer.world is not world or renderer.image_size != image_size):
             raise ValueError("a shared renderer must be of the episode's world and image size")
@@ -116,7 +117,7 @@ class SimEpisode:
         """The current frame, rendered when the shared buffer holds anything else (valid until the next render)."""
         key = (self.id, self.step)
         if self.renderer.key != key:
-            self.renderer.render(self.pose, key)
+            self.renderer.render(self.pose, key, noise=(self.seed, self.step))
         return self.renderer.frame
 
     def distance_to_goal(self) -> float | None:

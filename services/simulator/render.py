@@ -28,10 +28,41 @@ Frame = NDArray[np.uint8]
 MIN_ALTITUDE_M = 0.5
 
 
+class FrameNoise:
+    """Per-frame sensor noise: a fresh pattern for every (seed, step), deterministic, ~0.3 ms.
+
+    The orthophoto carries its own (fixed) noise; a real camera adds new noise to every frame, so two
+    runs of an episode with different seeds see slightly different images — that is what makes the
+    benchmark's repeats differ. Patterns come from a small precomputed bank (positive and negative
+    planes picked independently), so nothing big is allocated per frame.
+    """
+
+    BANK = 8
+
+    def __init__(self, image_size: int, sigma: float) -> None:
+        rng = np.random.default_rng(0x5E75)
+        noise = np.clip(rng.normal(0.0, sigma, (self.BANK, image_size, image_size, 3)), -3 * sigma, 3 * sigma)
+        self._pos = np.clip(noise, 0, None).round().astype(np.uint8)
+        self._neg = np.clip(-noise, 0, None).round().astype(np.uint8)
+
+    def apply(self, frame: Frame, seed: int, step: int) -> None:
+        a = (seed * 1_000_003 + step * 7_919) % self.BANK
+        b = (seed * 104_729 + step * 15_485_863 + 3) % self.BANK
+        cv2.add(frame, self._pos[a], dst=frame)
+        cv2.subtract(frame, self._neg[b], dst=frame)
+
+
 class Renderer:
     """Renders N×N RGB frames of one world; not thread-safe (one buffer)."""
 
-    def __init__(self, world: World, image_size: int = 512, *, interpolation: int = cv2.INTER_LINEAR) -> None:
+    def __init__(
+        self,
+        world: World,
+        image_size: int = 512,
+        *,
+        interpolation: int = cv2.INTER_LINEAR,
+        noise_sigma: float = 0.0,
+    ) -> None:
         if not 16 <= image_size <= 4096:
             raise InvalidInput(f"image size must be in 16..4096, got {image_size}")
         self.world = world
@@ -39,6 +70,7 @@ class Renderer:
         self.interpolation = interpolation
         self._raster = world.raster()
         self._out = np.zeros((image_size, image_size, 3), dtype=np.uint8)
+        self._noise = FrameNoise(image_size, noise_sigma) if noise_sigma > 0 else None
         self.key: object = None  # who the buffer was last rendered for (callers sharing a renderer)
 
     def affine(self, pose: Pose4D) -> NDArray[np.float64]:
@@ -51,8 +83,11 @@ class Renderer:
         """The last rendered frame (the internal buffer)."""
         return self._out
 
-    def render(self, pose: Pose4D, key: object = None) -> Frame:
-        """The frame at ``pose`` (a view of the internal buffer, valid until the next call)."""
+    def render(self, pose: Pose4D, key: object = None, *, noise: tuple[int, int] | None = None) -> Frame:
+        """The frame at ``pose`` (a view of the internal buffer, valid until the next call).
+
+        ``noise=(seed, step)`` adds that frame's sensor noise when the renderer has a noise level.
+        """
         self.key = key
         cv2.warpAffine(
             self._raster,
@@ -63,6 +98,8 @@ class Renderer:
             borderMode=cv2.BORDER_CONSTANT,
             borderValue=(0, 0, 0),
         )
+        if noise is not None and self._noise is not None:
+            self._noise.apply(self._out, *noise)
         return self._out
 
     def render_raster(self, raster: NDArray[np.uint8], pose: Pose4D, *, nearest: bool = True) -> NDArray[np.uint8]:

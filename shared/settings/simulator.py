@@ -36,6 +36,8 @@ class SimulatorSettings(ServiceSettings):
     jpeg_quality: Annotated[int, Field(ge=10, le=100)] = 90
     image_size: Annotated[int, Field(ge=64, le=2048)] = 512
     max_episodes: Annotated[int, Field(ge=1, le=100_000)] = 1000  # live episodes kept in memory
+    #: σ (intensity levels) of the per-frame sensor noise, drawn per (episode seed, step); 0 turns it off.
+    frame_noise_sigma: Annotated[float, Field(ge=0.0, le=50.0)] = 3.0
     publish_observations: bool = True  # put every step's observation on Zenoh
 
     def resolved_world_dir(self) -> Path:

@@ -133,3 +133,22 @@ def test_world_to_image_of_a_frame_corner():
     pose = Pose4D(0.0, 0.0, 50.0, math.pi / 2)  # north up
     r, c = world_to_image(-50 + 50 / 512, 50 - 50 / 512, pose, 0.0, 512)
     assert float(r) == pytest.approx(0.0, abs=1e-9) and float(c) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_frame_noise_is_fresh_per_step_and_deterministic_per_seed():
+    import numpy as np
+
+    from services.simulator.render import FrameNoise
+
+    base = np.full((64, 64, 3), 128, dtype=np.uint8)
+    noise = FrameNoise(64, sigma=3.0)
+
+    def noisy(seed: int, step: int) -> np.ndarray:
+        f = base.copy()
+        noise.apply(f, seed, step)
+        return f
+
+    assert (noisy(1, 5) == noisy(1, 5)).all()
+    assert (noisy(1, 5) != noisy(1, 6)).any()
+    assert (noisy(1, 5) != noisy(2, 5)).any()
+    assert abs(float(noisy(0, 0).astype(float).mean()) - 128.0) < 1.0
