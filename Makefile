@@ -9,7 +9,8 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: help install run test test-fast lint up down status e2e bench bench-quick gpu-bench clean
+
+.PHONY: help install browser run test test-fast lint up down status e2e bench bench-quick gpu-bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | column -t -s $$'\t'
@@ -26,10 +27,20 @@ $(STAMP): pyproject.toml
 	@$(PY) -c "import torch, zenoh, fastapi, cv2, shapely, networkx, transformers" || { echo "install: import check failed"; exit 1; }
 	@touch $(STAMP)
 
+# Debian's chromium for the viewer tests (never a browser download). Needs root (CI is root); without
+# it the browser tests skip with that reason.
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "install: Debian chromium for the browser tests"; \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
+	      || echo "install: chromium could not be installed; the browser tests will skip"; \
+	  else echo "install: not root, chromium not installed; the browser tests will skip"; fi; }
+
 run: install  ## the demo: stack up on embedded defaults, episodes through the REST API, metrics, stack down
 	$(GEONAV) run
 
-test: install  ## the whole test suite (unit, contract, integration, e2e)
+test: install browser  ## the whole test suite (unit, contract, integration, e2e incl. the 12-episode e2e and the viewer)
 	$(PY) -m pytest -q -p no:cacheprovider
 
 test-fast: install  ## unit + contract tests only

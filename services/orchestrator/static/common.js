@@ -17,7 +17,9 @@ const GeoNav = {
   },
   async api(path, opts) {
     opts = opts || {};
-    const r = await fetch(path, { method: opts.method || "GET", headers: this.headers(opts.headers),
+    const extra = Object.assign({}, opts.headers || {});
+    if (opts.body !== undefined) extra["Content-Type"] = "application/json";
+    const r = await fetch(path, { method: opts.method || "GET", headers: this.headers(extra),
                                   body: opts.body === undefined ? undefined : JSON.stringify(opts.body) });
     const text = await r.text();
     let data = null;
