@@ -60,9 +60,8 @@ down: install  ## stop everything `make up` started
 status: install  ## health of each service and the workers seen through liveliness
 	$(GEONAV) status
 
-e2e: install  ## full stack, a fixed set of episodes through the REST API, non-zero exit on any failure
-	@echo "e2e: episodes through the REST API arrive with the orchestrator (issue 7); for now: stack up, healthy, down"
-	$(GEONAV) run
+e2e: install  ## full stack, a fixed set of >= 12 episodes through the REST API, non-zero exit on any failure
+	$(GEONAV) e2e
 
 bench: install  ## regenerate docs/benchmarks.md and docs/img/ plots
 	@echo "bench: the report generator arrives with the benchmarks issue (8); the bus round trip is measured by:"
