@@ -12,12 +12,14 @@ import json
 import logging
 import time
 from collections import defaultdict
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 from shared import topics
 from shared.bus import Bus, Overflow, Subscription
 from shared.clients.base import ServiceClient
-from shared.errors import BusTimeout, GeoNavError, NotFound, Unavailable, UpstreamError, UpstreamTimeout
+from shared.errors import BusError, BusTimeout, GeoNavError, NotFound, Unavailable, UpstreamError, UpstreamTimeout
 from shared.schemas import (
     Action,
     AppliedAck,
@@ -42,6 +44,11 @@ from shared.schemas import (
 from shared.settings import OrchestratorSettings
 
 log = logging.getLogger("geonav.orchestrator.backends")
+
+#: Failures worth retrying for a while: the dependency is restarting, or the router is.
+T = TypeVar("T")
+
+RETRYABLE: tuple[type[GeoNavError], ...] = (Unavailable, UpstreamTimeout, BusError)
 
 
 def _client(name: str, url: str, timeout: float) -> ServiceClient:
@@ -113,6 +120,24 @@ class Backends:
     async def start(self) -> None:
         self.acks.start()
 
+    async def _retry(self, what: str, call: Callable[[], Awaitable[T]]) -> T:
+        """Call until it works or ``dependency_retry_s`` is spent (a service or the router restarting).
+
+        Only idempotent calls come through here: reads, PUTs, init-with-the-same-body, and steps
+        carrying ``expect_step``.
+        """
+        deadline = time.monotonic() + self.settings.dependency_retry_s
+        delay = 0.1
+        while True:
+            try:
+                return await call()
+            except RETRYABLE as exc:
+                if time.monotonic() + delay > deadline:
+                    raise
+                log.warning("%s failed (%s); retrying in %.1fs", what, exc.message, delay)
+                await asyncio.sleep(delay)
+                delay = min(delay * 2, 2.0)
+
     async def close(self) -> None:
         await self.acks.stop()
         for c in (self.sim, self.perception, self.memory, self.reasoner):
@@ -121,7 +146,12 @@ class Backends:
     # --- simulator ----------------------------------------------------------------------------
 
     async def create_episode(self, spec: SimEpisodeCreate) -> SimEpisodeInfo:
-        return await self.sim.call("POST", "/v1/episodes", SimEpisodeInfo, json=spec.json_dict())
+        async def attempt() -> SimEpisodeInfo:
+            if spec.episode_id is not None:  # a retry after a lost reply must not hit "already exists"
+                await self.delete_sim_episode(spec.episode_id)
+            return await self.sim.call("POST", "/v1/episodes", SimEpisodeInfo, json=spec.json_dict())
+
+        return await self._retry("create the simulator episode", attempt)
 
     async def delete_sim_episode(self, episode_id: str) -> None:
         try:
@@ -130,9 +160,11 @@ class Backends:
             pass
 
     async def metrics(self, episode_id: str) -> EpisodeMetrics:
-        return await self.sim.call("GET", f"/v1/episodes/{episode_id}/metrics", EpisodeMetrics)
+        return await self._retry(
+            "read the metrics", lambda: self.sim.call("GET", f"/v1/episodes/{episode_id}/metrics", EpisodeMetrics)
+        )
 
-    async def _sim_rpc(self, key: str, payload: dict[str, str]) -> StepResult:
+    async def _sim_rpc(self, key: str, payload: dict[str, Any]) -> StepResult:
         replies = await self.bus.get(key, payload=json.dumps(payload).encode(), timeout=10.0)
         if not replies:
             raise Unavailable("simulator did not answer the step query (no queryable reachable)")
@@ -145,14 +177,17 @@ class Backends:
         """Apply one action and wait until its observation's detections are in memory."""
         ack = self.acks.expect(episode_id, step)
         t0 = time.perf_counter()
-        result = await self._sim_rpc(topics.sim_step_rpc(), {"episode_id": episode_id, "action": action.value})
+        call = {"episode_id": episode_id, "action": action.value, "expect_step": step}
+        result = await self._retry(f"step {step} of {episode_id}", lambda: self._sim_rpc(topics.sim_step_rpc(), call))
         t1 = time.perf_counter()
         republishes = await self._await_ack(episode_id, step, ack)
         return result, StepTiming(t1 - t0, time.perf_counter() - t1, republishes)
 
     async def republish(self, episode_id: str) -> StepResult:
         """Ask the simulator to publish the current observation again."""
-        return await self._sim_rpc(topics.sim_republish_rpc(), {"episode_id": episode_id})
+        return await self._retry(
+            f"republish {episode_id}", lambda: self._sim_rpc(topics.sim_republish_rpc(), {"episode_id": episode_id})
+        )
 
     async def wait_initial(self, episode_id: str, ack: asyncio.Future[AppliedAck]) -> None:
         await self._await_ack(episode_id, 0, ack)
@@ -181,7 +216,10 @@ class Backends:
 
     async def configure_perception(self, episode_id: str, labels: list[str]) -> None:
         body = PerceptionEpisodeConfig(labels=labels[:32])
-        await self.perception.request("PUT", f"/v1/episodes/{episode_id}", json=body.json_dict())
+        await self._retry(
+            "configure perception",
+            lambda: self.perception.request("PUT", f"/v1/episodes/{episode_id}", json=body.json_dict()),
+        )
 
     async def release(self, episode_id: str) -> None:
         """Free per-episode state in the services (best effort: the episode is over)."""
@@ -196,21 +234,33 @@ class Backends:
         self.acks.forget(episode_id)
 
     async def init_memory(self, episode_id: str, init: MemoryEpisodeInit) -> None:
-        try:
-            await self.memory.request("DELETE", f"/v1/episodes/{episode_id}")
-        except NotFound:
-            pass
-        await self.memory.request("POST", f"/v1/episodes/{episode_id}", json=init.json_dict())
+        async def attempt() -> None:
+            try:
+                await self.memory.request("DELETE", f"/v1/episodes/{episode_id}")
+            except NotFound:
+                pass
+            await self.memory.request("POST", f"/v1/episodes/{episode_id}", json=init.json_dict())
+
+        await self._retry("initialise memory", attempt)
 
     async def query(self, episode_id: str, request: QueryRequest) -> QueryResult:
-        return await self.memory.call("POST", f"/v1/episodes/{episode_id}/query", QueryResult, json=request.json_dict())
+        body = request.json_dict()
+        return await self._retry(
+            "query memory",
+            lambda: self.memory.call("POST", f"/v1/episodes/{episode_id}/query", QueryResult, json=body),
+        )
 
     async def scm_layers(self, episode_id: str) -> ScmLayers:
-        return await self.memory.call("GET", f"/v1/episodes/{episode_id}/scm", ScmLayers)
+        return await self._retry(
+            "read the SCM layers", lambda: self.memory.call("GET", f"/v1/episodes/{episode_id}/scm", ScmLayers)
+        )
 
     async def scm_png(self, episode_id: str, size: int = 1024) -> bytes:
-        r = await self.memory.request("GET", f"/v1/episodes/{episode_id}/scm.png", params={"size": size})
-        return r.content
+        async def attempt() -> bytes:
+            r = await self.memory.request("GET", f"/v1/episodes/{episode_id}/scm.png", params={"size": size})
+            return r.content
+
+        return await self._retry("render the SCM", attempt)
 
     async def hsg(self, episode_id: str) -> bytes:
         return (await self.memory.request("GET", f"/v1/episodes/{episode_id}/hsg")).content
@@ -221,10 +271,14 @@ class Backends:
     # --- reasoner -----------------------------------------------------------------------------
 
     async def parse(self, req: ParseRequest) -> ParsedInstruction:
-        return await self.reasoner.call("POST", "/v1/parse", ParsedInstruction, json=req.json_dict())
+        body = req.json_dict()
+        return await self._retry(
+            "parse the instruction", lambda: self.reasoner.call("POST", "/v1/parse", ParsedInstruction, json=body)
+        )
 
     async def plan(self, req: PlanRequest) -> Plan:
-        return await self.reasoner.call("POST", "/v1/plan", Plan, json=req.json_dict())
+        body = req.json_dict()
+        return await self._retry("plan", lambda: self.reasoner.call("POST", "/v1/plan", Plan, json=body))
 
     async def decide(self, req: DecisionRequest, timeout: float) -> Decision:
         return await self.reasoner.call("POST", "/v1/decide", Decision, json=req.json_dict(), timeout=timeout)

@@ -100,7 +100,7 @@ async def read_episode(sim: SimDep, episode_id: str) -> SimEpisodeInfo:
 async def step_episode(sim: SimDep, state: StateDep, episode_id: str, req: StepRequest) -> StepResult:
     """Apply one action (409 once the episode is over); publishes the new observation."""
     del sim  # the dependency only gates on readiness
-    return await state.step(episode_id, req.action, "http")
+    return await state.step(episode_id, req.action, "http", req.expect_step)
 
 
 @router.get("/episodes/{episode_id}/frame", response_class=Response, responses={200: PNG})

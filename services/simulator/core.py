@@ -179,7 +179,10 @@ class Simulator:
         except KeyError:
             raise NotFound(f"unknown episode {episode_id[:128]!r}") from None
 
-    def step(self, episode_id: str, action: Action | str) -> StepResult:
+    def step(self, episode_id: str, action: Action | str, expect_step: int | None = None) -> StepResult:
+        """Apply one action. With ``expect_step`` (the step the action produces) a retry of a call
+        whose reply was lost (a router restart) is answered with the current result instead of
+        moving the UAV a second time; any other mismatch is a 409."""
         ep = self.get(episode_id)
         try:
             act = Action(action)
@@ -187,6 +190,11 @@ class Simulator:
             raise InvalidInput(
                 f"unknown action {str(action)[:40]!r} (one of {', '.join(a.value for a in Action)})"
             ) from None
+        if expect_step is not None:
+            if ep.step == expect_step:
+                return ep.result(FRAME_URL.format(id=ep.id))
+            if ep.step != expect_step - 1:
+                raise Conflict(f"episode {ep.id} is at step {ep.step}; a call for step {expect_step} does not fit")
         ep.apply(act)
         self.steps_total += 1
         return ep.result(FRAME_URL.format(id=ep.id))

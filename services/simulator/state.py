@@ -61,11 +61,11 @@ class SimState:
             await self.publisher.publish(ep)
             self.metrics.published.inc()
 
-    async def step(self, episode_id: str, action: Action | str, via: str) -> StepResult:
+    async def step(self, episode_id: str, action: Action | str, via: str, expect_step: int | None = None) -> StepResult:
         """Apply, publish, count."""
         t0 = time.perf_counter()
         sim = self.require()
-        result = sim.step(episode_id, action)
+        result = sim.step(episode_id, action, expect_step)
         ep = sim.get(episode_id)
         await self.publish(ep)
         self.metrics.steps.labels(via).inc()

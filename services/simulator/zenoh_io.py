@@ -68,7 +68,7 @@ def declare_rpcs(bus: Bus, state: SimState) -> None:
     async def on_step(q: IncomingQuery) -> Answer:
         call = _parse(StepCall, q.payload)
         assert isinstance(call, StepCall)
-        result = await state.step(call.episode_id, call.action, "zenoh")
+        result = await state.step(call.episode_id, call.action, "zenoh", call.expect_step)
         return Answer(result.to_bytes())
 
     async def on_republish(q: IncomingQuery) -> Answer:

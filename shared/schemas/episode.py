@@ -77,10 +77,15 @@ class SimEpisodeInfo(Message):
     priors: GeoPriors
 
 
+#: The step an action will produce; a retry of an action that already landed returns its result.
+ExpectStep = Annotated[int, Field(ge=1, le=100_000)] | None
+
+
 class StepRequest(Message):
     schema_name = "step_request"
 
     action: Action
+    expect_step: ExpectStep = None  # idempotent retries (see Simulator.step)
 
 
 class StepCall(Message):
@@ -90,6 +95,7 @@ class StepCall(Message):
 
     episode_id: EpisodeId
     action: Action
+    expect_step: ExpectStep = None
 
 
 class RepublishCall(Message):

@@ -30,6 +30,7 @@ class OrchestratorSettings(ServiceSettings):
     decision_interval: Annotated[int, Field(ge=1, le=200)] = 10
     step_timeout_s: Annotated[float, Field(gt=0.0, le=600.0)] = 10.0  # until a step's detections are applied
     step_retries: Annotated[int, Field(ge=0, le=20)] = 5  # republish the frame this many times, then fail
+    dependency_retry_s: Annotated[float, Field(ge=0.0, le=3600.0)] = 60.0  # ride out a restarting service/router
     use_bus_step: bool = True  # step over a Zenoh query (fast path); HTTP otherwise
     navigate_budget: Annotated[int, Field(ge=1, le=1000)] = 120  # steps before Navigate is cut short
     search_budget: Annotated[int, Field(ge=1, le=1000)] = 60  # steps of Search before Localize is forced

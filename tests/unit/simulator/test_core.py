@@ -44,3 +44,17 @@ def test_altitude_override(dataset):
     ep = sim.create(SimEpisodeCreate(dataset_episode=e.episode_id, altitude_m=100.0))
     assert ep.pose.z - ep.world.ground_level == pytest.approx(100.0)
     assert ep.frame().shape == (512, 512, 3)
+
+
+def test_step_with_expect_step_is_idempotent_for_retries(dataset):
+    from shared.errors import Conflict
+
+    sim = Simulator(dataset)
+    first = dataset.episodes(map_name="synthetic_block_0")[0]
+    sim.create(SimEpisodeCreate(episode_id="idem", dataset_episode=first.episode_id))
+    a = sim.step("idem", Action.NORTH, expect_step=1)
+    again = sim.step("idem", Action.NORTH, expect_step=1)  # the reply was lost: same result, no second move
+    assert again.step == a.step == 1 and again.pose == a.pose
+    assert sim.step("idem", Action.EAST, expect_step=2).step == 2
+    with pytest.raises(Conflict):
+        sim.step("idem", Action.EAST, expect_step=5)
