@@ -63,9 +63,11 @@ status: install  ## health of each service and the workers seen through liveline
 e2e: install  ## full stack, a fixed set of >= 12 episodes through the REST API, non-zero exit on any failure
 	$(GEONAV) e2e
 
-bench: install  ## regenerate docs/benchmarks.md and docs/img/ plots
-	@echo "bench: the report generator arrives with the benchmarks issue (8); the bus round trip is measured by:"
-	$(PY) -m pytest -q -p no:cacheprovider tests/integration/test_bus.py -k round_trip
+bench: install  ## regenerate docs/benchmarks.md and docs/img/bench_*.png from scratch (about 30 min on 2 cores)
+	$(GEONAV) bench all
+
+bench-quick: install  ## the same machinery on a tiny plan, written to .geonav/bench/quick/ (under 3 min)
+	$(GEONAV) bench all --quick
 
 gpu-bench: install  ## real-size Grounding DINO + SAM on CUDA (exits 0 with a note on a machine without CUDA)
 	$(PY) -m services.perception.tools.gpu_bench

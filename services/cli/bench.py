@@ -12,6 +12,7 @@ import argparse
 import asyncio
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +47,40 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     _stack_flags(nav)
     nav.set_defaults(handler=_nav)
 
+    loc = bsub.add_parser(
+        "localize",
+        help="parser → op chain → scene-graph query on ground-truth scene graphs (Localize accuracy)",
+        description="For every episode of a split: a scene graph built from the ground-truth objects as if "
+        "perception were perfect, the offline parse and op chain of the description, the memory service's "
+        "query; scored per constraint kind and per template.",
+    )
+    lsrc = loc.add_mutually_exclusive_group(required=True)
+    lsrc.add_argument("--world", type=Path, help="a dataset directory in the CityNav layout")
+    lsrc.add_argument("--seed", type=int, help="a synthetic world with this seed (generated when absent)")
+    loc.add_argument("--blocks", type=int, default=4, help="blocks of a generated world (default 4)")
+    loc.add_argument(
+        "--split",
+        default="test_unseen",
+        choices=("train", "val_seen", "val_unseen", "test_unseen", "all"),
+        help="episodes to score (default test_unseen)",
+    )
+    loc.add_argument(
+        "--radius", type=float, default=None, help="only objects within this many metres of the anchor landmark"
+    )
+    loc.add_argument("--limit", type=int, default=None, help="only the first N episodes")
+    loc.add_argument("--no-semantic", action="store_true", help="parse without MiniLM (unknown nouns stay unknown)")
+    loc.add_argument("--failures", type=int, default=0, help="print the chain and trace of N failures")
+    loc.add_argument("--json", dest="json_out", type=Path, default=None, help="write the summary and rows here")
+    loc.set_defaults(handler=_localize)
+
+    ld = bsub.add_parser(
+        "load",
+        help="N episodes at once through the API: completion, status-read p99, peak RSS, log errors",
+    )
+    _load_flags(ld)
+    _report_stack_flags(ld)
+    ld.set_defaults(handler=_load, run_dir=Path(".geonav/bench/load-run"), data_dir=Path(".geonav/bench/load-data"))
+
     tr = bsub.add_parser("transport", help="512×512 frame over Zenoh vs HTTP (round trip, same payload)")
     tr.add_argument("--n", type=int, default=300)
     tr.add_argument("--json", dest="json_out", type=Path, default=None)
@@ -60,9 +95,26 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         p.add_argument(
             "--quick", action="store_true", help="a minutes-long run for checks (numbers not for the report)"
         )
-        p.add_argument("--out", type=Path, default=Path("docs"), help="docs directory (default docs)")
-        _stack_flags(p)
+        p.add_argument(
+            "--out", type=Path, default=None, help="docs directory (default docs; .geonav/bench/quick with --quick)"
+        )
+        p.add_argument(
+            "--nav-budget-s", type=float, default=None, help="stack seconds for the navigation episodes (planner)"
+        )
+        _report_stack_flags(p)
         p.set_defaults(handler=_report, what=name)
+
+
+def _report_stack_flags(p: argparse.ArgumentParser) -> None:
+    """Like the nav flags, but on free ports by default: a running `geonav up` stays untouched."""
+    p.add_argument("--perception-workers", type=int, default=2)
+    p.add_argument("--parallel", type=int, default=8, help="episodes in parallel in the orchestrator")
+    p.add_argument("--base-port", type=int, default=0, help="first of five HTTP ports (default: free ports)")
+    p.add_argument("--zenoh", dest="endpoint", default="", help="router endpoint (default: a free port)")
+    p.add_argument("--run-dir", type=Path, default=Path(".geonav/bench/run"))
+    p.add_argument("--data-dir", type=Path, default=Path(".geonav/bench/data"))
+    p.add_argument("--timeout", type=float, default=300.0)
+    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE")
 
 
 def _stack_flags(p: argparse.ArgumentParser) -> None:
@@ -76,6 +128,18 @@ def _stack_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE")
 
 
+def _load_flags(p: argparse.ArgumentParser) -> None:
+    from services.bench.load import register_flags
+
+    register_flags(p)
+
+
+def _load(args: argparse.Namespace) -> int:
+    from services.bench.load import cli_main
+
+    return cli_main(args)
+
+
 def _transport(args: argparse.Namespace) -> int:
     from services.bench.transport import run
 
@@ -84,6 +148,47 @@ def _transport(args: argparse.Namespace) -> int:
     print(text)
     if args.json_out:
         args.json_out.write_text(text)
+    return 0
+
+
+def _localize(args: argparse.Namespace) -> int:
+    from services.bench.localize import LocalizePlan, ensure_world, failures, run_localize, world_dir
+    from shared.schemas.vocab import Split
+
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError("--seed must be ≥ 0")
+    if not 1 <= args.blocks <= 64:
+        raise ConfigError("--blocks must be between 1 and 64")
+    if args.radius is not None and not 0 < args.radius <= 1000:
+        raise ConfigError("--radius must be in (0, 1000] metres")
+    if args.limit is not None and args.limit < 1:
+        raise ConfigError("--limit must be ≥ 1")
+    world = args.world
+    if world is None:
+        world = ensure_world(
+            world_dir(args.seed, args.blocks),
+            args.seed,
+            args.blocks,
+            lambda m: print(f"geonav bench localize: {m}", file=sys.stderr),
+        )
+    elif not (world / "cityrefer").is_dir():
+        raise ConfigError(f"{world} is not a dataset directory (no cityrefer/)")
+    plan = LocalizePlan(
+        world=world,
+        split=None if args.split == "all" else Split(args.split),
+        radius_m=args.radius,
+        limit=args.limit,
+        semantic=not args.no_semantic,
+    )
+    result = run_localize(plan)
+    print(result.markdown)
+    for r in failures(result.rows, args.failures):
+        print(f"\n{r.episode_id} [{r.template}] {r.instruction}\n  chain: {r.chain}\n  trace: {r.trace}")
+    if args.json_out:
+        args.json_out.parent.mkdir(parents=True, exist_ok=True)
+        doc = {"summary": result.summary, "rows": [r.row() for r in result.rows]}
+        args.json_out.write_text(json.dumps(doc, indent=1))
+        print(f"wrote {len(result.rows)} rows to {args.json_out}", file=sys.stderr)
     return 0
 
 
@@ -119,12 +224,18 @@ def _nav(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from services.bench import report
 
+    if args.nav_budget_s is not None and not 10.0 <= args.nav_budget_s <= 86_400.0:
+        raise ConfigError("--nav-budget-s must be between 10 and 86400")
+    if not 1 <= args.parallel <= 64:
+        raise ConfigError("--parallel must be between 1 and 64")
     out: dict[str, Any] = {}
+    started = time.monotonic()
     if args.what in ("perf", "all"):
         out["perf"] = report.perf(args)
     if args.what in ("report", "all"):
         out["nav"] = report.navigation(args)
-    report.write(args.out, out, quick=args.quick)
+    path = report.write(report.out_dir(args), out, quick=args.quick)
+    print(f"bench {args.what}: {path} in {(time.monotonic() - started) / 60:.1f} min", file=sys.stderr)
     return 0
 
 
