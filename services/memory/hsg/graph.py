@@ -50,10 +50,14 @@ from shared.settings.memory import RelationParams
 
 log = logging.getLogger("geonav.memory.hsg")
 
+#: Objects with a larger radius (m) are "large" for the search bounds of the hot paths.
+LARGE_RADIUS_M = 15.0
+
 BLOCK_ID = "block"
 GRID_CELL_M = 8.0
 UNION_SIMPLIFY_M = 0.1
-REPUBLISH_AREA = 0.02  # an extended object republishes when its united outline grew by 2 %
+INSIDE_TOL_M = 0.5  # a sighting within the node's box (± this) adds nothing to an extended outline
+REPUBLISH_AREA = 0.10  # an extended object republishes (edges recomputed) when its outline grew by 10 %
 
 
 @dataclass
@@ -107,8 +111,14 @@ class SceneGraph:
         self.rows = RowIndex()
         self._seq = 0
         self._counters: dict[str, int] = {}
-        self._max_radius = 0.0
+        self._max_radius = 0.0  # over every object (query reaches)
         self._max_length = 0.0
+        # The hot paths (merge candidates, rule edges of a touched node) bound their grid searches by
+        # the size of ordinary objects; the few large ones (roads, lots, lawns, tree belts) are kept
+        # apart and tested directly, so one 150 m blob no longer turns every search into a full scan.
+        self._large: dict[str, ObjectNode] = {}
+        self._small_max_radius = 0.0
+        self._small_max_length = 0.0
         self.version = 0
         self._static_edges()
 
@@ -211,10 +221,17 @@ class SceneGraph:
         return stats
 
     def _merge_candidates(self, s: Sighting) -> Iterator[tuple[ObjectNode, float]]:
-        r = max(s.radius + self._max_radius, self.merge.gate.half_length_factor * s.length)
+        far = self.merge.gate.half_length_factor * s.length
+        r = max(s.radius + self._small_max_radius, far)
+        large = self._large
         for node, d in self.objects_within(s.centroid[0], s.centroid[1], r):
-            if node.object_class is s.object_class:
+            if node.object_class is s.object_class and node.id not in large:
                 yield node, d
+        for node in large.values():
+            if node.object_class is s.object_class:
+                d = math.hypot(node.centroid[0] - s.centroid[0], node.centroid[1] - s.centroid[1])
+                if d <= max(s.radius + node.radius, far):
+                    yield node, d
 
     def _create(self, s: Sighting, step: int) -> ObjectNode:
         k = self._counters.get(s.object_class.value, 0) + 1
@@ -275,11 +292,13 @@ class SceneGraph:
                 node.est_dims = (s.length, s.width, s.heading)
                 reshaped = True
         else:
+            node.best_score = max(node.best_score, s.score)
+            node.weight += w
+            if _inside_box(s.outline, node.best_outline, INSIDE_TOL_M):
+                return False  # seen again from another pose: nothing new to add to its outline
             before = float(node.geom.area)
             node.best_outline = _union_outline(make_polygon(node.best_outline), s.geom)
             node.estimate = node.best_centroid = outline_centroid(node.best_outline)
-            node.best_score = max(node.best_score, s.score)
-            node.weight += w
             node.est_dims = rect_dims(node.best_outline)
             reshaped = abs(float(make_polygon(node.best_outline).area) - before) > REPUBLISH_AREA * max(before, 1.0)
         return self._publish(node, reshaped)
@@ -287,7 +306,9 @@ class SceneGraph:
     def _publish(self, node: ObjectNode, reshaped: bool) -> bool:
         """Publish the estimate when it moved more than ``republish_m`` or changed shape."""
         dx, dy = node.estimate[0] - node.centroid[0], node.estimate[1] - node.centroid[1]
-        if not reshaped and dx * dx + dy * dy <= self.merge.gate.republish_m**2:
+        # A 100 m lawn whose centroid moves 30 cm as it grows has not moved in any way a query sees.
+        limit = self.merge.gate.republish_m if node.compact else max(self.merge.gate.republish_m, 0.05 * node.radius)
+        if not reshaped and dx * dx + dy * dy <= limit**2:
             return False
         node.centroid = node.estimate
         node.length, node.width, node.heading = node.est_dims
@@ -303,6 +324,11 @@ class SceneGraph:
         self.grid.put(node.id, node.centroid[0], node.centroid[1], node.radius)
         self._max_radius = max(self._max_radius, node.radius)
         self._max_length = max(self._max_length, node.length)
+        if node.radius > LARGE_RADIUS_M:
+            self._large[node.id] = node
+        else:
+            self._small_max_radius = max(self._small_max_radius, node.radius)
+            self._small_max_length = max(self._small_max_length, node.length)
 
     def _refresh(self, touched: Sequence[ObjectNode]) -> None:
         """Recompute the rule edges of the touched objects and regroup the rows through them."""
@@ -335,15 +361,29 @@ class SceneGraph:
         """Indices of the landmarks within ``reach`` of the node (STRtree), ascending."""
         return np.sort(self._lm_tree.query(node.geom, predicate="dwithin", distance=reach))
 
-    def _object_reach(self, node: ObjectNode) -> float:
+    def _object_reach(self, node: ObjectNode, other_radius: float, other_length: float) -> float:
+        """How far another object of that size can be and still get a rule edge with ``node``."""
         p = self.rules
         return max(
             p.object_direction_m,
             math.hypot(p.across_max_m, p.across_lateral_m),
             math.hypot(p.row_side_spacing_m, p.row_side_offset_m),
-            (node.length + self._max_length) / 2 + p.row_inline_gap_m,
-            node.radius + self._max_radius + p.object_adjacent_m,
+            (node.length + other_length) / 2 + p.row_inline_gap_m,
+            node.radius + other_radius + p.object_adjacent_m,
         )
+
+    def _neighbours(self, node: ObjectNode) -> list[ObjectNode]:
+        """Every object that can share a rule edge with ``node`` (ordinary ones by grid, large ones directly)."""
+        large = self._large
+        reach = self._object_reach(node, self._small_max_radius, self._small_max_length)
+        cx, cy = node.centroid
+        out = [o for o, _ in self.objects_within(cx, cy, reach) if o is not node and o.id not in large]
+        for o in large.values():
+            if o is not node and math.hypot(o.centroid[0] - cx, o.centroid[1] - cy) <= self._object_reach(
+                node, o.radius, o.length
+            ):
+                out.append(o)
+        return out
 
     def _refresh_node(self, node: ObjectNode) -> set[str]:
         p = self.rules
@@ -354,12 +394,7 @@ class SceneGraph:
             lms = [self._lm_list[i] for i in idx.tolist()]
             for lm_id, rel in landmark_object_relations(node, lms, self._lm_geoms[idx], self._lm_corners[idx], p):
                 self.edges.add(lm_id, node.id, rel)
-        others = [
-            o
-            for o, _ in self.objects_within(node.centroid[0], node.centroid[1], self._object_reach(node))
-            if o is not node
-        ]
-        edges, links = neighbour_relations(node, others, p)
+        edges, links = neighbour_relations(node, self._neighbours(node), p)
         add = self.edges.add
         for u, v, rel in edges:
             add(u, v, rel)
@@ -441,9 +476,9 @@ class SceneGraph:
             node = _load_object(raw)
             g.objects[node.id] = node
             g.rank[node.id] = 1 + len(g._lm_list) + node.seq
-            g.grid.put(node.id, node.centroid[0], node.centroid[1], node.radius)
-        g._max_radius = float(state["max_radius"])
-        g._max_length = float(state["max_length"])
+            g._index(node)
+        g._max_radius = max(g._max_radius, float(state["max_radius"]))
+        g._max_length = max(g._max_length, float(state["max_length"]))
         g._refresh(list(g.objects.values()))
         return g
 
@@ -465,6 +500,12 @@ def _union_outline(a: shapely.Polygon, b: shapely.Polygon) -> np.ndarray:
     if not isinstance(simple, shapely.Polygon) or simple.is_empty or not simple.is_valid:
         simple = shapely.Polygon(best.exterior)
     return np.asarray(simple.exterior.coords, dtype=np.float64)[:-1]
+
+
+def _inside_box(outline: np.ndarray, container: np.ndarray, tol: float) -> bool:
+    """Whether an outline's bounding box lies within another's (grown by ``tol``)."""
+    lo, hi = container.min(axis=0) - tol, container.max(axis=0) + tol
+    return bool((outline.min(axis=0) >= lo).all() and (outline.max(axis=0) <= hi).all())
 
 
 def _valid(p: shapely.Polygon) -> shapely.Polygon:
