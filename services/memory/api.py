@@ -28,6 +28,15 @@ ManagerDep = Annotated[EpisodeManager, Depends(get_manager)]
 EpisodeIdPath = Annotated[str, Path(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.:\-]+$")]
 
 
+async def get_loaded(episode_id: EpisodeIdPath, manager: ManagerDep) -> EpisodeManager:
+    """The manager, with the path's episode rebuilt from the store if a restart left it unloaded."""
+    await manager.ensure(episode_id)
+    return manager
+
+
+LoadedDep = Annotated[EpisodeManager, Depends(get_loaded)]
+
+
 def _json(body: str, status: int = 200) -> Response:
     return Response(content=body, media_type="application/json", status_code=status)
 
@@ -53,7 +62,7 @@ async def delete_episode(episode_id: EpisodeIdPath, manager: ManagerDep) -> Resp
 
 
 @router.get("/{episode_id}/summary", response_model=MemorySummary)
-async def read_summary(episode_id: EpisodeIdPath, manager: ManagerDep) -> Response:
+async def read_summary(episode_id: EpisodeIdPath, manager: LoadedDep) -> Response:
     """Nodes per layer, edges, last applied step, objects per class."""
     return _json(manager.summary(episode_id).model_dump_json())
 
@@ -65,7 +74,7 @@ async def read_summary(episode_id: EpisodeIdPath, manager: ManagerDep) -> Respon
 )
 async def read_scm_png(
     episode_id: EpisodeIdPath,
-    manager: ManagerDep,
+    manager: LoadedDep,
     request: Request,
     size: Annotated[int | None, Query(ge=64, le=4096, description="canvas side in pixels")] = None,
     window: Annotated[float | None, Query(gt=1.0, le=20_000.0, description="metres around the UAV")] = None,
@@ -79,7 +88,7 @@ async def read_scm_png(
 @router.get("/{episode_id}/scm", response_model=ScmLayers)
 async def read_scm_layers(
     episode_id: EpisodeIdPath,
-    manager: ManagerDep,
+    manager: LoadedDep,
     cell_m: Annotated[float | None, Query(ge=0.25, le=100.0, description="explored-grid cell size")] = None,
 ) -> Response:
     """The SCM as arrays: the explored grid (np.packbits, row 0 = north) and the object layer."""
@@ -89,7 +98,7 @@ async def read_scm_layers(
 @router.get("/{episode_id}/hsg", response_model=SceneGraphView)
 async def read_hsg(
     episode_id: EpisodeIdPath,
-    manager: ManagerDep,
+    manager: LoadedDep,
     polygons: bool = False,
     embeddings: bool = False,
 ) -> Response:
@@ -99,7 +108,7 @@ async def read_hsg(
 
 
 @router.post("/{episode_id}/query", response_model=QueryResult)
-async def run_query(episode_id: EpisodeIdPath, body: QueryRequest, manager: ManagerDep) -> Response:
+async def run_query(episode_id: EpisodeIdPath, body: QueryRequest, manager: LoadedDep) -> Response:
     """Execute an operation chain (with relaxation); a chain that does not bind is a 422 naming the step."""
     return _json(manager.query(episode_id, body).model_dump_json())
 

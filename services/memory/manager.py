@@ -5,6 +5,10 @@ committed to SQLite, and only then acknowledged (``AppliedAck`` on the bus, BLOC
 an earlier step is a duplicate (re-acknowledged with ``duplicate=True``, nothing changes); a later
 step is held until the steps before it arrive (a bounded buffer). A failed commit or apply reloads
 the episode from the store, so the in-memory state never runs ahead of what a restart would rebuild.
+
+After a restart an episode is rebuilt (snapshot + replay) when it is first used, not at start-up:
+rebuilding every episode ever stored before turning ready made the restart time grow with the
+history (about a second per episode here) until it outlasted the orchestrator's retry window.
 """
 
 from __future__ import annotations
@@ -70,21 +74,34 @@ class EpisodeManager:
         self.acks = acks
         self.ready = False
         self._slots: dict[str, Slot] = {}
+        self._stored: dict[str, str] = {}  # in the store, not rebuilt yet: episode id -> init hash
         self._admin = asyncio.Lock()
+        self._loading = asyncio.Lock()
 
     # --- lifecycle -------------------------------------------------------------------------
 
     async def restore(self) -> None:
-        """Rebuild every stored episode (snapshot + replay) before the service reports ready."""
-        started = time.perf_counter()
-        rows = await self.store.run(self.store.store.episodes)
-        for row in rows:
-            slot = await self.store.run(self._load, row)
-            self._slots[row.episode_id] = slot
+        """Index the stored episodes; each is rebuilt (snapshot + replay) on first use (:meth:`ensure`)."""
+        self._stored = await self.store.run(self.store.store.episode_index)
         self._gauges()
         self.ready = True
-        if rows:
-            log.info("restored %d episodes in %.2fs", len(rows), time.perf_counter() - started)
+        if self._stored:
+            log.info("%d stored episodes, each rebuilt on first use", len(self._stored))
+
+    async def ensure(self, episode_id: str) -> None:
+        """Rebuild a stored episode now if it is not in memory yet (off the event loop)."""
+        if episode_id in self._slots or episode_id not in self._stored:
+            return
+        async with self._loading:
+            if episode_id not in self._stored:  # loaded (or deleted) while we waited
+                return
+            started = time.perf_counter()
+            row = await self.store.run(self.store.store.episode, episode_id)
+            if row is not None:
+                self._slots[episode_id] = await self.store.run(self._load, row)
+                log.info("episode %s rebuilt from the store in %.2fs", episode_id, time.perf_counter() - started)
+            self._stored.pop(episode_id, None)
+            self._gauges()
 
     def _load(self, row: StoredEpisode) -> Slot:
         """(store thread) One episode from its init, snapshot and batches."""
@@ -120,10 +137,17 @@ class EpisodeManager:
     # --- episodes --------------------------------------------------------------------------
 
     def episode_ids(self) -> list[str]:
-        return sorted(self._slots)
+        return sorted({*self._slots, *self._stored})
 
     def get(self, episode_id: str) -> Slot:
+        """The episode's slot; a stored one not rebuilt yet is rebuilt synchronously (async callers
+        ``await ensure()`` first, so the event loop never waits on a rebuild)."""
         slot = self._slots.get(episode_id)
+        if slot is None and episode_id in self._stored:
+            row = self.store.run_blocking(self.store.store.episode, episode_id)
+            if row is not None:
+                slot = self._slots[episode_id] = self.store.run_blocking(self._load, row)
+            self._stored.pop(episode_id, None)
         if slot is None:
             raise NotFound(f"memory has no episode {episode_id!r} (POST /v1/episodes/{episode_id} first)")
         return slot
@@ -135,6 +159,7 @@ class EpisodeManager:
     async def create(self, episode_id: str, init: MemoryEpisodeInit) -> MemorySummary:
         """Idempotent for the same body; a different body for an existing id is a conflict."""
         digest = init_hash(init)
+        await self.ensure(episode_id)
         async with self._admin:
             slot = self._slots.get(episode_id)
             if slot is not None:
@@ -156,6 +181,7 @@ class EpisodeManager:
             return mem.summary(created=True)
 
     async def delete(self, episode_id: str) -> None:
+        await self.ensure(episode_id)
         async with self._admin:
             slot = self.get(episode_id)
             async with slot.lock:
@@ -168,6 +194,7 @@ class EpisodeManager:
 
     async def submit(self, batch: DetectionBatch) -> AppliedAck:
         """Apply (in order), buffer (future step) or re-acknowledge (duplicate) one batch."""
+        await self.ensure(batch.episode_id)
         slot = self.get(batch.episode_id)
         if batch.pose.z - batch.ground_level <= 0:
             raise InvalidInput(f"step {batch.step}: the pose is not above the ground (z ≤ ground level)")

@@ -131,6 +131,28 @@ class Store:
             raise Unavailable(f"memory store {self.path}: {exc}") from exc
         return [StoredEpisode(r[0], bytes(r[1]), r[2], r[3], None if r[4] is None else bytes(r[4])) for r in rows]
 
+    def episode_index(self) -> dict[str, str]:
+        """Every stored episode id with its init hash (cheap: no snapshot is read)."""
+        try:
+            rows = self._db.execute("SELECT episode_id, init_hash FROM episodes").fetchall()
+        except sqlite3.Error as exc:
+            raise Unavailable(f"memory store {self.path}: {exc}") from exc
+        return {str(r[0]): str(r[1]) for r in rows}
+
+    def episode(self, episode_id: str) -> StoredEpisode | None:
+        """One stored episode with its latest snapshot, or None."""
+        try:
+            r = self._db.execute(
+                "SELECT e.episode_id, e.init_json, e.init_hash, s.step, s.state FROM episodes e "
+                "LEFT JOIN snapshots s ON s.episode_id = e.episode_id WHERE e.episode_id = ?",
+                (episode_id,),
+            ).fetchone()
+        except sqlite3.Error as exc:
+            raise Unavailable(f"memory store {self.path}: {exc}") from exc
+        if r is None:
+            return None
+        return StoredEpisode(r[0], bytes(r[1]), r[2], r[3], None if r[4] is None else bytes(r[4]))
+
     def batches(self, episode_id: str, after_step: int | None = None) -> Iterator[bytes]:
         """The stored batches in step order (those after ``after_step`` when given)."""
         lo = -1 if after_step is None else after_step
@@ -163,6 +185,10 @@ class AsyncStore:
 
     async def run(self, fn: Callable[..., T], *args: object) -> T:
         return await asyncio.get_running_loop().run_in_executor(self._pool, fn, *args)
+
+    def run_blocking(self, fn: Callable[..., T], *args: object) -> T:
+        """The same call, waited for synchronously (still on the store thread)."""
+        return self._pool.submit(fn, *args).result()
 
     async def close(self) -> None:
         await self.run(self.store.close)

@@ -25,8 +25,9 @@ Submit language-goal navigation episodes and watch them run.
 
 An episode is a dataset episode (`"<map>:<object_id>:<description_id>"`) or a custom task (a map,
 an instruction, a start pose). Runs are queued (bounded; 429 with Retry-After when full), persisted
-in SQLite and survive a restart. When `GEONAV_API_TOKEN` is set, every route except `/live` and
-`/health` needs `Authorization: Bearer <token>`.
+in SQLite and survive a restart. When `GEONAV_API_TOKEN` is set, every `/v1` route needs
+`Authorization: Bearer <token>` (a GET also takes `?access_token=`); the probes (`/live`, `/health`,
+`/metrics`), this schema with its docs and the viewer's static pages are public.
 """
 
 

@@ -18,7 +18,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from shared.errors import Conflict, NotFound
+from pydantic import ValidationError
+
+from shared.errors import Conflict, InvalidInput, NotFound
 from shared.schemas import EpisodeMetrics, EpisodeRequest, EpisodeState, EpisodeView
 
 SCHEMA = """
@@ -100,14 +102,25 @@ class EpisodeStore:
         return self._view(row)
 
     def insert(self, episode_id: str, request: EpisodeRequest, *, idem_key: str | None) -> EpisodeView:
-        """Insert a queued episode; committed when this returns (before the 202 goes out)."""
+        """Insert a queued episode; committed when this returns (before the 202 goes out).
+
+        A request whose JSON does not validate again is refused: stored, it would turn every read of
+        the episode list into a 500 (a non-finite number serialises as null).
+        """
+        stored = request.model_dump_json()
+        try:
+            EpisodeRequest.model_validate_json(stored)
+        except ValidationError as exc:
+            e = exc.errors()[0]
+            where = ".".join(str(p) for p in e["loc"])
+            raise InvalidInput(f"{where}: the request cannot be stored faithfully ({e['msg']})") from None
         digest = body_hash(request)
         self._db.execute(
             "INSERT INTO episodes (id, request, status, agent, dataset_episode, map_name, instruction, created_at,"
             " idem_key, idem_hash) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (
                 episode_id,
-                request.model_dump_json(),
+                stored,
                 EpisodeState.QUEUED.value,
                 request.agent.value,
                 request.dataset_episode,

@@ -39,6 +39,7 @@ def create_app(settings: PerceptionSettings | None = None) -> FastAPI:
         parts=[dispatcher_part],
         routers=[router],
         description="Dispatches frames to perception workers and publishes their detections in step order.",
+        max_body_bytes=1 << 20,  # a label config is a few kB; without a cap any body was read whole
     )
     app.state.episode_configs = configs
     return app

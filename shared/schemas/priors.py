@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated
 
 from pydantic import Field, model_validator
@@ -47,7 +48,12 @@ class Landmark(Message):
     @model_validator(mode="after")
     def _fill_centroid(self) -> Landmark:
         if self.centroid is None:
-            object.__setattr__(self, "centroid", polygon_centroid(self.polygon))
+            c = polygon_centroid(self.polygon)
+            # finite corners can still overflow the area sums: a non-finite centroid would be
+            # serialised as null and never validate again (a stored request that cannot be read back)
+            if not (math.isfinite(c.x) and math.isfinite(c.y)):
+                raise ValueError("the polygon's centroid is not finite (coordinates too large)")
+            object.__setattr__(self, "centroid", c)
         return self
 
     @property

@@ -15,10 +15,13 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from shared.errors import InvalidInput
 from shared.geometry import Bounds, Point2D, Pose4D, footprint
 from shared.schemas.priors import GeoPriors
 
 SUBPIXEL_BITS = 4
+#: The largest explored raster the priors' bounds may ask for (an 8 km square at 1 m cells, 64 MB).
+MAX_GRID_CELLS = 64_000_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,7 +53,13 @@ class CognitiveMap:
         self.priors = priors
         self.bounds = priors.bounds.to_bounds()
         self.cell_m = explored_cell_m
-        self.explored = np.zeros(grid_shape(self.bounds, explored_cell_m), dtype=np.uint8)
+        h, w = grid_shape(self.bounds, explored_cell_m)
+        if h * w > MAX_GRID_CELLS:  # the bounds come from the request: never allocate what they ask for
+            raise InvalidInput(
+                f"priors.bounds of {self.bounds.width:.3g} x {self.bounds.height:.3g} m need {w} x {h} cells "
+                f"of {explored_cell_m:g} m (at most {MAX_GRID_CELLS})"
+            )
+        self.explored = np.zeros((h, w), dtype=np.uint8)
         self.poses: list[PoseRecord] = []
         self.version = 0
 

@@ -92,6 +92,8 @@ class GeoNavAgent(Agent):
             )
         )
         self.goals = self._apply_ablations(plan.sub_goals)
+        if plan.fallback:
+            ctx.usage.fallbacks += 1
         ctx.emit(
             "plan",
             {
@@ -295,6 +297,7 @@ class GeoNavAgent(Agent):
         if ctx.has(Ablation.NO_HSG):
             return await self._best_detection()
         chain = self.parsed.op_chain
+        source: dict[str, Any] = {}
         if self.uses_llm and not self.degraded:
             try:
                 reply = await ctx.backends.opchain(
@@ -308,12 +311,17 @@ class GeoNavAgent(Agent):
                 ctx.usage.calls += reply.usage.calls
                 ctx.usage.prompt_tokens += reply.usage.prompt_tokens
                 ctx.usage.completion_tokens += reply.usage.completion_tokens
+                source = {"backend": reply.backend, "fallback": reply.fallback}
             except GeoNavError as exc:
                 log.warning("%s: op-chain generation failed (%s); using the parse's chain", ctx.episode_id, exc)
+                source = {"backend": "orchestrator", "fallback": f"op-chain generation failed: {exc.message[:200]}"}
+            if source.get("fallback"):  # recorded like a decision's fallback (EpisodeView.fallbacks)
+                ctx.usage.fallbacks += 1
         result = await ctx.backends.query(
             ctx.episode_id, QueryRequest(chain=chain, relax=True, uav_position=(ctx.pose.x, ctx.pose.y))
         )
         detail: dict[str, Any] = {
+            **source,
             "chain": [op.json_dict() for op in chain],
             "query_trace": result.trace_text,
             "found": result.found,

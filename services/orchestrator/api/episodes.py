@@ -227,7 +227,8 @@ async def list_maps(backends: BackendsDep) -> Response:
     return Response(await backends.maps(), media_type="application/json")
 
 
-MapName = Annotated[str, Path(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.\-]+$")]
+#: No leading dot: a map named "." or ".." put into the simulator's URL would address another route.
+MapName = Annotated[str, Path(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_\-][A-Za-z0-9_.\-]*$")]
 
 
 @router.get("/maps/{map_name}/episodes")

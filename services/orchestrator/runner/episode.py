@@ -16,6 +16,7 @@ from services.orchestrator.agents import baselines, geonav  # noqa: F401  (regis
 from services.orchestrator.agents.base import make_agent
 from services.orchestrator.backends import Backends
 from services.orchestrator.runner.context import Emit, EpisodeContext
+from shared.errors import Conflict
 from shared.geometry import Pose4D
 from shared.schemas import (
     Ablation,
@@ -60,6 +61,7 @@ class EpisodeRunner:
         self.on_progress = on_progress
         self.timings = RunTimings()
         self.info: SimEpisodeInfo | None = None
+        self.steps = 0
 
     def _sim_spec(self) -> SimEpisodeCreate:
         r = self.request
@@ -73,6 +75,19 @@ class EpisodeRunner:
         )
 
     async def run(self) -> EpisodeMetrics:
+        """Run the episode; its metrics (a custom task without a target has none: use :meth:`run_task`)."""
+        metrics = await self.run_task()
+        if metrics is None:
+            raise Conflict(f"episode {self.episode_id} is a custom task without a target: it has no metrics")
+        return metrics
+
+    @property
+    def has_target(self) -> bool:
+        custom = self.request.custom
+        return custom is None or custom.target_position is not None
+
+    async def run_task(self) -> EpisodeMetrics | None:
+        """Run the episode; its metrics, or None for a custom task without a target (nothing to measure)."""
         started = time.perf_counter()
         b = self.backends
         await b.release(self.episode_id)  # a re-run after a crash starts from clean service state
@@ -124,9 +139,14 @@ class EpisodeRunner:
             self.timings.step_wait.append(timing.wait_s)
             self.timings.republishes += timing.republishes
             self._apply(ctx, action.value, result)
-        metrics = await b.metrics(self.episode_id)
+        # The simulator has no metrics for a task without a target (409): the run is still complete.
+        metrics = await b.metrics(self.episode_id) if self.has_target else None
         self.timings.total = time.perf_counter() - started
-        self.emit("end", {"metrics": metrics.json_dict(), "usage": ctx.usage.as_dict()})
+        self.steps = ctx.step
+        self.emit(
+            "end",
+            {"metrics": metrics.json_dict() if metrics else None, "steps": ctx.step, "usage": ctx.usage.as_dict()},
+        )
         self.usage = ctx.usage
         return metrics
 

@@ -119,7 +119,7 @@ class RunPool:
 
         runner = EpisodeRunner(episode_id, request, self.backends, self.settings, emit)
         try:
-            metrics = await runner.run()
+            metrics = await runner.run_task()
         except asyncio.CancelledError:
             if self.store.status_of(episode_id) is EpisodeState.CANCELLED:
                 self.hub.emit(episode_id, "status", {"status": "cancelled"})
@@ -143,8 +143,9 @@ class RunPool:
             await self._release(episode_id)
             return
         usage = getattr(runner, "usage", None)
-        last = metrics.distances[-1] if metrics.distances else None
-        self.store.update_info(episode_id, step=metrics.steps, distance=last, usage=usage.as_dict() if usage else None)
+        last = metrics.distances[-1] if metrics is not None and metrics.distances else None
+        steps = metrics.steps if metrics is not None else runner.steps
+        self.store.update_info(episode_id, step=steps, distance=last, usage=usage.as_dict() if usage else None)
         self.store.finish(episode_id, EpisodeState.FINISHED, metrics=metrics)
         self.hub.emit(episode_id, "status", {"status": "finished"})
         self.hub.close(episode_id)

@@ -23,6 +23,8 @@ from shared.geometry import Bounds
 from shared.schemas.decision import ScmLayers
 
 BoolGrid = NDArray[np.bool_]
+#: The largest virtual grid a request's map bounds may ask for (a 20 km square at 5 m cells).
+MAX_BLANK_CELLS = 16_000_000
 
 
 def decode_explored(layers: ScmLayers) -> BoolGrid:
@@ -67,6 +69,11 @@ class Grid:
     def blank(cls, bounds: Bounds, cell: float) -> Grid:
         h = max(1, math.ceil(bounds.height / cell))
         w = max(1, math.ceil(bounds.width / cell))
+        if h * w > MAX_BLANK_CELLS:  # the bounds come from the request: never allocate what they ask for
+            raise InvalidInput(
+                f"map_bounds of {bounds.width:.3g} x {bounds.height:.3g} m need {w} x {h} cells of {cell:g} m "
+                f"(at most {MAX_BLANK_CELLS} cells)"
+            )
         return cls(bounds, cell, np.zeros((h, w), dtype=bool))
 
     def centres(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
