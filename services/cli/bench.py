@@ -129,9 +129,13 @@ def _stack_flags(p: argparse.ArgumentParser) -> None:
 
 
 def _load_flags(p: argparse.ArgumentParser) -> None:
-    from services.bench.load import register_flags
-
-    register_flags(p)
+    p.add_argument("--episodes", type=int, default=50, help="episodes submitted at once (default 50)")
+    p.add_argument("--max-steps", type=int, default=60, help="step limit of each episode (default 60)")
+    p.add_argument("--readers", type=int, default=4, help="concurrent status readers (default 4)")
+    p.add_argument("--seed", type=int, default=7, help="synthetic world seed (default 7)")
+    p.add_argument("--blocks", type=int, default=4, help="blocks of the world (default 4)")
+    p.add_argument("--quick", action="store_true", help="12 episodes of 15 steps (a check, not the figures)")
+    p.add_argument("--json", dest="json_out", type=Path, default=None, help="write the result here")
 
 
 def _load(args: argparse.Namespace) -> int:

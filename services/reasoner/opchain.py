@@ -1,26 +1,42 @@
 """Operation chains for the memory service, built from a parse (the offline Localize query).
 
 The chain reads like the paper's appendix: the anchoring landmark, the objects related to it, the
-target's class and colour, then what disambiguates (a neighbour relation, an ordinal, or the
-nearest to the landmark). Every chain is validated with :func:`parse_chain` + :func:`bind_chain`
-before it leaves the reasoner, so the memory service never sees a chain that does not bind.
+target's class, then what pins it down, strict filters first and the final pick last:
 
-Relation tags map to scene-graph edge relations with generous alternatives (the memory service
-relaxes further when a step empties the candidate set).
+1. **candidates** from the anchor by the target's relation to it: the vehicles *on* a road
+   (``contains``), the ones in its driveways or the houses fronting it (``adjacent_to``), the cars in
+   *its* parking lot (the lot nearest to it, then what that lot contains), what lies across the road
+   from it, or everything around it when a side of it is named;
+2. the target's **class**, then its **colour** (a building's is its roof's) — unless something is
+   counted, because "the 6th house from the corner" counts every house: then the colour comes after
+   the count, as its check;
+3. the **other landmarks** the text names, each as a strict filter: the road the target is on or
+   fronts, the side of a landmark it is on, in front of / behind / across from / next to it;
+4. "in a driveway" (next to a building), the **row** of a parking lot, an **ordinal** (from a side,
+   or from a landmark: "the 5th house from Marsh Grove" counts along the road the target fronts);
+5. the **neighbours** (between two cars, next to a car, a house with a car in its driveway);
+6. the final pick: nearest to the corner when the text names one, else nearest to the anchor.
+
+Every chain is validated with :func:`parse_chain` + :func:`bind_chain` before it leaves the reasoner,
+so the memory service never sees a chain that does not bind. The memory service relaxes a step that
+empties the candidates (and widens a count before it doubts a colour).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any
 
 from shared.schemas.query import Operation, OpMethod, bind_chain, parse_chain
-from shared.schemas.vocab import Color, EdgeRelation, ObjectClass, Relation
+from shared.schemas.vocab import VEHICLE_CLASSES, Color, EdgeRelation, ObjectClass, Relation
 
 _NEAR = (EdgeRelation.CONTAINS, EdgeRelation.ADJACENT_TO, EdgeRelation.NEAR_CORNER)
+_AROUND = (EdgeRelation.ADJACENT_TO, *(r for r in EdgeRelation if r.value.endswith("_of") and r.value != "part_of"))
 
-#: Relation of the target to its anchoring landmark → edge relations to follow from the landmark.
+#: Relation of the target to its anchoring landmark → edge relations to follow from the landmark
+#: (used when the parse carries no landmark roles, e.g. an LLM's parse merged with the offline one).
 CHILD_RELATIONS: dict[Relation | None, tuple[EdgeRelation, ...]] = {
     None: _NEAR,
     Relation.INSIDE: (EdgeRelation.CONTAINS, EdgeRelation.ADJACENT_TO),
@@ -70,6 +86,7 @@ SIDE_RELATIONS: dict[str, Relation] = {
     "east": Relation.EAST_OF,
     "west": Relation.WEST_OF,
 }
+COMPASS_SIDES = frozenset({"north", "south", "east", "west", "northeast", "northwest", "southeast", "southwest"})
 
 #: A surrounding's relation tag → the neighbour relation of ``filter_by_relation``.
 NEIGHBOUR_RELATIONS: dict[Relation, str] = {
@@ -87,11 +104,38 @@ NEIGHBOUR_RELATIONS: dict[Relation, str] = {
 _NEIGHBOUR_CLASSES = frozenset({ObjectClass.CAR, ObjectClass.VAN_TRUCK, ObjectClass.BUILDING})
 
 
+class Role(StrEnum):
+    """What a mentioned landmark is to the target (:mod:`services.reasoner.parsing.roles`)."""
+
+    ON = "on"  # on or along it (a road the target is on, or fronts)
+    IN = "in"  # in it or in its parking lot
+    NEXT_TO = "next_to"
+    ACROSS = "across"
+    IN_FRONT = "in_front_of"
+    BEHIND = "behind"
+    SIDE = "side"  # on a compass side of it (``LandmarkRole.side``)
+    CORNER = "corner"  # one of the two roads of a corner or junction the target is near
+    FROM = "from"  # what a count starts from
+    NEAR = "near"
+
+
+@dataclass(frozen=True, slots=True)
+class LandmarkRole:
+    name: str
+    roles: frozenset[Role]
+    side: str | None = None  # compass side of the target relative to the landmark
+    first: int = 0  # token index of the first mention
+
+    def has(self, role: Role) -> bool:
+        return role in self.roles
+
+
 @dataclass(frozen=True, slots=True)
 class Ordinal:
     position: int | str  # 1-based, or "first" / "middle" / "last"
     from_side: str = "left"
     unit: str = "object"
+    from_landmark: str | None = None  # counted by distance from this landmark ("from the corner with X")
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,10 +151,31 @@ class ChainSpec:
     primary_side: str | None = None
     neighbours: tuple[tuple[Relation, ObjectClass, Color | None], ...] = ()
     ordinal: Ordinal | None = None
+    roles: tuple[LandmarkRole, ...] = ()  # every mentioned landmark's relation to the target
+    row: Ordinal | None = None  # "the northernmost row", "the 2nd row from the top"
+    driveway: bool = False  # a vehicle "in a driveway", "in front of a house"
+    in_lot: bool = False  # a vehicle "in the parking lot of X"
+    in_a_lot: bool = False  # a vehicle "in a parking lot" (no landmark named for the lot)
+    has: tuple[tuple[ObjectClass, Color | None], ...] = ()  # "a house with a white car in the driveway"
+
+    @property
+    def vehicle(self) -> bool:
+        return self.generic_vehicle or self.target_class in VEHICLE_CLASSES
+
+    def role(self, name: str | None) -> LandmarkRole | None:
+        return next((r for r in self.roles if r.name == name), None) if name else None
 
 
 def _op(method: OpMethod, *args: Any, **kwargs: Any) -> Operation:
     return Operation(method=method, args=list(args), kwargs=kwargs)
+
+
+def _children(*rels: EdgeRelation) -> Operation:
+    return _op(OpMethod.GET_CHILD_NODES, relation_type=[r.value for r in rels])
+
+
+def _landmark_filter(relation: str, name: str) -> Operation:
+    return _op(OpMethod.FILTER_BY_RELATION, relation=relation, landmark=name[:200])
 
 
 def target_color(spec: ChainSpec) -> Color | None:
@@ -122,24 +187,122 @@ def target_color(spec: ChainSpec) -> Color | None:
 
 def build_chain(spec: ChainSpec) -> list[Operation]:
     ops: list[Operation] = []
+    primary = spec.role(spec.primary)
     if spec.primary:
         ops.append(_op(OpMethod.GET_GEONODE_BY_NAME, spec.primary[:200]))
+        ops.extend(_candidates(spec, primary))
+    ops.append(_op(OpMethod.FILTER_BY_CLASS, "vehicle" if spec.generic_vehicle else spec.target_class.value))
+    colour = target_color(spec)
+    counted = spec.ordinal is not None or spec.row is not None
+    colour_op = None if colour is None else _op(OpMethod.FILTER_BY_ATTRIBUTE, "color", colour.value)
+    if colour_op is not None and not counted:
+        ops.append(colour_op)
+    ops.extend(_landmark_filters(spec))
+    if spec.driveway and spec.vehicle:
+        ops.append(_op(OpMethod.FILTER_BY_RELATION, relation="adjacent_to", object_class="building"))
+    elif spec.in_a_lot and spec.vehicle and not spec.in_lot:
+        ops.append(_op(OpMethod.FILTER_BY_RELATION, relation="inside", object_class="parking_lot"))
+    if spec.row is not None:
+        ops.append(_op(OpMethod.SELECT_ORDINAL, spec.row.position, spec.row.from_side, "row"))
+    if spec.ordinal is not None:
+        ops.append(_ordinal_op(spec, spec.ordinal))
+    if colour_op is not None and counted:
+        ops.append(colour_op)
+    ops.extend(_neighbour_ops(spec.neighbours))
+    ops.extend(_has_ops(spec))
+    ops.append(_final(spec))
+    return validate(ops)
+
+
+def _candidates(spec: ChainSpec, primary: LandmarkRole | None) -> list[Operation]:
+    """The objects related to the anchor, by the target's relation to it."""
+    assert spec.primary is not None
+    if primary is None:  # no roles (an LLM's parse): the relation tag decides, as the paper's chains do
         rel = spec.primary_relation
         if spec.primary_side in SIDE_RELATIONS:
             rel = SIDE_RELATIONS[spec.primary_side]
-        rels = CHILD_RELATIONS.get(rel, _NEAR)
-        ops.append(_op(OpMethod.GET_CHILD_NODES, relation_type=[r.value for r in rels]))
-    ops.append(_op(OpMethod.FILTER_BY_CLASS, "vehicle" if spec.generic_vehicle else spec.target_class.value))
-    colour = target_color(spec)
-    if colour is not None:
-        ops.append(_op(OpMethod.FILTER_BY_ATTRIBUTE, "color", colour.value))
-    ops.extend(_neighbour_ops(spec.neighbours))
-    if spec.ordinal is not None:
-        o = spec.ordinal
-        ops.append(_op(OpMethod.SELECT_ORDINAL, o.position, o.from_side, o.unit))
-    else:
-        ops.append(_op(OpMethod.NEAREST_TO, spec.primary[:200] if spec.primary else "uav"))
-    return validate(ops)
+        return [_children(*CHILD_RELATIONS.get(rel, _NEAR))]
+    if spec.vehicle and spec.in_lot:
+        # Its parking lot: the lot nearest to the anchor (the anchor itself when it is a lot), then its cars.
+        return [
+            _op(
+                OpMethod.GET_CHILD_NODES,
+                relation_type=[EdgeRelation.CONTAINS.value, EdgeRelation.ADJACENT_TO.value],
+                include_self=True,
+            ),
+            _op(OpMethod.FILTER_BY_CLASS, "parking_lot"),
+            _op(OpMethod.NEAREST_TO, spec.primary[:200]),
+            _children(EdgeRelation.CONTAINS),
+        ]
+    if primary.has(Role.ACROSS):
+        return [_children(EdgeRelation.ACROSS_FROM)]
+    if primary.has(Role.ON) or primary.has(Role.CORNER):
+        if spec.vehicle and spec.driveway:  # in a driveway beside the road
+            return [_children(EdgeRelation.ADJACENT_TO)]
+        if spec.vehicle and not spec.in_a_lot:  # on it
+            return [_children(EdgeRelation.CONTAINS)]
+        return [_children(EdgeRelation.ADJACENT_TO, EdgeRelation.CONTAINS)]
+    if primary.has(Role.SIDE) or primary.has(Role.IN_FRONT) or primary.has(Role.BEHIND):
+        return [_children(*_AROUND)]
+    if primary.has(Role.IN):
+        return [_children(EdgeRelation.CONTAINS, EdgeRelation.ADJACENT_TO)]
+    if primary.has(Role.NEXT_TO):
+        return [_children(EdgeRelation.ADJACENT_TO, EdgeRelation.CONTAINS)]
+    return [_children(*_NEAR)]
+
+
+def _landmark_filters(spec: ChainSpec) -> list[Operation]:
+    """One strict filter per thing a landmark says about the target (the anchor's side included)."""
+    ops: list[Operation] = []
+    for r in spec.roles:
+        is_primary = r.name == spec.primary
+        if r.has(Role.SIDE) and r.side in COMPASS_SIDES:
+            ops.append(_landmark_filter(f"{r.side}_of", r.name))
+        if r.has(Role.IN_FRONT):
+            ops.append(_landmark_filter("in_front_of", r.name))
+        if r.has(Role.BEHIND):
+            ops.append(_landmark_filter("behind", r.name))
+        if r.has(Role.ON) or (r.has(Role.CORNER) and is_primary and not spec.in_lot):
+            if spec.vehicle and (spec.in_lot or spec.in_a_lot):
+                pass  # a lot along the road: the lot, not the road, holds it
+            elif spec.vehicle and not spec.driveway:
+                if not is_primary:
+                    ops.append(_landmark_filter("inside", r.name))
+            else:
+                ops.append(_landmark_filter("fronts", r.name))
+        if is_primary:
+            continue
+        if r.has(Role.ACROSS):
+            ops.append(_landmark_filter("across_from", r.name))
+        if r.has(Role.NEXT_TO):
+            ops.append(_landmark_filter("adjacent_to", r.name))
+    return ops
+
+
+def _ordinal_op(spec: ChainSpec, o: Ordinal) -> Operation:
+    if o.from_landmark is None:
+        return _op(OpMethod.SELECT_ORDINAL, o.position, o.from_side, o.unit)
+    kw: dict[str, Any] = {"position": o.position, "from_landmark": o.from_landmark[:200]}
+    line = spec.role(spec.primary)
+    if spec.primary and spec.primary != o.from_landmark and line is not None and line.has(Role.ON):
+        kw["along"] = spec.primary[:200]
+    return _op(OpMethod.SELECT_ORDINAL, **kw)
+
+
+def _final(spec: ChainSpec) -> Operation:
+    """Nearest to the corner the text names (when nothing was counted from it), else to the anchor."""
+    if not spec.primary:
+        return _op(OpMethod.NEAREST_TO, "uav")
+    counted_from = spec.ordinal.from_landmark if spec.ordinal is not None else None
+    primary = spec.role(spec.primary)
+    if primary is not None and (primary.has(Role.CORNER) or primary.has(Role.ON)):
+        other = next(
+            (r for r in spec.roles if r.name not in (spec.primary, counted_from) and r.has(Role.CORNER)),
+            None,
+        )
+        if other is not None:
+            return _op(OpMethod.NEAREST_TO, spec.primary[:200], other=other.name[:200])
+    return _op(OpMethod.NEAREST_TO, spec.primary[:200])
 
 
 def _neighbour_ops(neighbours: Sequence[tuple[Relation, ObjectClass, Color | None]]) -> list[Operation]:
@@ -152,13 +315,28 @@ def _neighbour_ops(neighbours: Sequence[tuple[Relation, ObjectClass, Color | Non
         if col2 is not None:
             kw["other_color"] = col2.value
         return [_op(OpMethod.FILTER_BY_RELATION, **kw)]
-    for rel, cls, col in neighbours:
-        if rel in NEIGHBOUR_RELATIONS and cls in _NEIGHBOUR_CLASSES:
-            kw = {"relation": NEIGHBOUR_RELATIONS[rel], "object_class": cls.value}
-            if col is not None:
-                kw["color"] = col.value
-            return [_op(OpMethod.FILTER_BY_RELATION, **kw)]
+    usable = [
+        (rel, cls, col) for rel, cls, col in neighbours if rel in NEIGHBOUR_RELATIONS and cls in _NEIGHBOUR_CLASSES
+    ]
+    # A coloured neighbour pins the target down better than "near a building".
+    usable.sort(key=lambda n: n[2] is None)
+    for rel, cls, col in usable[:1]:
+        kw = {"relation": NEIGHBOUR_RELATIONS[rel], "object_class": cls.value}
+        if col is not None:
+            kw["color"] = col.value
+        return [_op(OpMethod.FILTER_BY_RELATION, **kw)]
     return []
+
+
+def _has_ops(spec: ChainSpec) -> list[Operation]:
+    """ "with a white car in the driveway": the car belongs to the target (is nearest to it)."""
+    out = []
+    for cls, col in spec.has[:1]:
+        kw: dict[str, Any] = {"relation": "with", "object_class": "vehicle" if cls in VEHICLE_CLASSES else cls.value}
+        if col is not None:
+            kw["color"] = col.value
+        out.append(_op(OpMethod.FILTER_BY_RELATION, **kw))
+    return out
 
 
 def validate(ops: Sequence[Operation]) -> list[Operation]:

@@ -166,9 +166,13 @@ class GetGeonodeByName(OpParams):
 
 
 class GetChildNodes(OpParams):
-    """Nodes related to the current nodes by one of the relations (edge source → target)."""
+    """Nodes related to the current nodes by one of the relations (edge source → target).
+
+    ``include_self`` keeps the current nodes too ("X's parking lot" is X itself when X is a lot).
+    """
 
     relation_type: tuple[EdgeRelation, ...] = (EdgeRelation.CONTAINS,)
+    include_self: bool = False
 
     @field_validator("relation_type", mode="before")
     @classmethod
@@ -198,11 +202,25 @@ class FilterByAttribute(OpParams):
         return self
 
 
+#: Relations of ``filter_by_relation`` that need a named landmark (``landmark=``) as the other side.
+LANDMARK_ONLY_RELATIONS = frozenset({"fronts", "in_front_of", "behind"})
+#: Relations that compare a node with other objects only (no ``landmark=``).
+OBJECT_ONLY_RELATIONS = frozenset({"between", "same_row", "with"})
+
+
 class FilterByRelation(OpParams):
     """Keep nodes that have ``relation`` to another node of the given class/colour.
 
     ``between`` needs two distinct neighbours: the first described by object_class/color, the
     second by other_class/other_color (defaulting to the first's).
+
+    With ``landmark`` the other side is that named landmark instead (class/colour ignored):
+    ``inside`` (in it, e.g. on a road), ``fronts`` (in its front row: a house on a road, a car in
+    the driveway of one), ``in_front_of``/``behind`` (beyond its front or back; the front faces the
+    road it fronts), a direction (``north_of``: on that side of it), ``adjacent_to``, ``near`` and
+    ``across_from`` (a road in between). ``inside`` without a landmark means inside a node of
+    ``object_class`` (a car in a parking lot); ``with`` keeps the nodes a matching object belongs
+    to (the house whose driveway a car stands in). The memory service documents the geometry.
     """
 
     relation: Literal[
@@ -219,11 +237,17 @@ class FilterByRelation(OpParams):
         "northwest_of",
         "across_from",
         "near",
+        "inside",
+        "fronts",
+        "in_front_of",
+        "behind",
+        "with",
     ]
     object_class: str | None = None
     color: Color | None = None
     other_class: str | None = None
     other_color: Color | None = None
+    landmark: Annotated[str, Field(min_length=1, max_length=200)] | None = None
 
     @field_validator("object_class", "other_class")
     @classmethod
@@ -235,6 +259,16 @@ class FilterByRelation(OpParams):
     def _col(cls, v: Any) -> Any:
         return _color(v)
 
+    @model_validator(mode="after")
+    def _other_side(self) -> FilterByRelation:
+        if self.landmark is not None and self.relation in OBJECT_ONLY_RELATIONS:
+            raise ValueError(f"relation {self.relation!r} compares objects: it takes no landmark")
+        if self.landmark is None and self.relation in LANDMARK_ONLY_RELATIONS:
+            raise ValueError(f"relation {self.relation!r} needs a landmark")
+        if self.relation == "inside" and self.landmark is None and self.object_class is None:
+            raise ValueError("relation 'inside' needs a landmark or an object_class")
+        return self
+
 
 Side = Literal["left", "right", "north", "south", "east", "west", "top", "bottom"]
 
@@ -242,15 +276,22 @@ Side = Literal["left", "right", "north", "south", "east", "west", "top", "bottom
 class SelectOrdinal(OpParams):
     """Pick by order: the ``position``-th object (1-based, or first/middle/last) counted from a side.
 
-    ``unit="row"`` groups the candidates into parking rows first and keeps the chosen row.
-    ``left``/``right`` are as seen from the ``viewer`` landmark (looking at the candidates); without
-    a viewer they mean west/east.
+    ``unit="row"`` groups the candidates into rows first (lines of parked vehicles, told apart
+    across their headings) and keeps the chosen row. ``left``/``right`` are as seen from the
+    ``viewer`` landmark (looking at the candidates); without a viewer they mean west/east.
+
+    ``from_landmark`` counts by distance from that landmark instead, nearest first, separately on
+    each side of it ("the 6th house from the corner with X"); ``along`` names the line the
+    candidates stand along (the road they front), whose two sides are counted apart too.
+    ``from_side`` is then ignored.
     """
 
     position: int | Literal["first", "middle", "last"]
     from_side: Side = "left"
     unit: Literal["object", "row"] = "object"
     viewer: Annotated[str, Field(max_length=200)] | None = None
+    from_landmark: Annotated[str, Field(min_length=1, max_length=200)] | None = None
+    along: Annotated[str, Field(min_length=1, max_length=200)] | None = None
 
     @field_validator("position")
     @classmethod
@@ -259,11 +300,24 @@ class SelectOrdinal(OpParams):
             raise ValueError("position must be between 1 and 50")
         return v
 
+    @model_validator(mode="after")
+    def _counting(self) -> SelectOrdinal:
+        if self.along is not None and self.from_landmark is None:
+            raise ValueError("along needs from_landmark (it splits a count from a landmark by side)")
+        if self.from_landmark is not None and self.unit == "row":
+            raise ValueError("rows are counted from a side, not from a landmark")
+        return self
+
 
 class NearestTo(OpParams):
-    """Keep the candidate nearest to a named landmark (or the UAV with ``"uav"``)."""
+    """Keep the candidate nearest to a named landmark (or the UAV with ``"uav"``).
+
+    With ``other``, nearest to where the two named landmarks meet (a junction of two roads; the
+    gap between them when they do not touch): "near the corner with X".
+    """
 
     name: Annotated[str, Field(min_length=1, max_length=200)]
+    other: Annotated[str, Field(min_length=1, max_length=200)] | None = None
 
 
 PARAMS: dict[OpMethod, type[OpParams]] = {

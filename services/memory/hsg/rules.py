@@ -1,7 +1,10 @@
 """Rule edges: the relations the HSG derives from geometry (paper eq. 4 and the appendix vocabulary).
 
 Every rule is a pure function of the two nodes' current geometry, so the edge set is a function of
-the node states: an incremental update and a rebuild from a snapshot give the same graph.
+the node states: an incremental update and a rebuild from a snapshot give the same graph. The last
+section holds the landmark-relative predicates the query evaluates on demand (a house *fronting* a
+road, a lot *in front of* a building, *across the road from* it, *on the north side of* it): they
+need the roads of the map and are asked about a handful of candidates, so they are not edges.
 
 Reading of an edge ``u —R→ v``: v is in R(u) — ``contains(u)`` is what u contains, ``north_of(u)`` is
 what lies north of u, ``adjacent_to(u)`` what lies beside u, ``near_corner(u)`` what is near one of
@@ -12,14 +15,16 @@ R(u), and "x is R of y" holds when there is an edge y —R→ x.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from services.memory.hsg.nodes import VEHICLE_CLASSES, LandmarkNode, ObjectNode
-from shared.geometry import COMPASS_8, compass8
-from shared.schemas.vocab import EdgeRelation
+from services.memory.hsg.nodes import VEHICLE_CLASSES, LandmarkNode, Node, ObjectNode
+from shared.geometry import COMPASS_8, COMPASS_VECTORS, compass8
+from shared.schemas.vocab import EdgeRelation, ObjectClass
 from shared.settings.memory import RelationParams
 
 DIRECTION: dict[str, EdgeRelation] = {
@@ -49,6 +54,10 @@ SYMMETRIC = frozenset({EdgeRelation.ADJACENT_TO, EdgeRelation.SAME_ROW, EdgeRela
 OBJECT_RULE_RELATIONS = frozenset(
     {EdgeRelation.ADJACENT_TO, EdgeRelation.ACROSS_FROM, EdgeRelation.CONTAINS, EdgeRelation.NEAR_CORNER, *DIRECTIONS}
 )
+
+
+#: Extended objects that hold vehicles: a parking lot seen by perception contains the cars in it.
+CONTAINER_CLASSES = frozenset({ObjectClass.PARKING_LOT, ObjectClass.GROUND})
 
 
 def direction_of(dx: float, dy: float) -> EdgeRelation:
@@ -137,7 +146,9 @@ def neighbour_relations(
       ``row_side_spacing_m``) or nose to tail (across ≤ ``row_inline_offset_m``, bumper gap ≤
       ``row_inline_gap_m``);
     - ``across_from``: parallel vehicles nose to nose over an aisle (along within
-      [``across_min_m``, ``across_max_m``], across ≤ ``across_lateral_m``), not in one row.
+      [``across_min_m``, ``across_max_m``], across ≤ ``across_lateral_m``), not in one row;
+    - ``contains``: a container object (a parking lot, open ground) holds the vehicles whose
+      centroid lies inside it, so "the cars in the lot next to X" is a chain of child steps.
     """
     k = len(others)
     if k == 0:
@@ -181,7 +192,7 @@ def neighbour_relations(
         linked = parallel & (abreast | inline)
         facing = (along >= p.across_min_m) & (along <= p.across_max_m) & (side <= p.across_lateral_m)
         across = parallel & facing & ~linked
-    edges: list[tuple[str, str, EdgeRelation]] = []
+    edges = _containment(node, others, cols[:, 6] > 0)
     for i in np.flatnonzero(adjacent | directed | across).tolist():
         o = others[i]
         a, b = (node.id, o.id) if first[i] else (o.id, node.id)
@@ -193,6 +204,27 @@ def neighbour_relations(
         if across[i]:
             edges += [(a, b, EdgeRelation.ACROSS_FROM), (b, a, EdgeRelation.ACROSS_FROM)]
     return edges, [others[i].id for i in np.flatnonzero(linked).tolist()]
+
+
+def _containment(
+    node: ObjectNode, others: list[ObjectNode], vehicles: NDArray[np.bool_]
+) -> list[tuple[str, str, EdgeRelation]]:
+    """``container —contains→ vehicle`` edges between ``node`` and its neighbours (either role)."""
+    if node.object_class in CONTAINER_CLASSES:
+        idx = np.flatnonzero(vehicles)
+        if not len(idx):
+            return []
+        pts = np.array([others[i].centroid for i in idx.tolist()], dtype=np.float64)
+        inside = shapely.contains_xy(node.geom, pts[:, 0], pts[:, 1])
+        return [(node.id, others[i].id, EdgeRelation.CONTAINS) for i in idx[inside].tolist()]
+    if node.object_class not in VEHICLE_CLASSES:
+        return []
+    holders = [o for o in others if o.object_class in CONTAINER_CLASSES]
+    if not holders:
+        return []
+    geoms = np.array([o.geom for o in holders], dtype=object)
+    inside = shapely.contains_xy(geoms, node.centroid[0], node.centroid[1])
+    return [(o.id, node.id, EdgeRelation.CONTAINS) for o, hit in zip(holders, inside.tolist(), strict=True) if hit]
 
 
 # --- landmark ↔ landmark (static) ----------------------------------------------------------
@@ -220,3 +252,171 @@ def landmark_pair_relations(a: LandmarkNode, b: LandmarkNode, p: RelationParams)
             (sx, sy), _ = shapely.get_coordinates(line)
             out.append((src.id, dst.id, direction_of(dst.centroid[0] - sx, dst.centroid[1] - sy)))
     return out
+
+
+# --- landmark-relative predicates (evaluated by the query) -------------------------------------
+
+#: A landmark this many times longer than wide is a line (a road): its sides are half-planes.
+ELONGATED_ASPECT = 3.0
+#: "in front of"/"behind": up to this far beyond the facade, at most this far past its ends.
+FRONT_REACH_M = 35.0
+FRONT_LATERAL_M = 5.0
+#: "across the road from": within this distance, with at least ROAD_CROSS_M of road in between.
+ACROSS_ROAD_M = 50.0
+ROAD_CROSS_M = 4.0
+#: "a house with a car in the driveway": the car's centroid within this distance of the house.
+WITH_M = 8.0
+#: Buildings that *front* a road stand in its front row: in reach of it, not hidden behind another
+#: building, and no outbuilding smaller than FRONT_MIN_AREA_M2. A corner building sees two roads: it
+#: belongs to the one along which it has a row neighbour (beside it within ROW_BESIDE_M, set back
+#: within SETBACK_TOL_M as far), and when that does not decide, to the one it is set back farther from
+#: (a corner house shows the side street its side wall, closer than its front is to its own road).
+FRONT_MIN_AREA_M2 = 15.0
+SETBACK_TOL_M = 2.5
+ROW_BESIDE_M = 4.0
+
+
+def principal_axes(node: Node) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """(long axis, short axis, aspect ratio) of a node's minimum rotated rectangle."""
+    rect = shapely.minimum_rotated_rectangle(node.geom)
+    pts = np.asarray(shapely.get_coordinates(rect), dtype=np.float64)[:4]
+    if len(pts) < 4:
+        return np.array([1.0, 0.0]), np.array([0.0, 1.0]), 1.0
+    e1, e2 = pts[1] - pts[0], pts[2] - pts[1]
+    n1, n2 = float(np.hypot(*e1)), float(np.hypot(*e2))
+    if n1 < n2:
+        e1, e2, n1, n2 = e2, e1, n2, n1
+    if n1 <= 1e-9:
+        return np.array([1.0, 0.0]), np.array([0.0, 1.0]), 1.0
+    long_axis = e1 / n1
+    return long_axis, np.array([-long_axis[1], long_axis[0]]), n1 / max(n2, 1e-9)
+
+
+def _nearest_point(geom: shapely.Geometry, x: float, y: float) -> tuple[float, float]:
+    """The point of ``geom``'s outline nearest to (x, y) (the point itself when it lies inside)."""
+    p = shapely.Point(x, y)
+    if geom.contains(p):
+        return x, y
+    (px, py), _ = shapely.get_coordinates(shapely.shortest_line(geom.boundary, p))
+    return float(px), float(py)
+
+
+def on_side(landmark: Node, point: tuple[float, float], direction: str, half_width_deg: float = 45.0) -> bool:
+    """Is ``point`` on the ``direction`` side of the landmark ("north of the Co-op", "the south side of
+    Queens Way")? The bearing is taken from the landmark's centroid, or for a line-like landmark
+    (a road) from its nearest outline point, and must be within ``half_width_deg`` of the direction."""
+    _, _, aspect = principal_axes(landmark)
+    if aspect >= ELONGATED_ASPECT:
+        ox, oy = _nearest_point(landmark.geom, *point)
+    else:
+        ox, oy = landmark.centroid
+    dx, dy = point[0] - ox, point[1] - oy
+    n = math.hypot(dx, dy)
+    if n < 1e-9:
+        return False
+    ux, uy = COMPASS_VECTORS[direction]
+    return (dx * ux + dy * uy) / n >= math.cos(math.radians(half_width_deg)) - 1e-12
+
+
+def facing(landmark: Node, roads: shapely.Geometry | None) -> NDArray[np.float64] | None:
+    """The unit normal of the landmark's facade that faces its nearest road (None without roads)."""
+    if roads is None or roads.is_empty:
+        return None
+    c = shapely.Point(landmark.centroid)
+    (_, _), (rx, ry) = shapely.get_coordinates(shapely.shortest_line(c, roads))
+    v = np.array([rx - landmark.centroid[0], ry - landmark.centroid[1]])
+    if float(np.hypot(*v)) < 1e-9:
+        return None
+    long_axis, short_axis, _ = principal_axes(landmark)
+    axis = max((long_axis, -long_axis, short_axis, -short_axis), key=lambda a: float(np.dot(a, v)))
+    return np.asarray(axis, dtype=np.float64)
+
+
+def frontness(
+    landmark: Node, point: tuple[float, float], front: NDArray[np.float64]
+) -> tuple[float, float, float, float]:
+    """(along, lateral, half depth, half width) of a point in the landmark's facing frame."""
+    c = np.asarray(landmark.centroid)
+    side = np.array([-front[1], front[0]])
+    rel = landmark.outline - c
+    along = rel @ front
+    lateral = rel @ side
+    d = np.asarray(point) - c
+    return float(d @ front), float(d @ side), float(along.max()), float(np.abs(lateral).max())
+
+
+def in_front(landmark: Node, point: tuple[float, float], front: NDArray[np.float64], behind: bool = False) -> bool:
+    """Beyond the facade (or the back, ``behind``) by at most FRONT_REACH_M, not far past its ends."""
+    along, lateral, depth, width = frontness(landmark, point, -front if behind else front)
+    return depth < along <= depth + FRONT_REACH_M and abs(lateral) <= width + FRONT_LATERAL_M
+
+
+def crosses_road(a: shapely.Geometry, b: shapely.Geometry, roads: shapely.Geometry | None) -> bool:
+    """Does the shortest segment between two outlines run over a road for ROAD_CROSS_M or more?"""
+    if roads is None or roads.is_empty:
+        return False
+    line = shapely.shortest_line(a, b)
+    if line is None or line.length == 0.0:
+        return False
+    return bool(line.intersection(roads).length >= ROAD_CROSS_M)
+
+
+def meeting_point(a: shapely.Geometry, b: shapely.Geometry) -> shapely.Geometry:
+    """Where two landmarks meet: their overlap (a road junction), else the middle of the gap."""
+    inter = shapely.intersection(a, b)
+    if not inter.is_empty and inter.area > 0:
+        return inter
+    line = shapely.shortest_line(a, b)
+    return shapely.line_interpolate_point(line, 0.5, normalized=True)
+
+
+def unblocked(node: Node, target: shapely.Geometry, blockers: list[Node]) -> bool:
+    """Does the segment from the node's centroid to its nearest point of ``target`` avoid every blocker?"""
+    x, y = node.centroid
+    px, py = _nearest_point(target, x, y)
+    if (px, py) == (x, y):
+        return True
+    seg = shapely.LineString([(x, y), (px, py)])
+    return not any(seg.crosses(b.geom) or seg.within(b.geom) for b in blockers if b is not node)
+
+
+@dataclass(frozen=True, slots=True)
+class Frontage:
+    """A building that sees a road: its setback (gap), the side of the road and where along it."""
+
+    node: Node
+    gap: float
+    side: int
+    along: float
+    across: float
+
+
+def frontage(
+    road: Node, buildings: list[Node], reach: float, near: Callable[[Node], list[Node]]
+) -> dict[str, Frontage]:
+    """The buildings in reach of ``road`` with nothing in between (outbuildings left out), by id."""
+    long_axis, short_axis, _ = principal_axes(road)
+    out: dict[str, Frontage] = {}
+    for b in buildings:
+        if b.area < FRONT_MIN_AREA_M2 or b.id in out:
+            continue
+        gap = float(shapely.distance(road.geom, b.geom))
+        if gap > reach or not unblocked(b, road.geom, near(b)):
+            continue
+        c = np.asarray(b.centroid)
+        p = np.asarray(_nearest_point(road.geom, float(c[0]), float(c[1])))
+        side = 1 if float(np.dot(c - p, short_axis)) >= 0 else -1
+        out[b.id] = Frontage(b, gap, side, float(np.dot(c, long_axis)), float(np.dot(c, short_axis)))
+    return out
+
+
+def in_row(f: Frontage, seen: dict[str, Frontage]) -> bool:
+    """Has the building a neighbour beside it along the road, on its side, set back about as far?"""
+    for g in seen.values():
+        if g.node is f.node or g.side != f.side or abs(g.gap - f.gap) > SETBACK_TOL_M:
+            continue
+        if abs(g.across - f.across) > SETBACK_TOL_M + 3.0:
+            continue
+        if abs(g.along - f.along) <= f.node.radius + g.node.radius + ROW_BESIDE_M:
+            return True
+    return False

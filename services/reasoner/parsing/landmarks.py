@@ -22,7 +22,7 @@ from itertools import pairwise
 
 import numpy as np
 from rapidfuzz import process
-from rapidfuzz.distance import Indel, JaroWinkler, Levenshtein
+from rapidfuzz.distance import OSA, Indel, JaroWinkler, Levenshtein
 
 from services.reasoner.parsing.lexicon import COMMON_WORDS, COMPOUNDS, GENERIC_NAME_WORDS, NOUNS, ROAD_SUFFIXES, lemma
 from services.reasoner.parsing.text import Token, compact, name_words, normalize, tokenize
@@ -34,10 +34,17 @@ _JOINERS = frozenset({"-", "."})  # word similarity for a fuzzy word match
 FULL_MIN = 0.86  # whole-name similarity (spaces removed)
 
 
+SHORT_TYPO = 0.86  # a four-letter name with one slip ("Alid", "Spaar" for Aldi, Spar): just above WORD_MIN
+
+
 def word_similarity(text_word: str, name_word: str) -> float:
-    """Similarity of a text word to a name word; short words and acronyms must match exactly."""
+    """Similarity of a text word to a name word; short words and acronyms must match exactly, except
+    that a four-letter word may carry one slip (a swap, a doubled or a dropped letter) that keeps its
+    first letter — :meth:`LandmarkGrounder._single_ok` then also wants it capitalised or name-like."""
     if text_word == name_word:
         return 1.0
+    if len(name_word) == 4 and len(text_word) in (4, 5) and text_word[0] == name_word[0] and text_word.isalpha():
+        return SHORT_TYPO if OSA.distance(text_word, name_word) == 1 and len(set(text_word)) >= 3 else 0.0
     if len(name_word) <= 4 or len(text_word) <= 3 or text_word[0] != name_word[0]:
         return 0.0
     if not 0.7 <= len(text_word) / len(name_word) <= 1.4:
@@ -89,6 +96,8 @@ class LandmarkGrounder:
             self.names.append(_Name(name, words, compact(words), core))
         self._mark_unique_words()
         self._vocab = sorted({w for n in self.names for w in n.core} | {n.glued for n in self.names})
+        #: Every word of every name (the parser's typo repair leaves these alone).
+        self.name_words = frozenset(w for n in self.names for w in n.words)
 
     def _mark_unique_words(self) -> None:
         owners: dict[str, set[str]] = {}
@@ -206,8 +215,8 @@ class LandmarkGrounder:
     ) -> bool:
         if text_word in COMMON_WORDS and text_word != name_word:
             return False
-        if len(name_word) <= 4:  # an acronym or short name: exact (already enforced) and name-like
-            return text_word == name_word and (_name_like_next(words, i + 1) or _capitalised(tokens[i], original))
+        if len(name_word) <= 4:  # an acronym or short name: exact (or one slip) and name-like
+            return _name_like_next(words, i + 1) or _capitalised(tokens[i], original)
         if _name_like_next(words, i + 1) or _capitalised(tokens[i], original):
             return True
         return len(name_word) >= 7 and text_word not in COMMON_WORDS

@@ -606,6 +606,7 @@ ROAD_SUFFIXES = frozenset(
         "footpath",
         "path",
         "gardens",
+        "place",
         "terrace",
         "row",
         "parade",
@@ -698,8 +699,14 @@ def misspelt_noun(word: str) -> str | None:
     One edit (a transposition counts as one) in a word of six letters or more, same first letter;
     inflections of other words ("stored") stay out because one edit is at most 15 % of the word.
     """
+    if len(word) == 4 and word.isalpha():  # a dropped letter of a five-letter noun: "hose" → "house"
+        found = {n for n in _NOUNS_BY_LETTER.get(word[0], ()) if len(n) == 5 and OSA.distance(word, n) == 1}
+        return found.pop() if len(found) == 1 else None
     if len(word) < 5 or not word.isalpha():
         return None
+    for i in range(1, len(word)):  # a doubled letter: "housse" → "house"
+        if word[i] == word[i - 1] and word[:i] + word[i + 1 :] in NOUNS and word not in NOUNS:
+            return word[:i] + word[i + 1 :]
     best: tuple[float, str] | None = None
     for noun in _NOUNS_BY_LETTER.get(word[0], ()):
         if abs(len(noun) - len(word)) > 1:

@@ -12,9 +12,11 @@ under a millisecond per hundred words. The steps:
 3. the target's own colours: its pre-modifiers, ``with ... walls``, predicates ("It is white"),
    and for a plural target the members it enumerates ("two houses, one white house ...");
    roof colours are the ``roof`` attribute;
-4. surroundings (the other objects, with the relation cue in front of each), relation tags, the
-   primary landmark (the first non-road landmark, else the first road), the side of the target
-   relative to it, an ordinal, and the operation chain (:mod:`services.reasoner.opchain`).
+4. surroundings (the other objects, with the relation cue in front of each), relation tags, what
+   each landmark is to the target (:mod:`.roles`: the road it is on, the corner it is near, what a
+   count starts from), the primary landmark (the first non-road landmark, else the road it is on),
+   the side of the target relative to it, the counts (:mod:`.ordinals`: of objects, of a lot's rows),
+   and the operation chain (:mod:`services.reasoner.opchain`).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from threading import Lock
 
-from services.reasoner.opchain import ChainSpec, Ordinal, build_chain
+from services.reasoner.opchain import ChainSpec, LandmarkRole, Ordinal, Role, build_chain
 from services.reasoner.parsing.colors import ColorGroup, body_colors, groups, part_colors
 from services.reasoner.parsing.landmarks import LandmarkGrounder, Mention, is_road_name
 from services.reasoner.parsing.lexicon import (
@@ -54,8 +56,11 @@ from services.reasoner.parsing.objects import (
     phrase_colors,
     premodifier_start,
 )
+from services.reasoner.parsing.ordinals import Counts, find_counts
 from services.reasoner.parsing.relations import cue_before, relation_tags, side_before
+from services.reasoner.parsing.roles import landmark_roles
 from services.reasoner.parsing.text import normalize, sentences, tokenize
+from services.reasoner.parsing.typos import repair_tokens
 from services.reasoner.semantic import SemanticClassifier
 from shared.schemas.instruction import ParsedInstruction, Surrounding, TargetSpec
 from shared.schemas.query import Operation
@@ -88,6 +93,7 @@ class ParseDetail:
     anchors: tuple[str, ...]  # the other landmarks mentioned (they pick the stretch of a road)
     ordinal: Ordinal | None
     normalized: str
+    spec: ChainSpec | None = None  # everything the chain was built from (landmark roles, counts, …)
 
     @property
     def op_chain(self) -> list[Operation]:
@@ -121,9 +127,11 @@ class InstructionParser:
         known = [lm if isinstance(lm, KnownLandmark) else KnownLandmark(lm) for lm in landmarks]
         roads = {lm.name: lm.is_road for lm in known}
         norm = normalize(instruction)
-        tokens = tokenize(norm)
-        words = [t.text for t in tokens]
         grounder = self.grounder([lm.name for lm in known])
+        # Typos of cue words are repaired before grounding ("the corenr of" is no "Couriers"); words of
+        # the landmark names never are.
+        tokens = repair_tokens(tokenize(norm), grounder.name_words)
+        words = [t.text for t in tokens]
         mentions = grounder.all_mentions(tokens, norm)
         objs = find_objects(words, mentions)
         sents = sentences(tokens) or [(0, 0)]
@@ -429,10 +437,12 @@ class _Analysis:
     def landmark_order(self) -> list[str]:
         return list(dict.fromkeys(m.name for m in self.mentions))
 
-    def primary(self, names: Sequence[str]) -> str | None:
+    def primary(self, names: Sequence[str], roles: dict[str, LandmarkRole]) -> str | None:
         """The landmark that anchors the target: non-road over road; the road the target is *on*
-        over one a route starts *from* ("From Cliveden Road heading down Teddington Grove ..."); the
-        owner of the parking lot the target is in; else the first mentioned."""
+        over one a route starts *from* ("From Cliveden Road heading down Teddington Grove ...") or a
+        count starts from ("the 6th house on X from the corner with Y"); a landmark the target is
+        across from, next to, in front of, behind or on a side of; the owner of the parking lot the
+        target is in; else the first mentioned."""
         best: tuple[float, int, str] | None = None
         for order, name in enumerate(names):
             m = next(m for m in self.mentions if m.name == name)
@@ -444,6 +454,7 @@ class _Analysis:
                 score += 0.5
             if "lot" in before[-3:] or "parking" in before[-3:]:
                 score += 1.5
+            score += _role_score(roles.get(name), before, self.roads.get(name, False))
             key = (score, -order, name)
             if best is None or key[:2] > best[:2]:
                 best = key
@@ -456,20 +467,70 @@ class _Analysis:
         a, _ = _sentence_of(self.sents, m.start)
         return cue_before(self.words, m.start, a), side_before(self.words, m.start, a)
 
-    def ordinal(self) -> Ordinal | None:
-        text = " ".join(self.words)
-        m = _ORDINAL.search(text)
-        if m:
-            word, side = m.group(1), m.group(2)
-            pos: int | str = ORDINALS.get(word, 0) or word
-            if word == "last":
-                pos = "last"
-            if isinstance(pos, int) and not 1 <= pos <= 50:
-                return None
-            return Ordinal(pos, _ORDINAL_SIDES[side])
-        if re.search(r"\bmiddle (?:row|lane|line)\b|\bmiddle of the row\b", text):
-            return Ordinal("middle", "left", "row")
-        return None
+    def roles(self) -> dict[str, LandmarkRole]:
+        sentence = {m.start: _sentence_of(self.sents, m.start) for m in self.mentions}
+        return {r.name: r for r in landmark_roles(self.words, self.mentions, sentence, self.roads)}
+
+    def counts(self, primary: str | None, roles: dict[str, LandmarkRole]) -> Counts:
+        starts = {m.start: m.name for m in self.mentions}
+        origin = next(
+            (r.name for r in roles.values() if r.name != primary and r.has(Role.CORNER)),
+            None,
+        )
+        return find_counts(self.words, starts.get, origin)
+
+    def driveway(self, t: ObjMention | None) -> bool:
+        """A vehicle "in a driveway" / "in front of a house" (not on the road, not in a lot)."""
+        if t is None or t.cls not in VEHICLE_CLASSES:
+            return False
+        if "driveway" in self.words or "driveways" in self.words:
+            return True
+        return any(
+            o.cls is ObjectClass.BUILDING
+            and o.head != t.head
+            and cue_before(self.words, o.start, _sentence_of(self.sents, o.start)[0]) is Relation.IN_FRONT_OF
+            for o in self.objs
+        )
+
+    def in_lot(self, t: ObjMention | None, roles: dict[str, LandmarkRole]) -> bool:
+        """A vehicle in a parking lot named by (or belonging to) a landmark."""
+        return t is not None and t.cls in VEHICLE_CLASSES and any(r.has(Role.IN) for r in roles.values())
+
+    def has(self, t: ObjMention | None) -> tuple[tuple[ObjectClass, Color | None], ...]:
+        """A building "with a white car in the driveway" / "There is a gray car parked in front of it":
+        vehicles said of the target — in its own sentence, or in one about "it" ("The house to the right
+        of it has a red car in the driveway" is about another house)."""
+        if t is None or t.cls is not ObjectClass.BUILDING:
+            return ()
+        w = self.words
+        target_sentence = _sentence_of(self.sents, t.start)
+        out: list[tuple[ObjectClass, Color | None]] = []
+        for o in self.objs:
+            if o.head == t.head or o.cls not in VEHICLE_CLASSES:
+                continue
+            a, b = _sentence_of(self.sents, o.start)
+            said = w[a:b]
+            if "driveway" not in said and "driveways" not in said and not _in_front_of_it(said):
+                continue
+            about_it = said[:1] in (["it"], ["its"]) or said[:2] in (["there", "is"], ["there", "are"])
+            if (a, b) != target_sentence and not about_it:
+                continue
+            p = premodifier_start(w, o, a, self.heads - {o.head})
+            colours = body_colors(groups(w, p, o.start))
+            out.append((o.cls, colours[0] if colours else None))
+        return tuple(out[:2])
+
+    def lot_surrounding(self, t: ObjMention | None) -> bool:
+        """A vehicle "in a parking lot" that names no landmark for the lot."""
+        if t is None or t.cls not in VEHICLE_CLASSES:
+            return False
+        a, b = _sentence_of(self.sents, t.start)
+        return any(
+            o.cls is ObjectClass.PARKING_LOT
+            and a <= o.start < b
+            and cue_before(self.words, premodifier_start(self.words, o, a, self.heads - {o.head}), a) is Relation.INSIDE
+            for o in self.objs
+        )
 
     # --- all together ---------------------------------------------------------------------------
 
@@ -482,14 +543,17 @@ class _Analysis:
         cls = t.cls if t is not None else ObjectClass.OTHER
         attrs = self.attributes(t, roof) if t is not None else {}
         names = self.landmark_order()
-        primary = self.primary(names)
+        roles = self.roles()
+        primary = self.primary(names, roles)
         rel, side = self.primary_cues(primary)
         surroundings = self.surroundings(t)
-        ordinal = self.ordinal()
+        counts = self.counts(primary, roles)
+        driveway = self.driveway(t)
         neighbours = tuple(
             (s.relation, s.object_class, s.colors[0] if s.colors else None)
             for s in surroundings
             if s.relation is not None
+            and not (driveway and s.object_class is ObjectClass.BUILDING and s.relation is Relation.IN_FRONT_OF)
         )
         spec = ChainSpec(
             target_class=cls,
@@ -500,7 +564,13 @@ class _Analysis:
             primary_relation=rel,
             primary_side=side,
             neighbours=neighbours,
-            ordinal=ordinal,
+            ordinal=counts.objects,
+            roles=tuple(roles[n] for n in names if n in roles),
+            row=counts.row,
+            driveway=driveway,
+            in_lot=self.in_lot(t, roles),
+            in_a_lot=self.lot_surrounding(t),
+            has=self.has(t),
         )
         parsed = ParsedInstruction(
             target=TargetSpec(object_class=cls, colors=colours, attributes=attrs),
@@ -517,29 +587,31 @@ class _Analysis:
             primary_side=side,
             primary_relation=rel,
             anchors=tuple(n for n in names if n != primary),
-            ordinal=ordinal,
+            ordinal=counts.objects or counts.row,
             normalized=norm,
+            spec=spec,
         )
 
 
-_ORDINAL_SIDES = {
-    "left": "left",
-    "right": "right",
-    "top": "top",
-    "bottom": "bottom",
-    "north": "north",
-    "south": "south",
-    "east": "east",
-    "west": "west",
-    "northern": "north",
-    "southern": "south",
-    "upper": "top",
-    "lower": "bottom",
-}
-_ORDINAL = re.compile(
-    r"\b(" + "|".join(sorted(ORDINALS, key=len, reverse=True)) + r"|last)\b(?: [a-z0-9]+){0,4}? from (?:the )?"
-    r"(?:far |very |extreme )?(left|right|top|bottom|north|south|east|west|northern|southern|upper|lower)\b"
-)
+def _in_front_of_it(words: Sequence[str]) -> bool:
+    return any(list(words[i : i + 4]) == ["in", "front", "of", "it"] for i in range(len(words)))
+
+
+def _role_score(role: LandmarkRole | None, before: Sequence[str], road: bool) -> float:
+    """How much a landmark's roles make it the anchor: a place the target is across from, next to, in
+    front of, behind or on a side of (+1; a road so named stays behind the road the target is on);
+    the second road of "the corner with X" (−1) and what a count starts from (−2) are references."""
+    if role is None:
+        return 0.0
+    score = 0.0
+    relational = role.roles & {Role.ACROSS, Role.NEXT_TO, Role.IN_FRONT, Role.BEHIND} or role.has(Role.SIDE)
+    if relational and not road:
+        score += 1.0
+    if role.has(Role.CORNER) and before[-1:] == ["with"]:
+        score -= 1.0
+    if role.has(Role.FROM) and role.has(Role.CORNER) and not role.has(Role.ON):
+        score -= 2.0
+    return score
 
 
 def _before_skipping_dets(words: Sequence[str], index: int, n: int) -> list[str]:

@@ -90,7 +90,7 @@ def test_case_2_fallback_trace_ends_on_the_landmark():
     assert r.trace_text == (
         "get_geonode_by_name('Celine Grove') → 1 node; "
         "get_child_nodes(relation_type=adjacent_to) → 0 → fallback (constraint dropped): 1 node; "
-        "filter_by_class(vehicle) → 0 → fallback (constraint dropped): 1 node; "
+        "filter_by_class(vehicle) → 0 → fallback (constraint dropped (landmarks only)): 1 node; "
         "filter_by_attribute(color=white) → 0 → fallback (constraint dropped): 1 node. "
         "Query completed: 1 node found — lm_0001 Celine Grove (geo) at (200.0, 303.0), confidence 1.00, "
         "distance = 19.00 m."

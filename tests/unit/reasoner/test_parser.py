@@ -236,6 +236,7 @@ def test_landmark_names_give_no_direction(parser):
 
 
 def test_paper_example_chain(parser):
+    """The paper's case 5: the lot's cars, the middle row, the colour as its check, then the neighbours."""
     text = (
         "Find the dark red car in the middle row of the West Midlands Police Custody Suite parking lot, "
         "between a red car and a gray car."
@@ -245,23 +246,30 @@ def test_paper_example_chain(parser):
     methods = [op.method for op in d.op_chain]
     assert methods == [
         OpMethod.GET_GEONODE_BY_NAME,
-        OpMethod.GET_CHILD_NODES,
+        OpMethod.GET_CHILD_NODES,  # the anchor and what it contains or adjoins ...
+        OpMethod.FILTER_BY_CLASS,  # ... its parking lot (the anchor itself when it is one)
+        OpMethod.NEAREST_TO,
+        OpMethod.GET_CHILD_NODES,  # the lot's cars
         OpMethod.FILTER_BY_CLASS,
-        OpMethod.FILTER_BY_ATTRIBUTE,
+        OpMethod.SELECT_ORDINAL,  # the middle row, counted over every car of the lot
+        OpMethod.FILTER_BY_ATTRIBUTE,  # then the colour
         OpMethod.FILTER_BY_RELATION,
-        OpMethod.SELECT_ORDINAL,
+        OpMethod.NEAREST_TO,
     ]
-    rel = d.op_chain[4].kwargs
+    assert d.op_chain[1].kwargs["include_self"] is True and d.op_chain[2].args == ["parking_lot"]
+    assert d.op_chain[6].args == ["middle", "top", "row"]
+    rel = d.op_chain[8].kwargs
     assert rel["relation"] == "between" and {rel["color"], rel["other_color"]} == {"red", "gray"}
-    assert d.op_chain[5].args == ["middle", "left", "row"]
     between = [s for s in d.surroundings if s.relation is Relation.BETWEEN]
     assert [s.colors for s in between] == [[Color.RED], [Color.GRAY]]
 
 
 def test_ordinal_from_a_side(parser):
     d = parser.parse("The gray car that is 1st from the top in the column of 4 cars next to One Stop", NAMES)
-    assert d.parsed.op_chain[-1].method is OpMethod.SELECT_ORDINAL
-    assert d.parsed.op_chain[-1].args == [1, "top", "object"]
+    ordinal = next(op for op in d.parsed.op_chain if op.method is OpMethod.SELECT_ORDINAL)
+    assert ordinal.args == [1, "top", "object"]
+    methods = [op.method for op in d.parsed.op_chain]
+    assert methods.index(OpMethod.SELECT_ORDINAL) < methods.index(OpMethod.FILTER_BY_ATTRIBUTE)  # count, then check
 
 
 def test_building_chain_filters_on_the_roof_colour(parser):

@@ -1,0 +1,134 @@
+"""Counts in a description: which object of a line ("4th from the right", "the 6th house from the corner
+with X", "the 5th house from Marsh Grove") and which row of a parking lot ("the northernmost row",
+"the 2nd row from the top", "the middle row").
+
+A count of objects and a count of rows are kept apart ("the third car from the right in the southernmost
+row" is both), and a count *from a landmark* names the landmark (the corner road it starts at), which
+:mod:`services.reasoner.opchain` turns into a count by distance from it along the road the target fronts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from services.reasoner.opchain import Ordinal
+from services.reasoner.parsing.lexicon import ORDINALS
+
+#: Side words after "from (the)" → the side a count starts at (north-up picture words included).
+SIDES: dict[str, str] = {
+    "left": "left",
+    "right": "right",
+    "top": "top",
+    "bottom": "bottom",
+    "north": "north",
+    "south": "south",
+    "east": "east",
+    "west": "west",
+    "northern": "north",
+    "southern": "south",
+    "eastern": "east",
+    "western": "west",
+    "upper": "top",
+    "lower": "bottom",
+}
+#: "the northernmost row", "the top row": the first row from that side.
+ROW_ENDS: dict[str, str] = {
+    "northernmost": "north",
+    "southernmost": "south",
+    "westernmost": "west",
+    "easternmost": "east",
+    "top": "top",
+    "bottom": "bottom",
+    "upper": "top",
+    "lower": "bottom",
+    "topmost": "top",
+    "bottommost": "bottom",
+    "leftmost": "left",
+    "rightmost": "right",
+    "left": "left",
+    "right": "right",
+    "northern": "north",
+    "southern": "south",
+    "eastern": "east",
+    "western": "west",
+    "north": "north",
+    "south": "south",
+    "east": "east",
+    "west": "west",
+}
+MIDDLE = frozenset({"middle", "centre", "center", "central"})
+ROW_WORDS = frozenset({"row", "rows", "line", "lane"})
+_FILLERS = frozenset({"the", "far", "very", "extreme"})
+_CORNER_WORDS = frozenset({"corner", "junction", "intersection", "end"})
+LOOKAHEAD = 5
+
+
+@dataclass(frozen=True, slots=True)
+class Counts:
+    objects: Ordinal | None  # which object of a line
+    row: Ordinal | None  # which row of a lot
+
+
+def _position(word: str) -> int | str | None:
+    if word == "last":
+        return "last"
+    pos = ORDINALS.get(word)
+    return pos if pos is not None and 1 <= pos <= 50 else None
+
+
+def find_counts(
+    words: Sequence[str],
+    landmark_at: Callable[[int], str | None],
+    corner_origin: str | None,
+) -> Counts:
+    """The object count and the row count of a text.
+
+    ``landmark_at(i)``: the landmark whose mention starts at token ``i`` (None if none);
+    ``corner_origin``: the landmark a count "from the corner" starts at (the corner's other road).
+    """
+    objects: Ordinal | None = None
+    row: Ordinal | None = None
+    n = len(words)
+    for i, w in enumerate(words):
+        pos = _position(w)
+        if pos is None:
+            continue
+        j = i + 1
+        while j < n and j - i <= LOOKAHEAD and words[j] not in ("from", ".", ",", ";"):
+            j += 1
+        is_row = any(x in ROW_WORDS for x in words[i + 1 : j])
+        if j >= n or words[j] != "from":
+            if is_row and row is None:
+                row = Ordinal(pos, "top", "row")  # "the 2nd row" with no side: counted from the top
+            continue
+        k = j + 1
+        while k < n and words[k] in _FILLERS:
+            k += 1
+        nxt = words[k] if k < n else ""
+        if nxt in SIDES:
+            if is_row:
+                row = row or Ordinal(pos, SIDES[nxt], "row")
+            else:
+                objects = objects or Ordinal(pos, SIDES[nxt])
+        elif not is_row and nxt in _CORNER_WORDS and corner_origin is not None:
+            objects = objects or Ordinal(pos, from_landmark=corner_origin)
+        elif not is_row and (name := landmark_at(k)) is not None:
+            objects = objects or Ordinal(pos, from_landmark=name)
+    if row is None:
+        row = _row_phrase(words)
+    return Counts(objects, row)
+
+
+def _row_phrase(words: Sequence[str]) -> Ordinal | None:
+    """ "the middle row", "the northernmost row", "the top row" (no ordinal number)."""
+    for i, w in enumerate(words[:-1]):
+        if words[i + 1] not in ("row", "line"):
+            continue
+        if w in MIDDLE:
+            return Ordinal("middle", "top", "row")
+        if w in ROW_ENDS:
+            return Ordinal(1, ROW_ENDS[w], "row")
+    if any(words[i : i + 4] == ["middle", "of", "the", "row"] for i in range(len(words))):
+        return Ordinal("middle", "top", "row")
+    return None

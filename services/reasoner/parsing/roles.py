@@ -1,0 +1,202 @@
+"""What each mentioned landmark is to the target: the road it is on, the corner it is near, what a count
+starts from, the side it lies on ("the 6th house on Portland Lane from the corner with Calthorpe Place":
+Portland Lane → on, Calthorpe Place → corner + from).
+
+The relation tags of the parse (:mod:`.relations`) say *that* a text has a corner or an ordinal; the
+chain needs to know *which* landmark each one belongs to, and a description often names two or three.
+Each mention is read from the words just before it (and, for "…, north side of the road", just after
+it); a landmark mentioned twice collects the roles of both mentions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+from services.reasoner.opchain import LandmarkRole, Role
+from services.reasoner.parsing.landmarks import Mention
+from services.reasoner.parsing.relations import side_before
+from shared.schemas.vocab import Relation
+
+#: Words that name a parking lot ("the Sparkhill Library car park", "the parking area of …").
+LOT_WORDS = frozenset({"lot", "park", "parking", "carpark", "area"})
+_DETS = frozenset({"the", "a", "an", "its", "this", "that"})
+#: Phrases ending just before a mention (determiners skipped) → the role they give it; longest first.
+_PHRASES: tuple[tuple[tuple[str, ...], Role], ...] = tuple(
+    sorted(
+        (
+            (("corner", "with"), Role.CORNER),
+            (("junction", "with"), Role.CORNER),
+            (("intersection", "with"), Role.CORNER),
+            (("corner", "of"), Role.CORNER),
+            (("junction", "of"), Role.CORNER),
+            (("intersection", "of"), Role.CORNER),
+            (("next", "to"), Role.NEXT_TO),
+            (("beside",), Role.NEXT_TO),
+            (("besides",), Role.NEXT_TO),
+            (("adjacent", "to"), Role.NEXT_TO),
+            (("connected", "to"), Role.NEXT_TO),
+            (("attached", "to"), Role.NEXT_TO),
+            (("adjoining",), Role.NEXT_TO),
+            (("across", "from"), Role.ACROSS),
+            (("across", "the", "street", "from"), Role.ACROSS),
+            (("across", "the", "road", "from"), Role.ACROSS),
+            (("opposite",), Role.ACROSS),
+            (("opposite", "of"), Role.ACROSS),
+            (("in", "front", "of"), Role.IN_FRONT),
+            (("behind",), Role.BEHIND),
+            (("back", "of"), Role.BEHIND),
+            (("rear", "of"), Role.BEHIND),
+            (("near",), Role.NEAR),
+            (("close", "to"), Role.NEAR),
+            (("on",), Role.ON),
+            (("along",), Role.ON),
+            (("onto",), Role.ON),
+            (("off",), Role.ON),
+            (("down",), Role.ON),
+            (("in",), Role.IN),
+            (("inside",), Role.IN),
+            (("within",), Role.IN),
+        ),
+        key=lambda c: -len(c[0]),
+    )
+)
+#: Lot phrases just before a mention: "the car park of X", "the parking lot at X", "the lot by X".
+_LOT_LINKS = frozenset({"of", "at", "by", "for"})
+_SIDE_LINKS = frozenset({"of"})
+#: Relation tags of the target to a landmark, from its roles (the parse's ``primary_relation``).
+ROLE_RELATIONS: dict[Role, Relation] = {
+    Role.ON: Relation.ON_ROAD,
+    Role.IN: Relation.INSIDE,
+    Role.NEXT_TO: Relation.NEXT_TO,
+    Role.ACROSS: Relation.ACROSS_FROM,
+    Role.IN_FRONT: Relation.IN_FRONT_OF,
+    Role.BEHIND: Relation.BEHIND,
+    Role.CORNER: Relation.CORNER,
+    Role.NEAR: Relation.NEAR,
+}
+
+
+def _skip_dets(words: Sequence[str], j: int, floor: int) -> int:
+    while j > floor and words[j - 1] in _DETS:
+        j -= 1
+    return j
+
+
+def _phrase_role(words: Sequence[str], j: int, floor: int) -> Role | None:
+    for phrase, role in _PHRASES:
+        n = len(phrase)
+        if j - n >= floor and tuple(words[j - n : j]) == phrase:
+            return role
+    return None
+
+
+def _lot_before(words: Sequence[str], j: int, floor: int) -> bool:
+    """ "… the car park of X", "… the parking lot at X", "the lot by X" (the lot is X's)."""
+    if j - 1 < floor or words[j - 1] not in _LOT_LINKS:
+        return False
+    k = _skip_dets(words, j - 1, floor)
+    return k - 1 >= floor and words[k - 1] in LOT_WORDS
+
+
+def _lot_after(words: Sequence[str], end: int, stop: int) -> bool:
+    """ "the X car park", "X's parking lot", "the X lot"."""
+    after = [w for w in words[end : min(stop, end + 3)] if w not in ("-",)]
+    return bool(after) and (
+        after[0] in ("lot", "carpark")
+        or after[:2] in (["car", "park"], ["parking", "lot"], ["parking", "area"], ["car", "parks"])
+    )
+
+
+def _side_after(words: Sequence[str], end: int, stop: int) -> str | None:
+    """ "Queens Way, north side of the road" / "… on the north side of the street"."""
+    k = end
+    if k < stop and words[k] == ",":
+        k += 1
+    if k < stop and words[k] in ("on", "the"):
+        k += 1
+    if k < stop and words[k] == "the":
+        k += 1
+    tail = words[k : k + 5]
+    if len(tail) >= 5 and tail[1] == "side" and tail[2] == "of" and tail[4] in ("road", "street", "lane"):
+        return side_before(words, k + 1, k)
+    return None
+
+
+def mention_roles(
+    words: Sequence[str], m: Mention, floor: int, stop: int, road: bool = False
+) -> tuple[set[Role], str | None]:
+    """The roles one mention gives its landmark, and the compass side of the target relative to it
+    ("on the north side of" a road is also *on* it; of a building it is only a side)."""
+    roles: set[Role] = set()
+    j = _skip_dets(words, m.start, floor)
+    side = side_before(words, m.start, floor)
+    if side is not None and _counted_from_side(words, m.start, floor):
+        side = None  # "the 2nd row from the top of X's car park": the count's side, not X's
+    if side is not None:
+        roles.add(Role.SIDE)
+        k = j
+        while k > floor and words[k - 1] not in ("on", "to", ",", "."):
+            k -= 1
+            if m.start - k > 6:
+                break
+        if road and k > floor and words[k - 1] == "on":
+            roles.add(Role.ON)
+    role = _phrase_role(words, j, floor)
+    if role is not None and side is None:
+        roles.add(role)
+    if _lot_before(words, j, floor) or _lot_after(words, m.end, stop):
+        roles.add(Role.IN)
+    if j - 1 >= floor and words[j - 1] == "from":
+        roles.add(Role.FROM)
+    after = _side_after(words, m.end, stop)
+    if after is not None:
+        roles.add(Role.SIDE)
+        side = side or after
+    return roles, side
+
+
+def landmark_roles(
+    words: Sequence[str],
+    mentions: Sequence[Mention],
+    sentence_of: Mapping[int, tuple[int, int]],
+    roads: Mapping[str, bool] | None = None,
+) -> list[LandmarkRole]:
+    """One role set per landmark (its mentions merged), in order of first mention.
+
+    "corner of A and B": both are corner roads (B through the "and"). A landmark straight after
+    "from" in a count ("the 5th house from Marsh Grove", "… from the corner with X") is what the
+    count starts from.
+    """
+    out: dict[str, tuple[set[Role], str | None, int]] = {}
+    prev: tuple[Mention, set[Role]] | None = None
+    for m in mentions:
+        a, b = sentence_of[m.start]
+        roles, side = mention_roles(words, m, a, b, bool(roads and roads.get(m.name)))
+        corner_pair = prev is not None and Role.CORNER in prev[1] and prev[0].end == m.start - 1
+        if corner_pair and words[m.start - 1] == "and":
+            roles.add(Role.CORNER)
+        if Role.CORNER in roles and _counted_from_corner(words, m.start, a):
+            roles.add(Role.FROM)
+        have = out.get(m.name)
+        if have is None:
+            out[m.name] = (roles, side, m.start)
+        else:
+            out[m.name] = (have[0] | roles, have[1] or side, have[2])
+        prev = (m, roles)
+    return [LandmarkRole(name, frozenset(r), side, first) for name, (r, side, first) in out.items()]
+
+
+def _counted_from_side(words: Sequence[str], i: int, floor: int) -> bool:
+    """The side word before a mention follows "from": "… from the top of X", "from the left of X"."""
+    j = i
+    while j > floor and words[j - 1] in ("the", "a", "an", "its", "of", "side", "end", "part", "edge"):
+        j -= 1
+    if j - 2 >= floor and words[j - 2] == "from":
+        return True
+    return j - 3 >= floor and words[j - 3 : j - 1] == ["from", "the"]
+
+
+def _counted_from_corner(words: Sequence[str], i: int, floor: int) -> bool:
+    """ "… from the corner with X" / "from the corner of A and X": the count starts at that corner."""
+    window = words[max(floor, i - 8) : i]
+    return "from" in window and any(w in ("corner", "junction", "intersection") for w in window)
