@@ -379,7 +379,7 @@ def parse_chain(raw: Any) -> list[Operation]:
         if not isinstance(item, dict):
             raise ChainError(i, "each step must be an object with method/args/kwargs")
         method = item.get("method")
-        if method not in OpMethod._value2member_map_:
+        if not isinstance(method, str) or method not in OpMethod._value2member_map_:
             allowed = ", ".join(m.value for m in OpMethod)
             raise ChainError(i, f"unknown method {str(method)[:60]!r} (allowed: {allowed})")
         try:

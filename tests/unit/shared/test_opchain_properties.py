@@ -161,12 +161,6 @@ def test_a_valid_chain_binds():
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=TypeError,
-    reason="bug in shared.schemas.query.parse_chain: `method not in OpMethod._value2member_map_` raises "
-    "TypeError for an unhashable method (list/dict); fix: check isinstance(method, str) first",
-)
 @pytest.mark.parametrize("method", [["nearest_to"], {"x": 1}])
 def test_an_unhashable_method_is_a_chain_error(method):
     with pytest.raises(ChainError):
