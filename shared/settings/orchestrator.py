@@ -33,10 +33,12 @@ class OrchestratorSettings(ServiceSettings):
     dependency_retry_s: Annotated[float, Field(ge=0.0, le=3600.0)] = 60.0  # ride out a restarting service/router
     use_bus_step: bool = True  # step over a Zenoh query (fast path); HTTP otherwise
     navigate_budget: Annotated[int, Field(ge=1, le=1000)] = 120  # steps before Navigate is cut short
-    search_budget: Annotated[int, Field(ge=1, le=1000)] = 60  # steps of Search before Localize is forced
+    search_budget: Annotated[int, Field(ge=1, le=1000)] = 100  # steps of Search before Localize is forced
     localize_reserve: Annotated[int, Field(ge=0, le=200)] = 30  # steps kept for the final approach
     navigate_radius_m: Annotated[float, Field(gt=0.0)] = 50.0  # Navigate → Search switch distance
-    strict_match_min_coverage: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5  # unrelaxed match ends Search
+    strict_match_min_coverage: Annotated[float, Field(ge=0.0, le=1.0)] = 0.2  # unrelaxed match ends Search
+    #: ... but a count ("the 4th house from X") is only trustworthy once most of the row was seen
+    strict_match_min_coverage_ordinal: Annotated[float, Field(ge=0.0, le=1.0)] = 0.85
     reasoner_deadline_s: Annotated[float, Field(gt=0.0, le=600.0)] = 20.0
     reasoner_give_up_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 60.0  # then the offline backend
     max_body_bytes: Annotated[int, Field(ge=1024, le=100_000_000)] = 1_000_000

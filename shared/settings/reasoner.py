@@ -54,7 +54,7 @@ class ReasonerSettings(ServiceSettings):
     # Does ground seen before Search (the SCM's explored layer as it is) count as covered? Yes when the
     # memory's scene graph ingests every stage's detections; no when it only ingests during Search.
     search_counts_earlier_views: bool = True
-    search_step_budget: Annotated[int, Field(ge=1, le=1000)] = 60  # ... or after this many Search steps
+    search_step_budget: Annotated[int, Field(ge=1, le=1000)] = 100  # ... or after this many Search steps
     search_candidate_confidence: Fraction = 0.5  # ... or when a matching object this confident is seen
     search_candidate_min_coverage: Fraction = 0.6  # (and at least this much of the area was seen)
     search_viewpoint_spacing_m: Metres = 10.0

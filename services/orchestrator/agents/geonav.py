@@ -33,6 +33,7 @@ from shared.schemas import (
     LandmarkCategory,
     ObjectClass,
     OpChainRequest,
+    OpMethod,
     ParsedInstruction,
     ParseRequest,
     PlanRequest,
@@ -259,10 +260,11 @@ class GeoNavAgent(Agent):
     async def _confident_candidate(self, decision: Decision) -> bool:
         """The paper's "confident candidate" switch: the full chain matches with no relaxation."""
         ctx = self.ctx
-        need = ctx.settings.strict_match_min_coverage
+        assert self.parsed is not None
+        counts = any(op.method is OpMethod.SELECT_ORDINAL for op in self.parsed.op_chain)
+        need = ctx.settings.strict_match_min_coverage_ordinal if counts else ctx.settings.strict_match_min_coverage
         if ctx.has(Ablation.NO_HSG) or decision.coverage is None or decision.coverage < need:
             return False
-        assert self.parsed is not None
         result = await ctx.backends.query(
             ctx.episode_id,
             QueryRequest(chain=self.parsed.op_chain, relax=False, uav_position=(ctx.pose.x, ctx.pose.y)),

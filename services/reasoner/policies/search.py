@@ -53,6 +53,8 @@ COLOR_MATCHES: dict[Color, frozenset[Color]] = {
     Color.BEIGE: frozenset({Color.BEIGE, Color.BROWN, Color.WHITE}),
 }
 NEIGHBOUR_RADIUS_M = 12.0
+#: Relations the class-and-colour candidate test cannot check.
+UNCHECKABLE = frozenset({Relation.ORDINAL, Relation.ROW, Relation.CORNER})
 CROWD_K0 = 3.0  # steps added to every viewpoint's travel cost (favours big gains over crumbs)
 
 
@@ -81,6 +83,10 @@ def best_candidate(
     """The most confident object matching the target inside the area, with its named neighbours."""
     target = detail.parsed.target.object_class
     if target is ObjectClass.OTHER:
+        return None
+    if UNCHECKABLE & set(detail.parsed.relations):
+        # "the 4th house from X", "the middle row", "at the corner": class and colour say nothing
+        # about those; the orchestrator's full-chain match decides instead.
         return None
     colours = wanted_colors(detail)
     need = [s for s in detail.parsed.surroundings if s.relation in (Relation.BETWEEN, Relation.NEXT_TO)]

@@ -158,7 +158,8 @@ def test_search_candidate_needs_the_named_neighbours():
 
 
 def test_search_stops_when_the_budget_is_spent():
-    d = decide(request("the white car next to the One Stop", S, POSE, stage_steps=60, scm=layers(explored_grid())))
+    req = request("the white car next to the One Stop", S, POSE, stage_steps=60, scm=layers(explored_grid()))
+    d = decide(req, search_step_budget=60)
     assert d.stage_done and "budget" in d.reasoning
 
 
