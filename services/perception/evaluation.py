@@ -1,10 +1,21 @@
 """Scoring detections against ground truth: matching, per-class precision/recall, colour, error.
 
-A detection matches a ground-truth object of the same class whose centroid lies within
-max(2 m, half the object's length); matching is one-to-one, closest pairs first. Objects that are
-only partly in the frame are "don't care": a detection matched to one counts neither as a true nor
-a false positive, and an unmatched one is not a miss (a detector should not be punished for a car
-cut by the image border, nor rewarded for guessing its centre).
+Objects (vehicles, buildings, trees): a detection matches a ground-truth object of the same class
+whose centroid lies within max(2 m, half the object's length); matching is one-to-one, closest
+pairs first.
+
+Regions (roads, green space, parking lots): they are landmarks whose polygons usually run far out
+of the frame, so their centroid is rarely in view and says nothing about a region detection. A
+region detection matches a ground-truth region of its class when the detection's centroid lies
+*inside* the region's polygon (one-to-one, largest detections first; a second piece of the same
+region is a false positive). A region is scored when a fair part of it is in view (half of it, or
+5 % of the frame), ignored when less is.
+
+"Don't care" objects: a detection matched to one counts neither as a true nor as a false positive,
+and an unmatched one is not a miss. They are objects only partly inside the frame (a detector
+should not be punished for a car cut by the border, nor rewarded for guessing its centre) and
+objects mostly hidden (≥ 50 % of their footprint) under what is drawn above them — tree canopies
+over vehicles and roofs, roofs over vehicles — which no top-down camera can see.
 """
 
 from __future__ import annotations
@@ -12,16 +23,32 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
+from shapely import Point as ShapelyPoint
+from shapely import Polygon as ShapelyPolygon
+from shapely import make_valid, union_all
 
-from shared.geometry import Pose4D, world_to_image
+from shared.geometry import Pose4D, footprint, world_to_image
 from shared.schemas.detection import Detection
 from shared.schemas.observation import ObservationHeader
 from shared.schemas.vocab import Color, ObjectClass
 
 MIN_MATCH_M = 2.0
+#: Classes matched by "detection centroid inside the ground-truth polygon".
+REGION_CLASSES = frozenset({ObjectClass.ROAD, ObjectClass.GROUND, ObjectClass.PARKING_LOT})
+#: A region is scored when this fraction of it, or this fraction of the frame, is in view.
+REGION_MIN_OWN_FRACTION = 0.5
+REGION_MIN_FRAME_FRACTION = 0.05
+#: What hides what from above (the drawing order of a top-down scene).
+OCCLUDERS: dict[ObjectClass, frozenset[ObjectClass]] = {
+    ObjectClass.CAR: frozenset({ObjectClass.TREE_VEGETATION, ObjectClass.BUILDING}),
+    ObjectClass.VAN_TRUCK: frozenset({ObjectClass.TREE_VEGETATION, ObjectClass.BUILDING}),
+    ObjectClass.BUILDING: frozenset({ObjectClass.TREE_VEGETATION}),
+}
+MAX_HIDDEN = 0.5  # an object hidden this much or more is "don't care"
 
 
 @dataclass(frozen=True)
@@ -39,31 +66,71 @@ class TruthObject:
     def radius(self) -> float:
         return max(MIN_MATCH_M, self.length_m / 2.0)
 
+    @cached_property
+    def shape(self) -> ShapelyPolygon | None:
+        """The polygon as a (valid) shapely geometry; None without a polygon."""
+        if len(self.polygon) < 3:
+            return None
+        poly = ShapelyPolygon(self.polygon)
+        return poly if poly.is_valid else make_valid(poly)
+
 
 @dataclass(frozen=True)
 class InView:
-    scored: list[TruthObject]  # fully inside the frame
-    ignored: list[TruthObject]  # centroid inside, polygon partly outside
+    scored: list[TruthObject]  # fully inside the frame (regions: a fair part in view), visible
+    ignored: list[TruthObject]  # "don't care": cut by the border, mostly hidden, a region barely in view
+
+
+def _fraction_covered(obj: TruthObject, covers: Sequence[TruthObject]) -> float:
+    shape = obj.shape
+    if shape is None or shape.area <= 0:
+        return 0.0
+    parts = [c.shape for c in covers if c.shape is not None and c.shape.intersects(shape)]
+    if not parts:
+        return 0.0
+    return float(shape.intersection(union_all(parts)).area / shape.area)
 
 
 def in_view(truth: Iterable[TruthObject], header: ObservationHeader, *, margin_px: float = 0.0) -> InView:
-    """Split objects whose centroid is in the frame into fully and partly visible ones."""
+    """Split the objects in view into scored and "don't care" ones (see the module docstring)."""
     pose = Pose4D(*header.pose)
     n = header.image_size
     lo, hi = -0.5 + margin_px, n - 0.5 - margin_px
+    frame = ShapelyPolygon([(p.x, p.y) for p in footprint(pose, header.ground_level)])
+    reach = (pose.z - header.ground_level) * math.sqrt(2.0)
+    objects: list[TruthObject] = []
+    regions: list[TruthObject] = []
+    nearby: list[TruthObject] = []  # possible occluders
+    for obj in truth:
+        if obj.label in REGION_CLASSES:
+            regions.append(obj)
+            continue
+        r, c = world_to_image(obj.centroid[0], obj.centroid[1], pose, header.ground_level, n)
+        if lo <= float(r) <= hi and lo <= float(c) <= hi:
+            objects.append(obj)
+        if math.hypot(obj.centroid[0] - pose.x, obj.centroid[1] - pose.y) <= reach + obj.length_m:
+            nearby.append(obj)
     scored: list[TruthObject] = []
     ignored: list[TruthObject] = []
-    for obj in truth:
-        r, c = world_to_image(obj.centroid[0], obj.centroid[1], pose, header.ground_level, n)
-        if not (lo <= float(r) <= hi and lo <= float(c) <= hi):
-            continue
+    for obj in objects:
         if obj.polygon:
             pts = np.asarray(obj.polygon, dtype=np.float64)
             rr, cc = world_to_image(pts[:, 0], pts[:, 1], pose, header.ground_level, n)
             inside = bool((rr >= -0.5).all() and (rr <= n - 0.5).all() and (cc >= -0.5).all() and (cc <= n - 0.5).all())
         else:
             inside = True
+        above = OCCLUDERS.get(obj.label, frozenset())
+        if inside and above:
+            covers = [o for o in nearby if o.label in above and o is not obj]
+            inside = _fraction_covered(obj, covers) < MAX_HIDDEN
         (scored if inside else ignored).append(obj)
+    for obj in regions:
+        shape = obj.shape
+        if shape is None or not shape.intersects(frame):
+            continue
+        visible = float(shape.intersection(frame).area)
+        enough = visible >= REGION_MIN_OWN_FRACTION * shape.area or visible >= REGION_MIN_FRAME_FRACTION * frame.area
+        (scored if enough else ignored).append(obj)
     return InView(scored, ignored)
 
 
@@ -93,6 +160,29 @@ class ClassScore:
         }
 
 
+Pair = tuple[float, int, int]  # (sort key, detection index, truth index)
+
+
+def _distance_pairs(dets: Sequence[Detection], truths: Sequence[TruthObject]) -> list[Pair]:
+    pairs = []
+    for i, d in enumerate(dets):
+        for j, t in enumerate(truths):
+            dist = math.hypot(d.centroid.x - t.centroid[0], d.centroid.y - t.centroid[1])
+            if dist <= t.radius:
+                pairs.append((dist, i, j))
+    return pairs
+
+
+def _containment_pairs(dets: Sequence[Detection], truths: Sequence[TruthObject]) -> list[Pair]:
+    pairs = []
+    for i, d in enumerate(dets):
+        point = ShapelyPoint(d.centroid.x, d.centroid.y)
+        for j, t in enumerate(truths):
+            if t.shape is not None and t.shape.contains(point):
+                pairs.append((-d.area_m2, i, j))
+    return pairs
+
+
 @dataclass
 class Scoreboard:
     classes: dict[ObjectClass, ClassScore] = field(default_factory=dict)
@@ -109,29 +199,32 @@ class Scoreboard:
             dets = [d for d in detections if d.label is label]
             scored = [t for t in view.scored if t.label is label]
             ignored = [t for t in view.ignored if t.label is label]
-            self._match(self.cls(label), dets, scored, ignored)
+            self._match(self.cls(label), dets, scored, ignored, region=label in REGION_CLASSES)
 
     @staticmethod
-    def _match(score: ClassScore, dets: list[Detection], scored: list[TruthObject], ignored: list[TruthObject]) -> None:
+    def _match(
+        score: ClassScore,
+        dets: list[Detection],
+        scored: list[TruthObject],
+        ignored: list[TruthObject],
+        *,
+        region: bool = False,
+    ) -> None:
         truths = scored + ignored
-        pairs = []
-        for i, d in enumerate(dets):
-            for j, t in enumerate(truths):
-                dist = math.hypot(d.centroid.x - t.centroid[0], d.centroid.y - t.centroid[1])
-                if dist <= t.radius:
-                    pairs.append((dist, i, j))
+        pairs = _containment_pairs(dets, truths) if region else _distance_pairs(dets, truths)
         pairs.sort()
         used_d: set[int] = set()
         used_t: set[int] = set()
-        for dist, i, j in pairs:
+        for key, i, j in pairs:
             if i in used_d or j in used_t:
                 continue
             used_d.add(i)
             used_t.add(j)
             if j >= len(scored):
-                continue  # a partly visible object: neither right nor wrong
+                continue  # a "don't care" object: neither right nor wrong
             score.tp += 1
-            score.errors.append(dist)
+            if not region:
+                score.errors.append(key)
             truth_color = truths[j].color
             if truth_color is not None:
                 score.color_total += 1

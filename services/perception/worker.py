@@ -210,7 +210,7 @@ def create_worker_app(settings: PerceptionWorkerSettings) -> FastAPI:
 async def _run_with_http(settings: PerceptionWorkerSettings) -> None:
     import uvicorn
 
-    from services.perception.http import bind_socket
+    from shared.listen import bind_socket
 
     app = create_worker_app(settings)
     sock = bind_socket(settings.host, settings.port)

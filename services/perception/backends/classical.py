@@ -1,40 +1,79 @@
 """``classical``: the embedded OpenCV backend (CPU, no weights), the stack's default.
 
-Two passes per frame, each at the resolution its objects need:
+Per frame:
 
-- regions (buildings, parking lots, roads, green space, trees) at 1/``region_scale`` resolution
-  (:mod:`services.perception.backends.regions`);
-- vehicles at full resolution inside the paved area (:mod:`services.perception.backends.vehicles`):
-  pixels that differ from the local pavement colour, split into rectangles, named car or van/truck
-  by their size in metres.
+1. **Canvas** (:mod:`canvas`): the frame is area-averaged to about 0.4 m a pixel whatever the
+   altitude, and rotated so that the view's street grid is upright — every later step works on
+   upright rectangles, box sums and axis-aligned kernels.
+2. **Cues** (:mod:`masks`): vegetation (and its dark part, tree crowns), colour edges, uniform
+   patches, long uniform runs.
+3. **Roofs** (:mod:`buildings`): uniform patches, facets merged into pitched roofs, roof or ground
+   decided by roofing colour, pitch or a cast shadow; small roofs (sheds) as compact blobs in
+   gardens.
+4. **Vehicles** (:mod:`vehicles`): contrast against the nearest ground surface (:mod:`contrast`)
+   off roofs and vegetation, box seeds and a two-stage box fit; car or van/truck by size.
+5. **Regions** (:mod:`regions`): tree crowns, green space, streets (one per direction), parking
+   lots (paved blocks with parked vehicles).
+6. **Detections** (:mod:`output`): canvas → frame → world in one projection, colours and
+   embeddings in one batch.
 
-Every kernel is sized in metres through the frame's ground sample distance, so the same code works
-from 10 m to 150 m of altitude. Nothing here reads ground truth or a renderer's palette.
+Every size is metres through the frame's ground sample distance. Nothing here reads ground truth
+or a renderer's palette.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
-from services.perception.backends.regions import RegionParams, segment_regions
-from services.perception.backends.vehicles import VehicleParams, find_vehicles
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from services.perception.arrays import u8
+from services.perception.backends.buildings import (
+    RoofParams,
+    Roofs,
+    SmallRoofParams,
+    SmallRoofs,
+    find_roofs,
+    find_small_roofs,
+)
+from services.perception.backends.canvas import Canvas, make_canvas
+from services.perception.backends.contrast import ContrastParams, surface_contrast
+from services.perception.backends.masks import MaskParams, compute_masks, ground_surfaces
+from services.perception.backends.output import CanvasObject, build_detections, grid_samples
+from services.perception.backends.regions import Region, RegionParams, find_regions
+from services.perception.backends.vehicles import VehicleBoxes, VehicleParams, find_vehicles, plausible
 from services.perception.detector import DETECTORS, Detector, RGBImage
 from services.perception.phrases import labels_by_class
-from services.perception.projection import Blob, FrameGeometry, to_detection
+from services.perception.projection import FrameGeometry
 from shared.schemas.detection import Detection
 from shared.schemas.observation import ObservationHeader
 from shared.schemas.vocab import ObjectClass
 from shared.settings import PerceptionWorkerSettings
 
 ALL_CLASSES = frozenset(ObjectClass) - {ObjectClass.OTHER}
+VEHICLES = frozenset({ObjectClass.CAR, ObjectClass.VAN_TRUCK})
+REGIONS = frozenset({ObjectClass.ROAD, ObjectClass.PARKING_LOT, ObjectClass.GROUND, ObjectClass.TREE_VEGETATION})
+_SQUARE3 = np.ones((3, 3), np.uint8)
+#: where a vehicle's colour is read (fractions of its length and width): bonnet, roof and boot
+#: whichever way it faces — never the windscreen, rear window or side windows
+_BODY_U = np.array([-0.42, -0.38, -0.34, -0.3, -0.07, -0.02, 0.02, 0.07, 0.3, 0.34, 0.38, 0.42])
+_BODY_V = np.array([-0.25, -0.1, 0.1, 0.25])
 
 
 @DETECTORS.register("classical")
 class ClassicalDetector(Detector):
     def __init__(self, settings: PerceptionWorkerSettings) -> None:
         super().__init__(settings)
-        self.regions = RegionParams()
+        self.masks = MaskParams()
+        self.roofs = RoofParams()
+        self.small_roofs = SmallRoofParams()
+        self.contrast = ContrastParams()
         self.vehicles = VehicleParams()
+        self.regions = RegionParams()
+        #: called with a stage name as each stage ends (the benchmark's per-stage timing); None: off
+        self.clock: Callable[[str], None] | None = None
 
     def detect(
         self, frames: Sequence[RGBImage], headers: Sequence[ObservationHeader], labels: Sequence[str]
@@ -46,17 +85,146 @@ class ClassicalDetector(Detector):
     def _one(
         self, frame: RGBImage, header: ObservationHeader, wanted: set[ObjectClass], phrases: dict[ObjectClass, str]
     ) -> list[Detection]:
+        if not wanted:
+            return []
+        tick = self.clock or _no_clock
         geom = FrameGeometry.of(header)
-        regions = segment_regions(frame, geom.gsd, self.regions)
-        blobs: list[Blob] = []
-        if wanted & {ObjectClass.CAR, ObjectClass.VAN_TRUCK}:
-            blobs += find_vehicles(frame, regions.vehicle_area, geom.gsd, self.vehicles)
-        blobs += [b for b in regions.blobs if b.label in wanted]
-        out: list[Detection] = []
-        for blob in sorted(blobs, key=lambda b: -b.score)[: self.settings.max_detections]:
-            if blob.label not in wanted:
-                continue
-            det = to_detection(blob, geom, phrase=phrases.get(blob.label, blob.label.value))
-            if det is not None:
-                out.append(det)
+        canvas = make_canvas(frame, geom.gsd)
+        tick("canvas")
+        masks = compute_masks(canvas, self.masks)
+        surface = ground_surfaces(canvas, masks, self.masks)
+        tick("cues")
+        roofs = find_roofs(canvas, masks, self.roofs)
+        objects: list[CanvasObject] = []
+        if ObjectClass.BUILDING in wanted:
+            objects += _roof_objects(roofs)
+            small = find_small_roofs(canvas, masks, self.small_roofs)
+            objects += [o for o in _small_roof_objects(small) if not _inside_mask(roofs.mask, o.cx, o.cy)]
+        tick("roofs")
+        boxes: VehicleBoxes | None = None
+        if wanted & (VEHICLES | {ObjectClass.PARKING_LOT}):
+            zone = cv2.bitwise_and(canvas.valid, cv2.bitwise_and(1 - masks.vegetation, 1 - roofs.mask))
+            zone = u8(cv2.erode(u8(zone), _SQUARE3))
+            contrast = surface_contrast(canvas, surface, zone, self.contrast)
+            boxes = find_vehicles(canvas, contrast.evidence, zone, self.vehicles)
+            boxes = plausible(frame, canvas, boxes, masks.hsv[..., 2], self.vehicles)
+            shade = contrast.shade(boxes.cx, boxes.cy)
+            objects += [o for o in _vehicle_objects(boxes, shade) if o.label in wanted]
+        tick("vehicles")
+        if wanted & REGIONS:
+            vmask, centres = _vehicle_mask(boxes, canvas.size)
+            regions = find_regions(canvas, masks, surface, roofs.mask, vmask, centres, wanted, self.regions)
+            objects += [_region_object(r, canvas) for r in regions]
+        tick("regions")
+        objects.sort(key=lambda o: -o.score)
+        out = build_detections(frame, canvas, geom, objects[: self.settings.max_detections], phrases)
+        tick("detections")
         return out
+
+
+def _no_clock(stage: str) -> None:
+    """The default clock: timing off."""
+
+
+def _inside_mask(mask: NDArray[np.uint8], x: float, y: float) -> bool:
+    h, w = mask.shape
+    return bool(mask[min(max(round(y), 0), h - 1), min(max(round(x), 0), w - 1)])
+
+
+def _box_polygon(x0: float, y0: float, x1: float, y1: float) -> NDArray[np.float64]:
+    """Corners of the pixel box [x0, x1) × [y0, y1) in pixel-centre coordinates."""
+    a, b, c, d = x0 - 0.5, y0 - 0.5, x1 - 0.5, y1 - 0.5
+    return np.array([[a, b], [c, b], [c, d], [a, d]])
+
+
+def _roof_objects(r: Roofs) -> list[CanvasObject]:
+    return _upright_box_objects(r, [float(v) for v in r.score], spread=0.35)
+
+
+def _small_roof_objects(r: SmallRoofs) -> list[CanvasObject]:
+    # Small roofs are found by shape alone, so their score is a fixed, lower confidence.
+    return _upright_box_objects(r, [0.6] * len(r), spread=0.25)
+
+
+def _upright_box_objects(r: Roofs | SmallRoofs, scores: list[float], spread: float) -> list[CanvasObject]:
+    """Roof boxes as canvas objects; ``spread`` is how far (as a fraction of the side) colour samples reach."""
+    out = []
+    for i, score in enumerate(scores):
+        w, h = float(r.x1[i] - r.x0[i]), float(r.y1[i] - r.y0[i])
+        mx, my = (r.x0[i] + r.x1[i]) / 2.0 - 0.5, (r.y0[i] + r.y1[i]) / 2.0 - 0.5
+        out.append(
+            CanvasObject(
+                label=ObjectClass.BUILDING,
+                score=score,
+                polygon=_box_polygon(r.x0[i], r.y0[i], r.x1[i], r.y1[i]),
+                cx=float(r.cx[i]),
+                cy=float(r.cy[i]),
+                area_px=float(r.area[i]),
+                length_px=max(w, h),
+                width_px=min(w, h),
+                horizontal=w >= h,
+                samples=grid_samples(mx, my, spread * w, spread * h, 8, 6),
+                extent=float(min(1.0, r.area[i] / max(w * h, 1.0))),
+            )
+        )
+    return out
+
+
+def _vehicle_objects(b: VehicleBoxes, shade: NDArray[np.float64]) -> list[CanvasObject]:
+    out = []
+    for i in range(len(b)):
+        ln, wd = float(b.length[i]), float(b.width[i])
+        cx, cy = float(b.cx[i]), float(b.cy[i])
+        uu, vv = np.meshgrid(_BODY_U * ln, _BODY_V * wd)
+        if b.horizontal[i]:
+            samples = np.stack([cx + uu.ravel(), cy + vv.ravel()], axis=1)
+        else:
+            samples = np.stack([cx + vv.ravel(), cy + uu.ravel()], axis=1)
+        out.append(
+            CanvasObject(
+                label=b.label[i],
+                score=float(b.score[i]),
+                polygon=b.corners(i),
+                cx=cx,
+                cy=cy,
+                area_px=ln * wd,
+                length_px=ln,
+                width_px=wd,
+                horizontal=bool(b.horizontal[i]),
+                samples=samples,
+                extent=1.0,
+                light=float(shade[i]),
+            )
+        )
+    return out
+
+
+def _vehicle_mask(boxes: VehicleBoxes | None, size: int) -> tuple[NDArray[np.uint8], NDArray[np.float64]]:
+    mask = np.zeros((size, size), np.uint8)
+    if boxes is None or not len(boxes):
+        return mask, np.zeros((0, 2))
+    for i in range(len(boxes)):
+        c = boxes.corners(i)
+        a, b = np.floor(c.min(axis=0) + 0.5).astype(int), np.ceil(c.max(axis=0) + 0.5).astype(int)
+        mask[max(0, a[1]) : b[1], max(0, a[0]) : b[0]] = 1
+    return mask, np.stack([boxes.cx, boxes.cy], axis=1)
+
+
+def _region_object(r: Region, canvas: Canvas) -> CanvasObject:
+    x0, y0 = r.contour.min(axis=0)
+    x1, y1 = r.contour.max(axis=0)
+    w, h = float(x1 - x0 + 1.0), float(y1 - y0 + 1.0)
+    half = 1.5 / canvas.gsd
+    return CanvasObject(
+        label=r.label,
+        score=r.score,
+        polygon=r.contour,
+        cx=r.cx,
+        cy=r.cy,
+        area_px=r.area,
+        length_px=max(w, h),
+        width_px=min(w, h),
+        horizontal=w >= h,
+        samples=grid_samples(r.cx, r.cy, half, half, 8, 6),
+        extent=float(min(1.0, r.area / max(w * h, 1.0))),
+    )

@@ -1,124 +1,187 @@
-"""Large-region segmentation at reduced resolution: vegetation, pavement, buildings.
+"""Large classes on the upright canvas: tree crowns, green space, carriageways, parking lots.
 
-Rules are on perceptual quantities, not palette values: vegetation is green-hued and saturated;
-trees are the darker, textured part of it (canopy and its self-shadow), grass the lighter, smoother
-part; pavement is low-chroma mid-lightness; what is neither, in blobs of building size, is roof.
-Pavement splits into parking lots (compact areas a wide opening keeps, once parked cars are closed
-over) and roads (the long thin rest). Kernel sizes are metres turned into pixels through the
-frame's ground sample distance.
+- Trees: dark vegetation (self-shadowed foliage), opened by a metre; one detection per crown blob.
+- Green space: the remaining vegetation (lawn), closed over mowing stripes and paths; blobs of
+  park size.
+- Carriageways and lots start from the paved ground: large low-chroma uniform patches that are
+  not roofs, with their holes (markings, vehicles) closed. Streets are long: an opening with a
+  line longer than any lot is wide keeps them, one band per direction, so a junction gives one
+  detection per street. What is left and is large and compact is a lot if vehicles are parked in
+  it, or open paving otherwise (not reported).
+
+Kernel sizes are metres through the canvas resolution.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from services.perception.arrays import u8
-from services.perception.blobs import blob_from_mask
-from services.perception.projection import Blob
+from services.perception.arrays import i32, u8
+from services.perception.backends.canvas import Canvas
+from services.perception.backends.masks import Masks
 from shared.schemas.vocab import ObjectClass
 
 Mask = NDArray[np.uint8]
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
 class RegionParams:
-    scale: int = 4  # regions are segmented at 1/scale resolution
-    green_hue: tuple[int, int] = (28, 95)  # OpenCV hue (0..180)
-    green_min_sat: int = 45
-    paved_max_chroma: float = 16.0  # |a*|+|b*| in 8-bit Lab units
-    paved_lightness: tuple[int, int] = (35, 185)  # 8-bit L
-    tree_max_value: int = 95  # HSV value below which vegetation is canopy
-    car_close_m: float = 5.5  # closing that fills parked cars inside pavement
-    lot_open_m: float = 15.5  # opening wider than any road: what survives is a lot
-    min_area_m2: dict[ObjectClass, float] = field(
-        default_factory=lambda: {
-            ObjectClass.BUILDING: 20.0,
-            ObjectClass.PARKING_LOT: 300.0,
-            ObjectClass.ROAD: 150.0,
-            ObjectClass.GROUND: 150.0,
-            ObjectClass.TREE_VEGETATION: 8.0,
-        }
-    )
+    tree_open_m: float = 1.0
+    tree_min_m2: float = 5.0
+    grass_close_m: float = 2.0
+    ground_min_m2: float = 300.0
+    paved_max_saturation: int = 60
+    paved_min_patch_m2: float = 40.0
+    paved_close_m: float = 3.0
+    street_line_m: float = 24.0
+    street_width_m: tuple[float, float] = (4.0, 16.0)
+    street_min_m2: float = 120.0
+    lot_min_m2: float = 150.0
+    lot_min_side_m: float = 10.0
+    lot_min_vehicles: int = 2
+    simplify_px: float = 1.0
+    max_points: int = 64
 
 
-@dataclass
-class Regions:
-    scale: int
-    masks: dict[ObjectClass, Mask]  # at 1/scale, 0/255
-    paved: Mask  # at 1/scale: road ∪ lot ∪ everything a vehicle may stand on
-    blobs: list[Blob]
-    vehicle_area: Mask  # at 1/scale: where a vehicle may be (not canopy, not roof)
+@dataclass(frozen=True)
+class Region:
+    """One region: its contour in canvas pixels (K×2, x y), centroid, area in canvas pixels."""
+
+    label: ObjectClass
+    contour: FloatArray
+    cx: float
+    cy: float
+    area: float
+    score: float
 
 
-def _kernel(metres: float, gsd_small: float) -> NDArray[np.uint8]:
-    k = max(1, round(metres / gsd_small))
+def _kernel(metres: float, g: float) -> NDArray[np.uint8]:
+    k = max(1, round(metres / g))
     k += (k + 1) % 2
     return u8(cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
 
 
-def segment_regions(frame: NDArray[np.uint8], gsd: float, p: RegionParams) -> Regions:
-    n = frame.shape[0]
-    m = max(n // p.scale, 8)
-    scale = n / m
-    small = u8(cv2.resize(frame, (m, m), interpolation=cv2.INTER_AREA))
-    g = gsd * scale
-    hsv = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)
-    lab = cv2.cvtColor(small, cv2.COLOR_RGB2Lab)
-    h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
-    chroma = np.abs(lab[..., 1].astype(np.int16) - 128) + np.abs(lab[..., 2].astype(np.int16) - 128)
-    green = (h >= p.green_hue[0]) & (h <= p.green_hue[1]) & (s >= p.green_min_sat)
-    v_blur = cv2.blur(v, (3, 3))
-    tree = green & (v_blur <= p.tree_max_value)
-    grass = green & ~tree
-    light = lab[..., 0]
-    paved = (chroma <= p.paved_max_chroma) & (light >= p.paved_lightness[0]) & (light <= p.paved_lightness[1]) & ~green
-    paved_u8 = paved.astype(np.uint8) * 255
-    filled = u8(cv2.morphologyEx(paved_u8, cv2.MORPH_CLOSE, _kernel(p.car_close_m, g)))
-    lot = u8(cv2.morphologyEx(filled, cv2.MORPH_OPEN, _kernel(p.lot_open_m, g)))
-    road = u8(cv2.bitwise_and(filled, cv2.bitwise_not(lot)))
-    building = (~green & ~paved).astype(np.uint8) * 255
-    building = u8(cv2.bitwise_and(building, cv2.bitwise_not(filled)))
-    building = u8(cv2.morphologyEx(building, cv2.MORPH_OPEN, _kernel(1.5, g)))
-    masks = {
-        ObjectClass.TREE_VEGETATION: u8(cv2.morphologyEx(tree.astype(np.uint8) * 255, cv2.MORPH_OPEN, _kernel(1.0, g))),
-        ObjectClass.GROUND: u8(cv2.morphologyEx(grass.astype(np.uint8) * 255, cv2.MORPH_OPEN, _kernel(2.0, g))),
-        ObjectClass.PARKING_LOT: lot,
-        ObjectClass.ROAD: road,
-        ObjectClass.BUILDING: building,
-    }
-    blobs: list[Blob] = []
-    factor = round(scale)
-    for cls, mask in masks.items():
-        blobs += _components(mask, small, cls, g, factor, gsd, p.min_area_m2[cls])
-    vehicle_area = np.full((m, m), 255, dtype=np.uint8)
-    return Regions(factor, masks, filled, blobs, vehicle_area)
-
-
-def _components(
-    mask: Mask, small: NDArray[np.uint8], cls: ObjectClass, g: float, factor: int, gsd: float, min_area_m2: float
-) -> list[Blob]:
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    out: list[Blob] = []
-    min_px = min_area_m2 / (g * g)
-    for i in range(1, count):
-        x, y, w, h, area = (int(v) for v in stats[i])
-        if area < min_px:
+def _blobs(mask: Mask, label: ObjectClass, min_px: float, p: RegionParams, score: float) -> list[Region]:
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    out: list[Region] = []
+    for c in contours:
+        m = cv2.moments(c)
+        if m["m00"] < min_px:
             continue
-        crop = (labels[y : y + h, x : x + w] == i).astype(np.uint8)
-        blob = blob_from_mask(
-            crop,
-            small[y : y + h, x : x + w],
-            cls,
-            0.5,
-            gsd=gsd,
-            offset=(x, y),
-            scale=factor,
-            simplify_px=0.75,
+        eps = p.simplify_px
+        poly = c
+        while True:
+            poly = cv2.approxPolyDP(c, eps, True)
+            if len(poly) <= p.max_points:
+                break
+            eps *= 2.0
+        if len(poly) < 3:
+            continue
+        out.append(
+            Region(
+                label,
+                np.asarray(poly.reshape(-1, 2), dtype=np.float64),
+                m["m10"] / m["m00"],
+                m["m01"] / m["m00"],
+                float(m["m00"]),
+                score,
+            )
         )
-        if blob is not None:
-            out.append(blob)
     return out
+
+
+def _half(mask: Mask) -> Mask:
+    """A 0/1 mask at half resolution (a pixel is set where most of its block is)."""
+    h, w = mask.shape
+    return u8(cv2.threshold(cv2.resize(mask * 255, (w // 2, h // 2), interpolation=cv2.INTER_AREA), 127, 1, 0)[1])
+
+
+def find_regions(
+    canvas: Canvas,
+    masks: Masks,
+    surface: Mask,
+    roofs: Mask,
+    vehicles: Mask,
+    vehicle_centres: FloatArray,
+    wanted: set[ObjectClass],
+    p: RegionParams,
+) -> list[Region]:
+    """Regions, found at half the canvas resolution (they are metres to tens of metres across).
+
+    ``vehicles`` marks the boxes of detected vehicles (0/1): they are part of the paving.
+    """
+    g = canvas.gsd * 2.0
+    px2 = g * g
+    out: list[Region] = []
+    veg = _half(masks.vegetation)
+    tree = _half(masks.tree)
+    if ObjectClass.TREE_VEGETATION in wanted:
+        trees = u8(cv2.morphologyEx(tree, cv2.MORPH_OPEN, _kernel(p.tree_open_m, g)))
+        out += _blobs(trees, ObjectClass.TREE_VEGETATION, p.tree_min_m2 / px2, p, 0.6)
+    if ObjectClass.GROUND in wanted:
+        grass = cv2.bitwise_and(veg, 1 - tree)
+        grass = u8(cv2.morphologyEx(grass, cv2.MORPH_CLOSE, _kernel(p.grass_close_m, g)))
+        out += _blobs(grass, ObjectClass.GROUND, p.ground_min_m2 / px2, p, 0.6)
+    if wanted & {ObjectClass.ROAD, ObjectClass.PARKING_LOT}:
+        sat = masks.hsv[..., 1]
+        low_chroma = _half(u8(cv2.threshold(sat, p.paved_max_saturation, 1, cv2.THRESH_BINARY_INV)[1]))
+        paved = u8(cv2.bitwise_and(cv2.bitwise_and(_half(surface), low_chroma), 1 - veg))
+        out += _paved(paved, _half(roofs), _half(vehicles), vehicle_centres / 2.0, wanted, g, p)
+    # back to canvas pixels
+    return [
+        Region(r.label, r.contour * 2.0 + 0.5, r.cx * 2.0 + 0.5, r.cy * 2.0 + 0.5, r.area * 4.0, r.score) for r in out
+    ]
+
+
+def _paved(
+    base: Mask,
+    roofs: Mask,
+    vehicles: Mask,
+    vehicle_centres: FloatArray,
+    wanted: set[ObjectClass],
+    g: float,
+    p: RegionParams,
+) -> list[Region]:
+    px2 = g * g
+    base = u8(cv2.bitwise_and(base, 1 - roofs))
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(base, connectivity=4)
+    big = (stats[:, 4] * px2 >= p.paved_min_patch_m2).astype(np.uint8)
+    big[0] = 0
+    paved = cv2.bitwise_or(big[labels], vehicles)
+    paved = u8(cv2.morphologyEx(paved, cv2.MORPH_CLOSE, _kernel(p.paved_close_m, g)))
+    paved = cv2.bitwise_and(paved, 1 - roofs)
+    out: list[Region] = []
+    line = max(3, round(p.street_line_m / g))
+    streets = np.zeros(paved.shape, np.uint8)
+    for shape in ((line, 1), (1, line)):
+        band = u8(cv2.morphologyEx(paved, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, shape)))
+        # a band is a street if it is street-wide across its direction
+        _, lab, st, _ = cv2.connectedComponentsWithStats(band, connectivity=4)
+        w_m = (st[:, 3] if shape[0] > 1 else st[:, 2]) * g
+        keep = (
+            (w_m >= p.street_width_m[0]) & (w_m <= p.street_width_m[1]) & (st[:, 4] * px2 >= p.street_min_m2)
+        ).astype(np.uint8)
+        keep[0] = 0
+        street = keep[lab]
+        streets = u8(cv2.bitwise_or(streets, u8(street)))
+        if ObjectClass.ROAD in wanted:
+            out += _blobs(street, ObjectClass.ROAD, p.street_min_m2 / px2, p, 0.6)
+    if ObjectClass.PARKING_LOT in wanted:
+        rest = cv2.bitwise_and(paved, 1 - u8(cv2.dilate(streets, np.ones((3, 3), np.uint8))))
+        rest = u8(cv2.morphologyEx(rest, cv2.MORPH_OPEN, _kernel(p.lot_min_side_m / 2.0, g)))
+        for r in _blobs(rest, ObjectClass.PARKING_LOT, p.lot_min_m2 / px2, p, 0.6):
+            if _vehicles_inside(r.contour, vehicle_centres) >= p.lot_min_vehicles:
+                out.append(r)
+    return out
+
+
+def _vehicles_inside(contour: FloatArray, centres: FloatArray) -> int:
+    if not len(centres):
+        return 0
+    poly = i32(np.rint(contour)).reshape(-1, 1, 2)
+    return sum(1 for x, y in centres if cv2.pointPolygonTest(poly, (float(x), float(y)), False) >= 0)

@@ -1,235 +1,314 @@
-"""Vehicles: compact rectangles that stand out from the surface they stand on.
+"""Vehicles on the upright canvas: box seeds, a two-stage box fit, size names car or van/truck.
 
-1. Contrast: every pixel's largest channel difference from the local surface colour (a median over
-   a few metres on a coarse grid: a vehicle covers too little of the window to move it). Pixels
-   darker than the surface by a cast shadow's ratio, with the surface's own hue, count as surface.
-   The contrast is averaged to half resolution (which also thins painted bay and lane lines).
-2. A small component tree: connected regions of ``contrast ≥ level`` are taken from the lowest level
-   up. A region whose solid shape (gaps bridged, windscreen holes filled) has a vehicle's rotated
-   rectangle — size, aspect and fill — is accepted at the lowest level where it is one, so it is
-   whole; anything else is thresholded again, inside its own box, at the next level, where touching
-   neighbours and attached kerbs come apart.
-3. The class (car vs van/truck) follows the rectangle's length and width in metres; the colour comes
-   from the full-resolution pixels of the rectangle's core.
-
-Kernel sizes are metres through the ground sample distance. No palette value appears here.
+1. Evidence: the contrast against the nearest ground (:mod:`contrast`), 0 off the vehicle zone.
+2. Seeds: local maxima of "mean contrast in a car-sized box minus the mean in thin strips along
+   its long sides", in both orientations. The side strips lie where a parked neighbour's gap is,
+   so a faint car between two bright ones still peaks at its own centre.
+3. Fit, per seed and all seeds at once (box sums from one integral image): first the width and a
+   shift across at a car's length, then the length and a shift along. A box scores its mean
+   inside minus its margins beyond the ends and the sides — the best box is full and has empty
+   margins, which a kerb strip or a paved patch does not.
+4. Checks and names: enough contrast inside, ends that do not go on (strips), mostly object, in
+   the zone; the length and width in metres — corrected for the one-pixel growth of the min/max
+   pooling — make a car or a van/truck, or nothing. Overlapping boxes keep the best.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from services.perception.arrays import u8
-from services.perception.blobs import blob_from_mask
-from services.perception.colors import name_pixels
-from services.perception.projection import Blob
+from services.perception.backends.boxes import BoxSums
+from services.perception.backends.canvas import Canvas
 from shared.schemas.vocab import ObjectClass
 
 Mask = NDArray[np.uint8]
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+LENGTHS_M = (3.6, 4.0, 4.4, 4.8, 5.1, 5.4, 5.8, 6.3, 6.9, 7.6, 9.0, 10.5, 12.0)
+WIDTHS_M = (1.4, 1.65, 1.9, 2.2, 2.5)
+ACROSS = (-1.0, 0.0, 1.0)
+ALONG = (-1.0, 0.0, 1.0)
+_SEED_NMS = np.ones((3, 3), np.uint8)
 
 
 @dataclass(frozen=True)
 class VehicleParams:
-    surface_window_m: float = 10.0  # median window of the surface model
-    line_open_m: float = 0.0  # grey opening of the contrast (0: off; it erodes thin grey cars more than it helps)
-    shadow_ratio: tuple[int, int] = (48, 86)  # % of the surface brightness a cast shadow keeps
-    shadow_spread: int = 12  # a shadow darkens every channel alike (max − min channel change)
-    levels: tuple[int, ...] = (22, 30, 40, 54, 72, 95)
-    car_length_m: tuple[float, float] = (3.2, 5.5)
-    van_length_m: tuple[float, float] = (5.5, 12.5)
-    car_width_m: tuple[float, float] = (1.3, 2.5)
-    van_width_m: tuple[float, float] = (1.9, 2.8)
-    min_aspect: float = 1.6
-    min_fill: float = 0.7  # solid area / rotated-rectangle area
-    van_min_fill: float = 0.8  # vans/trucks are plain boxes; kerb and pavement pieces are not quite
-    core: float = 0.7  # fraction of the rectangle used for colour
-    end_gap_m: float = 0.4  # probes start this far beyond each end of a candidate …
-    end_probe_m: float = 1.2  # … and reach this much further
-    strip_ratio: float = 0.7  # both ends at least this bright (relative to inside): a strip
+    seed_box_m: tuple[float, float] = (4.4, 1.7)
+    side_m: float = 0.5
+    seed_min: float = 13.0
+    margin_m: float = 0.5
+    min_inside: float = 20.0
+    min_score: float = 15.0
+    end_ratio: float = 0.55  # an end margin this bright (relative to inside) "goes on": a strip
+    solid_level: float = 0.45
+    min_solid: float = 0.6
+    zone_min: float = 0.75
+    pooling_growth_px: float = 1.0
+    car_max_length_m: float = 5.5
+    car_max_width_m: float = 2.5
+    van_min_width_m: float = 1.85
+    nms_overlap: float = 0.25
+    min_structure: float = 0.4  # a box brighter than its ground needs glass this much darker than its body
+    light_ratio: float = 0.72  # "brighter than its ground": median luminance above this fraction of the ring
+    ring_px: float = 3.0
+    dark_max_luminance: float = 50.0  # darker than this (median luminance 0..255) is paint, not shade
+    dark_min_structure: float = 0.25
 
 
 @dataclass(frozen=True)
-class VehicleRect:
-    cx: float  # centre, full-resolution pixels
-    cy: float
-    length: float  # full-resolution pixels
-    width: float
-    angle: float  # degrees, OpenCV box convention for (length, width)
-    label: ObjectClass
-    score: float
+class VehicleBoxes:
+    """Upright boxes on the canvas: centre and full extents in canvas pixels."""
+
+    cx: FloatArray
+    cy: FloatArray
+    length: FloatArray
+    width: FloatArray
+    horizontal: BoolArray  # long side along x
+    label: list[ObjectClass]
+    score: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.cx)
+
+    def corners(self, i: int) -> FloatArray:
+        """The four corners (x, y) of box ``i`` at the pixel edges."""
+        hw = (self.length[i] if self.horizontal[i] else self.width[i]) / 2.0
+        hh = (self.width[i] if self.horizontal[i] else self.length[i]) / 2.0
+        cx, cy = self.cx[i], self.cy[i]
+        return np.array([[cx - hw, cy - hh], [cx + hw, cy - hh], [cx + hw, cy + hh], [cx - hw, cy + hh]])
 
 
-def surface_contrast(frame: NDArray[np.uint8], gsd: float, p: VehicleParams) -> NDArray[np.uint8]:
-    """Full-resolution contrast against the local surface, shadows and painted lines removed."""
-    n = frame.shape[0]
-    grid = max(5, round(n * gsd * 5 / p.surface_window_m))  # a 5×5 median on cells of window/5
-    coarse = cv2.resize(frame, (grid, grid), interpolation=cv2.INTER_AREA)
-    surface = cv2.resize(cv2.medianBlur(coarse, 5), (n, n), interpolation=cv2.INTER_LINEAR)
-    diff = cv2.absdiff(frame, surface)
-    hi = cv2.max(cv2.max(diff[..., 0], diff[..., 1]), diff[..., 2])
-    lo = cv2.min(cv2.min(diff[..., 0], diff[..., 1]), diff[..., 2])
-    darker = cv2.compare(frame, cv2.add(surface, 3), cv2.CMP_LE)
-    all_darker = cv2.min(cv2.min(darker[..., 0], darker[..., 1]), darker[..., 2])
-    total = frame.sum(axis=2, dtype=np.int32)
-    surf_total = surface.sum(axis=2, dtype=np.int32)
-    lo_r, hi_r = p.shadow_ratio
-    shadow = (
-        (all_darker > 0)
-        & (cv2.subtract(hi, lo) <= p.shadow_spread)
-        & (total * 100 >= surf_total * lo_r)
-        & (total * 100 <= surf_total * hi_r)
+def find_vehicles(canvas: Canvas, evidence: Mask, zone: Mask, p: VehicleParams) -> VehicleBoxes:
+    g = canvas.gsd
+    f = evidence.astype(np.float32)
+    xs, ys, hz = _seeds(f, g, p)
+    if not len(xs):
+        return _empty()
+    sums = BoxSums(f)
+    cx, cy, length, width, inside, score, ends = _fit(sums, xs, ys, hz, g, p)
+    x0, x1, y0, y1 = _box(cx, cy, length, width, hz)
+    solid = _solid_fraction(f, x0, y0, x1, y1, p.solid_level * inside)
+    in_zone = BoxSums(zone).mean(x0, y0, x1, y1)
+    length = np.maximum(length - p.pooling_growth_px, 1.0)
+    width = np.maximum(width - p.pooling_growth_px, 1.0)
+    lm, wm = length * g, width * g
+    car = (lm <= p.car_max_length_m) & (wm <= p.car_max_width_m)
+    van = (lm > p.car_max_length_m) & (wm >= p.van_min_width_m)
+    keep = (
+        (inside >= p.min_inside)
+        & (score >= p.min_score)
+        & (ends < p.end_ratio * inside)
+        & (solid >= p.min_solid)
+        & (in_zone >= p.zone_min)
+        & (car | van)
     )
-    hi[shadow] = 0
-    k = max(1, round(p.line_open_m / gsd))
-    if k >= 2:
-        hi = cv2.morphologyEx(hi, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
-    return u8(hi)
+    idx = np.nonzero(keep)[0]
+    idx = idx[np.argsort(-score[idx], kind="stable")]
+    idx = idx[_nms(x0[idx], y0[idx], x1[idx], y1[idx], p.nms_overlap)]
+    return VehicleBoxes(
+        cx=cx[idx],
+        cy=cy[idx],
+        length=length[idx],
+        width=width[idx],
+        horizontal=hz[idx],
+        label=[ObjectClass.CAR if c else ObjectClass.VAN_TRUCK for c in car[idx]],
+        score=np.asarray(np.round(np.clip(score[idx] / np.maximum(inside[idx], 1.0), 0.05, 1.0), 4), np.float64),
+    )
 
 
-_CLOSE = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
+def _seeds(f: NDArray[np.float32], g: float, p: VehicleParams) -> tuple[FloatArray, FloatArray, BoolArray]:
+    lk = max(3, round(p.seed_box_m[0] / g))
+    wk = max(2, round(p.seed_box_m[1] / g))
+    mk = max(1, round(p.side_m / g))
+    out_x, out_y, out_h = [], [], []
+    for horiz in (True, False):
+        inside = cv2.boxFilter(f, -1, (lk, wk) if horiz else (wk, lk))
+        side = cv2.boxFilter(f, -1, (lk, mk) if horiz else (mk, lk))
+        off = (wk + mk + 1) // 2
+        axis = 0 if horiz else 1
+        cs = inside - 0.5 * (np.roll(side, off, axis=axis) + np.roll(side, -off, axis=axis))
+        peak = (cs >= cv2.dilate(cs, _SEED_NMS)) & (cs >= p.seed_min) & (inside >= p.min_inside)
+        ys, xs = np.nonzero(peak)
+        out_x.append(xs)
+        out_y.append(ys)
+        out_h.append(np.full(len(xs), horiz))
+    return (
+        np.concatenate(out_x).astype(np.float64),
+        np.concatenate(out_y).astype(np.float64),
+        np.concatenate(out_h).astype(np.bool_),
+    )
 
 
-def _solid(crop: Mask) -> Mask:
-    """The component with gaps bridged and holes filled (a windscreen is part of the car)."""
-    padded = cv2.copyMakeBorder(crop, 2, 2, 2, 2, cv2.BORDER_CONSTANT, value=0)
-    closed = cv2.morphologyEx(padded, cv2.MORPH_CLOSE, _CLOSE)
-    outside = closed.copy()
-    cv2.floodFill(outside, None, (0, 0), 1)
-    return np.ascontiguousarray((u8(closed) | (1 - u8(outside)))[2:-2, 2:-2])
+def _box(
+    cx: FloatArray, cy: FloatArray, length: FloatArray, width: FloatArray, horiz: BoolArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """[x0, x1) × [y0, y1) at pixel edges of boxes centred on pixel centres."""
+    hw = np.where(horiz, length, width) / 2.0
+    hh = np.where(horiz, width, length) / 2.0
+    return cx - hw + 0.5, cx + hw + 0.5, cy - hh + 0.5, cy + hh + 0.5
 
 
-def _classify(length_m: float, width_m: float, p: VehicleParams) -> ObjectClass | None:
-    if width_m <= 0 or length_m / width_m < p.min_aspect:
-        return None
-    if p.car_length_m[0] <= length_m < p.car_length_m[1] and p.car_width_m[0] <= width_m <= p.car_width_m[1]:
-        return ObjectClass.CAR
-    if p.van_length_m[0] <= length_m <= p.van_length_m[1] and p.van_width_m[0] <= width_m <= p.van_width_m[1]:
-        return ObjectClass.VAN_TRUCK
-    return None
+def _score(
+    sums: BoxSums, cx: FloatArray, cy: FloatArray, ln: FloatArray, wd: FloatArray, hz: BoolArray, m: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    x0, x1, y0, y1 = _box(cx, cy, ln, wd, hz)
+    inside = sums.mean(x0, y0, x1, y1)
+    e1 = np.where(hz, sums.mean(x0 - m, y0, x0, y1), sums.mean(x0, y0 - m, x1, y0))
+    e2 = np.where(hz, sums.mean(x1, y0, x1 + m, y1), sums.mean(x0, y1, x1, y1 + m))
+    s1 = np.where(hz, sums.mean(x0, y0 - m, x1, y0), sums.mean(x0 - m, y0, x0, y1))
+    s2 = np.where(hz, sums.mean(x0, y1, x1, y1 + m), sums.mean(x1, y0, x1 + m, y1))
+    ends = np.maximum(e1, e2)
+    score = inside - 0.25 * (e1 + e2) - 0.25 * (s1 + s2) - 0.25 * np.maximum(ends, np.maximum(s1, s2))
+    return score, inside, ends
 
 
-def _continues(
-    full: NDArray[np.uint8],
-    centre: tuple[float, float],
-    length: float,
-    width: float,
-    angle: float,
-    g: float,
-    p: VehicleParams,
-) -> bool:
-    """Does the contrast go on beyond *both* ends of the rectangle (a kerb or pavement strip)?"""
-    a = np.radians(angle)
-    ux, uy = np.cos(a), np.sin(a)
-    vx, vy = -uy, ux
-    d0, d1 = length / 2 + p.end_gap_m / g, length / 2 + (p.end_gap_m + p.end_probe_m) / g
-    t = np.linspace(d0, d1, 4)
-    s = np.linspace(-width / 4, width / 4, 3)
-    tt, ss = np.meshgrid(t, s)
-    inside = []
-    ends = []
-    for sign in (1.0, -1.0):
-        xs = centre[0] + sign * tt * ux + ss * vx
-        ys = centre[1] + sign * tt * uy + ss * vy
-        ok = (xs >= 0) & (ys >= 0) & (xs < full.shape[1] - 0.5) & (ys < full.shape[0] - 0.5)
-        vals = full[np.rint(ys[ok]).astype(int), np.rint(xs[ok]).astype(int)]
-        ends.append(float(vals.mean()) if len(vals) else 0.0)
-    tt2, ss2 = np.meshgrid(np.linspace(-length / 3, length / 3, 5), s)
-    xs = np.clip(np.rint(centre[0] + tt2 * ux + ss2 * vx).astype(int), 0, full.shape[1] - 1)
-    ys = np.clip(np.rint(centre[1] + tt2 * uy + ss2 * vy).astype(int), 0, full.shape[0] - 1)
-    inside.append(float(full[ys, xs].mean()))
-    return min(ends) >= p.strip_ratio * max(inside[0], 1.0)
+def _fit(
+    sums: BoxSums, xs: FloatArray, ys: FloatArray, hz: BoolArray, g: float, p: VehicleParams
+) -> tuple[FloatArray, ...]:
+    m = p.margin_m / g
+    n = len(xs)
+    rows = np.arange(n)
+    # stage 1: width × shift across, at a car's length
+    wv = np.repeat(np.array(WIDTHS_M) / g, len(ACROSS))[None, :]
+    dv = np.tile(np.array(ACROSS), len(WIDTHS_M))[None, :]
+    h1 = np.broadcast_to(hz[:, None], (n, wv.shape[1]))
+    cx = np.where(h1, xs[:, None], xs[:, None] + dv)
+    cy = np.where(h1, ys[:, None] + dv, ys[:, None])
+    wk = np.broadcast_to(wv, cx.shape)
+    sc, _, _ = _score(sums, cx.ravel(), cy.ravel(), np.full(cx.size, 4.4 / g), wk.ravel(), h1.ravel(), m)
+    j = np.argmax(sc.reshape(n, -1), axis=1)
+    width, cx1, cy1 = wk[rows, j], cx[rows, j], cy[rows, j]
+    # stage 2: length × shift along
+    lv = np.repeat(np.array(LENGTHS_M) / g, len(ALONG))[None, :]
+    du = np.tile(np.array(ALONG), len(LENGTHS_M))[None, :]
+    h2 = np.broadcast_to(hz[:, None], (n, lv.shape[1]))
+    cx = np.where(h2, cx1[:, None] + du, cx1[:, None])
+    cy = np.where(h2, cy1[:, None], cy1[:, None] + du)
+    lk = np.broadcast_to(lv, cx.shape)
+    wk = np.broadcast_to(width[:, None], cx.shape)
+    sc, inside, ends = _score(sums, cx.ravel(), cy.ravel(), lk.ravel(), wk.ravel(), h2.ravel(), m)
+    sc = sc.reshape(n, -1)
+    j = np.argmax(sc, axis=1)
+    # a long box only stands if it is van-wide; else the best car-length box (nose-to-nose pairs)
+    car_len = lk[0] <= (p.car_max_length_m + p.pooling_growth_px * g) / g
+    j_car = np.argmax(np.where(car_len[None, :], sc, -np.inf), axis=1)
+    narrow = (width - p.pooling_growth_px) * g < p.van_min_width_m
+    long_box = ~car_len[j]
+    j = np.where(long_box & narrow, j_car, j)
+    return (
+        cx[rows, j],
+        cy[rows, j],
+        lk[rows, j],
+        width,
+        inside.reshape(n, -1)[rows, j],
+        sc[rows, j],
+        ends.reshape(n, -1)[rows, j],
+    )
 
 
-def _walk(
-    contrast: NDArray[np.uint8],
-    allowed: Mask,
-    x0: int,
-    y0: int,
-    level: int,
-    g: float,
-    p: VehicleParams,
-    out: list[tuple[float, float, float, float, float, ObjectClass, float]],
-    full: NDArray[np.uint8],
-) -> None:
-    if level >= len(p.levels):
-        return
-    binary = u8(cv2.threshold(contrast, p.levels[level] - 1, 1, cv2.THRESH_BINARY)[1]) & allowed
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=4)
-    min_px = p.car_length_m[0] * p.car_width_m[0] * p.min_fill / (g * g)
-    max_side = p.van_length_m[1] / g * 1.1
-    for i in range(1, count):
-        x, y, w, h, area = (int(v) for v in stats[i])
-        if area < min_px:
-            continue  # it only shrinks further up
-        crop = (labels[y : y + h, x : x + w] == i).astype(np.uint8)
-        if max(w, h) <= max_side:
-            solid = _solid(crop)
-            (cx, cy), (rw, rh), angle = cv2.minAreaRect(cv2.findNonZero(solid))
-            if rw < rh:
-                rw, rh, angle = rh, rw, angle + 90.0
-            length, width = rw + 1.0, rh + 1.0
-            fill = float(solid.sum()) / (length * width)
-            cls = _classify(length * g, width * g, p)
-            if cls is not None and fill >= (p.van_min_fill if cls is ObjectClass.VAN_TRUCK else p.min_fill):
-                centre = (cx + x + x0, cy + y + y0)
-                if not _continues(full, centre, length, width, angle, g, p):
-                    out.append((*centre, length, width, angle, cls, round(min(1.0, fill), 4)))
-                    continue
-        sub = np.where(crop > 0, contrast[y : y + h, x : x + w], 0).astype(np.uint8)
-        _walk(sub, crop, x0 + x, y0 + y, level + 1, g, p, out, full)
-
-
-def find_vehicle_rects(frame: NDArray[np.uint8], allowed: Mask, gsd: float, p: VehicleParams) -> list[VehicleRect]:
-    n = frame.shape[0]
-    m = n // 2
-    factor = n / m
-    contrast = u8(cv2.resize(surface_contrast(frame, gsd, p), (m, m), interpolation=cv2.INTER_AREA))
-    if allowed.shape[0] != m:
-        allowed = u8(cv2.resize(allowed, (m, m), interpolation=cv2.INTER_NEAREST))
-    found: list[tuple[float, float, float, float, float, ObjectClass, float]] = []
-    _walk(contrast, (allowed > 0).astype(np.uint8), 0, 0, 0, gsd * factor, p, found, contrast)
-    return [
-        VehicleRect((cx + 0.5) * factor - 0.5, (cy + 0.5) * factor - 0.5, ln * factor, wd * factor, ang, cls, score)
-        for cx, cy, ln, wd, ang, cls, score in found
-    ]
-
-
-def rect_mask(rect: VehicleRect, size: int, shrink: float = 1.0) -> tuple[Mask, tuple[int, int]]:
-    """The rectangle as a full-resolution mask crop and its (col, row) offset."""
-    box = cv2.boxPoints(((rect.cx, rect.cy), (rect.length * shrink, rect.width * shrink), rect.angle))
-    lo = np.maximum(np.floor(box.min(axis=0)).astype(int), 0)
-    hi = np.minimum(np.ceil(box.max(axis=0)).astype(int), size - 1)
-    mask = np.zeros((max(int(hi[1] - lo[1]) + 1, 1), max(int(hi[0] - lo[0]) + 1, 1)), dtype=np.uint8)
-    cv2.fillConvexPoly(mask, np.round((box - lo) * 16).astype(np.int32), 1, lineType=cv2.LINE_8, shift=4)
-    return mask, (int(lo[0]), int(lo[1]))
-
-
-def find_vehicles(frame: NDArray[np.uint8], allowed: Mask, gsd: float, p: VehicleParams) -> list[Blob]:
-    """Vehicle blobs in full-resolution pixel units; ``allowed`` is where vehicles may be (any scale)."""
-    n = frame.shape[0]
-    out: list[Blob] = []
-    for rect in find_vehicle_rects(frame, allowed, gsd, p):
-        mask, (ox, oy) = rect_mask(rect, n)
-        if not mask.any():
-            continue
-        blob = blob_from_mask(
-            mask,
-            frame[oy : oy + mask.shape[0], ox : ox + mask.shape[1]],
-            rect.label,
-            rect.score,
-            gsd=gsd,
-            offset=(ox, oy),
-        )
-        if blob is None:
-            continue
-        core, (cx0, cy0) = rect_mask(rect, n, shrink=p.core)
-        if core.any():
-            pixels = frame[cy0 : cy0 + core.shape[0], cx0 : cx0 + core.shape[1]][core > 0]
-            colour, confidence, _ = name_pixels(pixels)
-            blob = replace(blob, color=colour, color_confidence=confidence)
-        out.append(blob)
+def _solid_fraction(
+    img: NDArray[np.float32], x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray, level: FloatArray
+) -> FloatArray:
+    """Fraction of each box at or above its own level (boxes are small: a short loop)."""
+    out = np.zeros(len(x0))
+    h, w = img.shape
+    xa = np.clip(np.rint(x0), 0, w).astype(np.int64)
+    xb = np.clip(np.rint(x1), 0, w).astype(np.int64)
+    ya = np.clip(np.rint(y0), 0, h).astype(np.int64)
+    yb = np.clip(np.rint(y1), 0, h).astype(np.int64)
+    for i in range(len(x0)):
+        if xb[i] > xa[i] and yb[i] > ya[i]:
+            out[i] = float(np.count_nonzero(img[ya[i] : yb[i], xa[i] : xb[i]] >= level[i])) / float(
+                (xb[i] - xa[i]) * (yb[i] - ya[i])
+            )
     return out
+
+
+def _nms(x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray, overlap: float) -> NDArray[np.int64]:
+    """Greedy suppression in the given order: a box overlapping a kept one by ``overlap`` of the
+    smaller of the two goes."""
+    area = (x1 - x0) * (y1 - y0)
+    ix = np.clip(np.minimum(x1[:, None], x1[None, :]) - np.maximum(x0[:, None], x0[None, :]), 0, None)
+    iy = np.clip(np.minimum(y1[:, None], y1[None, :]) - np.maximum(y0[:, None], y0[None, :]), 0, None)
+    clash = ix * iy >= overlap * np.minimum(area[:, None], area[None, :])
+    suppressed = np.zeros(len(x0), np.bool_)
+    kept: list[int] = []
+    for i in range(len(x0)):
+        if suppressed[i]:
+            continue
+        kept.append(i)
+        suppressed |= clash[i]
+    return np.asarray(kept, dtype=np.int64)
+
+
+def _empty() -> VehicleBoxes:
+    z = np.zeros(0, np.float64)
+    return VehicleBoxes(z, z, z, z, np.zeros(0, np.bool_), [], z)
+
+
+#: positions along the axis (fractions of the length) where the structure profile is read
+_PROFILE_U = np.linspace(-0.45, 0.45, 12)
+
+
+def body_structure(frame: NDArray[np.uint8], canvas: Canvas, boxes: VehicleBoxes) -> tuple[FloatArray, FloatArray]:
+    """(structure, brightness) of each box from the full-resolution frame.
+
+    ``structure``: how much darker the darkest point of the centre line is than its median (glass
+    across a car's body; a paved strip is uniform). ``brightness``: the median luminance, to be
+    compared with the ground's.
+    """
+    k = len(boxes)
+    if not k:
+        return np.zeros(0), np.zeros(0)
+    u = _PROFILE_U[None, :] * boxes.length[:, None]
+    cx = np.where(boxes.horizontal[:, None], boxes.cx[:, None] + u, boxes.cx[:, None])
+    cy = np.where(boxes.horizontal[:, None], boxes.cy[:, None], boxes.cy[:, None] + u)
+    pts = canvas.frame_points(np.stack([cx.ravel(), cy.ravel()], axis=1))
+    n = frame.shape[0]
+    ij = np.clip(np.rint(pts).astype(np.int64), 0, n - 1)
+    rgb = frame[ij[:, 1], ij[:, 0]].astype(np.float64).reshape(k, len(_PROFILE_U), 3)
+    lum = rgb @ np.array([0.299, 0.587, 0.114])
+    med = np.median(lum, axis=1)
+    low = np.min(lum, axis=1)
+    return (med - low) / np.maximum(med, 1.0), med
+
+
+def plausible(
+    frame: NDArray[np.uint8], canvas: Canvas, boxes: VehicleBoxes, value: NDArray[np.uint8], p: VehicleParams
+) -> VehicleBoxes:
+    """Drop light, featureless boxes: a paved strip or patch, not a vehicle.
+
+    A vehicle brighter than the ground around it has dark glass across its body; a stretch of
+    pavement, a driveway or a patio does not. A box darker than its ground is either black paint
+    (very dark: black paint and tinted glass look alike from above) or a car with some structure;
+    a uniform, only moderately dark box is a patch of shade.
+    """
+    if not len(boxes):
+        return boxes
+    structure, bright = body_structure(frame, canvas, boxes)
+    x0, x1, y0, y1 = _box(boxes.cx, boxes.cy, boxes.length + 2.0, boxes.width + 2.0, boxes.horizontal)
+    r = p.ring_px
+    sums = BoxSums(value)
+    a_out = sums.area(x0 - r, y0 - r, x1 + r, y1 + r)
+    a_in = sums.area(x0, y0, x1, y1)
+    total = sums.mean(x0 - r, y0 - r, x1 + r, y1 + r) * a_out - sums.mean(x0, y0, x1, y1) * a_in
+    ring = total / np.maximum(a_out - a_in, 1.0)
+    light = bright > p.light_ratio * ring
+    # a box darker than its ground is black paint (very dark) or has some structure; a uniform,
+    # only moderately dark box is a patch of shade
+    dark_ok = (bright <= p.dark_max_luminance) | (structure >= p.dark_min_structure)
+    keep = np.nonzero((~light & dark_ok) | (light & (structure >= p.min_structure)))[0]
+    return VehicleBoxes(
+        boxes.cx[keep],
+        boxes.cy[keep],
+        boxes.length[keep],
+        boxes.width[keep],
+        boxes.horizontal[keep],
+        [boxes.label[j] for j in keep],
+        boxes.score[keep],
+    )

@@ -84,3 +84,43 @@ def test_embeddings_separate_colours_and_match_the_same_car(detector):
     if len(by_colour) >= 2:
         a, b = list(by_colour.values())[:2]
         assert float(np.dot(a.embedding, b.embedding)) < min(same)
+
+
+def test_detections_built_without_validation_are_valid_messages(detector):
+    """The backend builds detections with model_construct; every one must pass full validation."""
+    from shared.schemas.detection import Detection, DetectionBatch
+
+    s = make_frame(5)
+    dets = detector.detect([s.frame], [s.header], [])[0]
+    assert dets
+    for d in dets:
+        again = Detection.model_validate(d.model_dump())
+        assert again == d
+    batch = DetectionBatch(
+        episode_id="e", step=0, pose=s.header.pose, ground_level=s.header.ground_level, image_size=512, detections=dets
+    )
+    assert DetectionBatch.from_bytes(batch.to_bytes()).detections == dets
+
+
+def test_a_rotated_view_gives_the_same_objects(detector):
+    """The canvas turns the street grid upright: a view turned by 30° finds the same things."""
+    import cv2
+
+    s = make_frame(4)
+    rot = cv2.getRotationMatrix2D((255.5, 255.5), 30.0, 1.0)
+    turned = cv2.warpAffine(s.frame, rot, (512, 512), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    a = [d for d in detector.detect([s.frame], [s.header], ["car"])[0]]
+    b = [d for d in detector.detect([turned], [s.header], ["car"])[0]]
+    assert a and abs(len(a) - len(b)) <= max(2, len(a) // 4)
+
+
+def test_the_timing_tool_reports_speed_per_stage(capsys):
+    import json
+
+    from services.perception.backends import timing
+
+    assert timing.main(["--frames", "2", "--repeat", "1"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["frames"] == 2 and report["frames_per_s_cpu"] > 0
+    assert set(report["stage_cpu_ms"]) >= {"canvas", "roofs", "vehicles", "detections"}
+    assert timing.main(["--world", "/nonexistent"]) == 1

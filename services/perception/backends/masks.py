@@ -1,0 +1,90 @@
+"""Pixel-level cues on the canvas, shared by the roof, vehicle and region stages.
+
+- vegetation: chlorophyll green — a yellow-green hue, saturated. Painted green roofs are a bluer
+  green and fall outside the hue band;
+- edges: the largest channel gradient (colour edges count, a red car on grey asphalt has almost no
+  luminance edge);
+- long runs: pixels on a straight run of one colour along the street axes, longer than any vehicle
+  (kerbs, pavements, carriageway edges);
+- ground surfaces: large uniform patches (or long runs) — what a vehicle stands on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from services.perception.arrays import u8
+from services.perception.backends.canvas import Canvas
+
+Mask = NDArray[np.uint8]
+
+
+@dataclass(frozen=True)
+class MaskParams:
+    vegetation_hue: tuple[int, int] = (33, 62)  # OpenCV hue (0..180): 66°..124°
+    vegetation_min_saturation: int = 70
+    tree_max_value: int = 92  # crowns are darker than lawn (self-shadowed foliage)
+    edge_level: int = 45  # max-channel |Sobel| of a boundary between two uniform patches
+    run_m: float = 8.0
+    run_tolerance: int = 24
+    surface_area_m2: float = 7.0
+    surface_side_m: float = 2.8
+
+
+@dataclass(frozen=True)
+class Masks:
+    hsv: NDArray[np.uint8]
+    vegetation: Mask  # 0/1
+    tree: Mask  # 0/1, dark vegetation
+    edge: NDArray[np.int16]  # gradient magnitude
+    flat: Mask  # 0/1, valid and below the edge level
+
+
+def compute_masks(canvas: Canvas, p: MaskParams) -> Masks:
+    hsv = u8(cv2.cvtColor(canvas.rgb, cv2.COLOR_RGB2HSV))
+    val = hsv[..., 2]
+    lo, hi = p.vegetation_hue
+    veg = cv2.inRange(hsv, (lo, p.vegetation_min_saturation, 0), (hi, 255, 255))
+    veg = u8(cv2.bitwise_and(veg, veg, mask=canvas.valid))
+    tree = u8(cv2.bitwise_and(veg, u8(cv2.threshold(val, p.tree_max_value, 255, cv2.THRESH_BINARY_INV)[1])))
+    e = edges(canvas.rgb)
+    flat = u8(cv2.bitwise_and(u8((e < p.edge_level).astype(np.uint8)), canvas.valid))
+    return Masks(hsv, u8(veg // 255), u8(tree // 255), e, flat)
+
+
+def edges(rgb: NDArray[np.uint8]) -> NDArray[np.int16]:
+    """Largest absolute Sobel response over channels and directions (int16)."""
+    gx = np.abs(np.asarray(cv2.Sobel(rgb, cv2.CV_16S, 1, 0), dtype=np.int16))
+    gy = np.abs(np.asarray(cv2.Sobel(rgb, cv2.CV_16S, 0, 1), dtype=np.int16))
+    m = np.maximum(gx, gy)
+    return np.asarray(np.maximum(np.maximum(m[..., 0], m[..., 1]), m[..., 2]), dtype=np.int16)
+
+
+def long_runs(rgb: NDArray[np.uint8], run_px: int, tolerance: int) -> Mask:
+    """Pixels on a straight horizontal or vertical run of ``run_px`` pixels of one colour (0/1)."""
+    out = np.zeros(rgb.shape[:2], np.uint8)
+    for shape in ((run_px, 1), (1, run_px)):
+        line = cv2.getStructuringElement(cv2.MORPH_RECT, shape)
+        spread = cv2.subtract(cv2.dilate(rgb, line), cv2.erode(rgb, line))
+        worst = cv2.max(cv2.max(spread[..., 0], spread[..., 1]), spread[..., 2])
+        centres = u8(cv2.threshold(worst, tolerance, 1, cv2.THRESH_BINARY_INV)[1])
+        out |= u8(cv2.dilate(centres, line))
+    return out
+
+
+def ground_surfaces(canvas: Canvas, masks: Masks, p: MaskParams) -> Mask:
+    """Large uniform patches and long uniform runs (0/1): the ground a vehicle stands on."""
+    g = canvas.gsd
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(masks.flat, connectivity=4)
+    st = stats.astype(np.float64)
+    short = np.minimum(st[:, 2], st[:, 3]) * g
+    area = st[:, 4] * g * g
+    big = ((area >= p.surface_area_m2) | ((short >= p.surface_side_m) & (area >= 2.0))).astype(np.uint8)
+    big[0] = 0
+    surf = big[labels]
+    strips = long_runs(canvas.rgb, max(5, round(p.run_m / g)), p.run_tolerance)
+    return u8(cv2.bitwise_or(surf, strips))
