@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import errno
 import importlib
 import logging
-import socket
 from dataclasses import dataclass
 from typing import Any
 
 from pydantic import ValidationError
 
 from shared.errors import ConfigError
+from shared.listen import bind_socket
 
 HTTP_SERVICES = ("simulator", "perception", "memory", "reasoner", "orchestrator")
 ALL_SERVICES = ("router", *HTTP_SERVICES, "perception-worker")
@@ -122,26 +121,6 @@ def _serve_worker(args: argparse.Namespace) -> int:
         raise ConfigError(f"bad setting {'.'.join(str(p) for p in e['loc'])}: {e['msg']}") from None
     asyncio.run(run_worker(settings))
     return 0
-
-
-def bind_socket(host: str, port: int) -> socket.socket:
-    """Bind the listening socket ourselves so a busy port is a one-line error, not a traceback."""
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    # Accepted sockets inherit this; without it uvicorn's split header/body writes meet Nagle + delayed
-    # ACK and every request takes ~44 ms instead of ~0.4 ms (measured in docs/benchmarks/simulator.md).
-    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-    try:
-        sock.bind((host, port))
-    except OSError as exc:
-        sock.close()
-        if exc.errno == errno.EADDRINUSE:
-            raise ConfigError(f"port {port} on {host} is already in use") from None
-        raise ConfigError(f"cannot bind {host}:{port}: {exc.strerror}") from None
-    sock.listen(2048)
-    sock.set_inheritable(True)
-    return sock
 
 
 class _StartupErrorFilter(logging.Filter):

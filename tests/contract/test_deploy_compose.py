@@ -8,7 +8,6 @@ checked. The healthcheck commands themselves are run against a local HTTP server
 from __future__ import annotations
 
 import http.server
-import importlib.util
 import os
 import re
 import socket
@@ -24,6 +23,7 @@ import yaml
 
 from services.cli.serve import ALL_SERVICES, HTTP_SERVICES
 from shared.settings import DEFAULT_PORTS
+from tests.support.deploy import load_settings_table
 
 REPO = Path(__file__).resolve().parents[2]
 COMPOSE = REPO / "deploy" / "compose.yaml"
@@ -31,17 +31,6 @@ GPU_WORKER = "perception-worker-gpu"
 VAR = re.compile(
     r"\$\$|\$\{(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:(?P<op>:?[-?])(?P<arg>[^}]*))?\}|\$(?P<bare>[A-Za-z_]\w*)"
 )
-
-
-def load_settings_table() -> Any:
-    """deploy/settings_table.py (deploy/ is not a package): the settings each process reads."""
-    name = "deploy_settings_table"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, REPO / "deploy" / "settings_table.py")
-        assert spec is not None and spec.loader is not None
-        sys.modules[name] = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(sys.modules[name])
-    return sys.modules[name]
 
 
 table = load_settings_table()

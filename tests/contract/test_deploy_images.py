@@ -13,32 +13,20 @@ import importlib.util
 import json
 import re
 import shlex
-import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import pytest
 
 from services.cli.serve import ALL_SERVICES
 from shared.settings import DEFAULT_PORTS
+from tests.support.deploy import load_settings_table
 
 REPO = Path(__file__).resolve().parents[2]
 IMAGES = {"cpu": REPO / "deploy" / "Dockerfile", "gpu": REPO / "deploy" / "Dockerfile.gpu"}
 PYPROJECT = tomllib.loads((REPO / "pyproject.toml").read_text())
 UID = 10001  # also runAsUser in deploy/k8s (test_deploy_k8s)
-
-
-def load_settings_table() -> Any:
-    """deploy/settings_table.py (deploy/ is not a package): the settings each process reads."""
-    name = "deploy_settings_table"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, REPO / "deploy" / "settings_table.py")
-        assert spec is not None and spec.loader is not None
-        sys.modules[name] = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(sys.modules[name])
-    return sys.modules[name]
 
 
 table = load_settings_table()

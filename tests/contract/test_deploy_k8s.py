@@ -9,12 +9,10 @@ elsewhere the builder alone is used. It knows exactly the kustomize features the
 from __future__ import annotations
 
 import copy
-import importlib.util
 import json
 import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +22,7 @@ import yaml
 
 from services.cli.serve import ALL_SERVICES, HTTP_SERVICES
 from shared.settings import DEFAULT_PORTS, ServiceSettings
+from tests.support.deploy import load_settings_table
 
 REPO = Path(__file__).resolve().parents[2]
 K8S = REPO / "deploy" / "k8s"
@@ -32,17 +31,6 @@ KUBERNETES_VERSION = "1.33.0"  # schemas shipped by kubernetes-validate 1.37 (of
 SUPPORTED_KUSTOMIZE_KEYS = {"apiVersion", "kind", "namespace", "resources", "images", "patches"}
 
 Obj = dict[str, Any]
-
-
-def load_settings_table() -> Any:
-    """deploy/settings_table.py (deploy/ is not a package): the settings each process reads."""
-    name = "deploy_settings_table"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, REPO / "deploy" / "settings_table.py")
-        assert spec is not None and spec.loader is not None
-        sys.modules[name] = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(sys.modules[name])
-    return sys.modules[name]
 
 
 table = load_settings_table()

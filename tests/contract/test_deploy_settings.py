@@ -8,29 +8,17 @@ serve`` really ignores the service-prefixed ``bus`` group) and that the README i
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import re
-import sys
 from pathlib import Path
-from typing import Any
 
 import pytest
 from pydantic import BaseModel
 
+from tests.support.deploy import load_settings_table
+
 REPO = Path(__file__).resolve().parents[2]
 README = REPO / "deploy" / "README.md"
-
-
-def load_settings_table() -> Any:
-    """deploy/settings_table.py (deploy/ is not a package): the settings each process reads."""
-    name = "deploy_settings_table"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, REPO / "deploy" / "settings_table.py")
-        assert spec is not None and spec.loader is not None
-        sys.modules[name] = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(sys.modules[name])
-    return sys.modules[name]
 
 
 table = load_settings_table()

@@ -1,0 +1,28 @@
+"""The listening socket every HTTP server binds itself, so a busy port is one line, not a traceback."""
+
+from __future__ import annotations
+
+import errno
+import socket
+
+from shared.errors import ConfigError
+
+
+def bind_socket(host: str, port: int, backlog: int = 2048) -> socket.socket:
+    """Bind and listen on ``host:port``; a port in use or a bad address is a :class:`ConfigError`."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    # Accepted sockets inherit this; without it uvicorn's split header/body writes meet Nagle + delayed
+    # ACK and every request takes ~44 ms instead of ~0.4 ms (measured in docs/benchmarks/simulator.md).
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        if exc.errno == errno.EADDRINUSE:
+            raise ConfigError(f"port {port} on {host} is already in use") from None
+        raise ConfigError(f"cannot bind {host}:{port}: {exc.strerror}") from None
+    sock.listen(backlog)
+    sock.set_inheritable(True)
+    return sock
