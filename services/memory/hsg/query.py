@@ -46,6 +46,7 @@ from services.memory.hsg.colors import family
 from services.memory.hsg.graph import BLOCK_ID, SceneGraph
 from services.memory.hsg.names import RELAXED_CUTOFF, STRICT_CUTOFF, is_uav, match_landmarks
 from services.memory.hsg.nodes import LandmarkNode, Node, ObjectNode
+from services.memory.hsg.row_count import RowMember, count_row
 from services.memory.hsg.rules import (
     ACROSS_ROAD_M,
     DIRECTIONS,
@@ -807,20 +808,34 @@ class OrdinalStep(Step):
         axis = _axis_of(line[0]) if line else _spread_axis(ctx, cur)
         normal = np.array([-axis[1], axis[0]])
         mid = np.asarray(line[0].centroid) if line else None
-        groups: dict[tuple[int, int], list[tuple[float, tuple[int, int], str]]] = {}
+        groups: dict[tuple[int, int], list[RowMember]] = {}
         for i in cur:
             n = ctx.node(i)
             c = np.asarray(n.centroid)
             (_, _), (px, py) = shapely.get_coordinates(shapely.shortest_line(n.geom.centroid, ref.boundary))
             side_of_ref = 1 if float(np.dot(c - np.array([px, py]), axis)) >= 0 else -1
-            side_of_line = 0 if mid is None else (1 if float(np.dot(c - mid, normal)) >= 0 else -1)
+            across = None if mid is None else float(np.dot(c - mid, normal))
+            side_of_line = 0 if across is None else (1 if across >= 0 else -1)
             d = float(ref.distance(shapely.Point(n.centroid)))
-            groups.setdefault((side_of_ref, side_of_line), []).append((d, n.order_key, i))
+            proj = n.outline @ axis
+            length = float(proj.max() - proj.min()) if len(proj) else 0.0
+            member = RowMember(i, d, across, n.area, length, n.order_key)
+            groups.setdefault((side_of_ref, side_of_line), []).append(member)
         out: list[str] = []
         for members in groups.values():
-            members.sort()
-            out += [members[k][2] for k in self._pick(len(members))]
+            plots = all(ctx.node(m.id).object_class is ObjectClass.BUILDING for m in members)
+            out += [m.id for m in self._pick_counted(count_row(members, plots=plots))]
         return ctx.ordered(out)
+
+    def _pick_counted(self, counted: list[tuple[int, RowMember]]) -> list[RowMember]:
+        """Pick by counted position (a missed house keeps its number); first/last/middle by order."""
+        pos = self.params.position
+        if not isinstance(pos, int) or not counted:
+            return [counted[k][1] for k in self._pick(len(counted))]
+        top = counted[-1][0]
+        if pos > top:
+            return [counted[-1][1]] if self.clamp else []
+        return [m for k, m in counted if abs(k - pos) <= self.spread]
 
     def _pick(self, n: int) -> list[int]:
         pos = self.params.position

@@ -272,6 +272,10 @@ WITH_M = 8.0
 #: within SETBACK_TOL_M as far), and when that does not decide, to the one it is set back farther from
 #: (a corner house shows the side street its side wall, closer than its front is to its own road).
 FRONT_MIN_AREA_M2 = 15.0
+#: Only a building about as large (this fraction of its area or more) hides another from the road: a
+#: house hides its shed, but a car or a paved yard that perception took for a small roof in front of a
+#: house does not take the house out of the front row.
+BLOCKER_AREA = 0.8
 SETBACK_TOL_M = 2.5
 ROW_BESIDE_M = 4.0
 
@@ -401,7 +405,7 @@ def frontage(
         if b.area < FRONT_MIN_AREA_M2 or b.id in out:
             continue
         gap = float(shapely.distance(road.geom, b.geom))
-        if gap > reach or not unblocked(b, road.geom, near(b)):
+        if gap > reach or not unblocked(b, road.geom, [n for n in near(b) if n.area >= BLOCKER_AREA * b.area]):
             continue
         c = np.asarray(b.centroid)
         p = np.asarray(_nearest_point(road.geom, float(c[0]), float(c[1])))

@@ -112,7 +112,6 @@ def test_parts_of_a_road_seen_in_two_frames_unite():
 def test_self_intersecting_masks_of_an_extended_object_do_not_break_the_frame():
     """Perception can emit bow-tie outlines; repeated sightings of a lot must still merge and apply."""
     from shared.schemas import Detection, ObjectClass
-
     from tests.unit.memory.helpers import graph_with
 
     def lot(dx: float) -> Detection:

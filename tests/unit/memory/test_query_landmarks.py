@@ -226,3 +226,40 @@ def test_the_new_arguments_travel_through_the_memory_api(tmp_path):
         bad = [*PORTLAND_HOUSES, rel("fronts")]
         r = c.post("/v1/episodes/e1/query", json={"chain": bad})
         assert r.status_code == 422 and r.json()["error"]["details"]["step"] == 3
+
+
+# --- counting on what perception saw ------------------------------------------------------------------
+
+
+def test_a_count_survives_a_split_roof_a_driveway_taken_for_a_roof_and_a_missed_house():
+    """North row, as a detector sees it: house 1 missed, house 2's roof in two pieces, a car in house 4's
+    driveway taken for a small roof, a paved yard in front of house 5 taken for a roof: the 7th is still
+    north house 6, and house 5 still fronts the road."""
+    from services.memory.hsg.graph import SceneGraph as Graph
+    from tests.unit.memory.street import box, detections, house_x, priors, thing
+
+    noisy = [d for d in detections() if not (d.label is ObjectClass.BUILDING and d.centroid.y == 120.5)]
+    for k, roof in enumerate([Color.GRAY, None, Color.BROWN, Color.GRAY, Color.WHITE, Color.BROWN, Color.RED]):
+        if roof is None:
+            continue
+        x0, x1 = house_x(k)
+        if k == 2:
+            noisy += [thing(ObjectClass.BUILDING, box(x0, 116, x0 + 5.5, 125), roof)]
+            noisy += [thing(ObjectClass.BUILDING, box(x0 + 5.5, 116, x1, 125), roof)]
+        else:
+            noisy.append(thing(ObjectClass.BUILDING, box(x0, 116, x1, 125), roof))
+    x0, _ = house_x(4)
+    noisy.append(thing(ObjectClass.BUILDING, box(x0 + 1, 110.5, x0 + 3, 114.5), Color.DARK_BLUE))  # a car
+    x0, x1 = house_x(5)
+    noisy.append(thing(ObjectClass.BUILDING, box(x0 + 1.5, 110.2, x1 - 1.5, 115.5), Color.SILVER))  # a yard
+    g = Graph(priors())
+    g.apply(noisy, 0)
+    x0, x1 = house_x(6)
+    seventh = node_at(g, (x0 + x1) / 2, 120.5, ObjectClass.BUILDING)
+    front = run(g, [*PORTLAND_HOUSES, rel("fronts", landmark="Portland Lane")], relax=False)
+    x0, x1 = house_x(5)
+    assert node_at(g, (x0 + x1) / 2, 120.5, ObjectClass.BUILDING) in front.candidates
+    chain = [*PORTLAND_HOUSES, rel("north_of", landmark="Portland Lane"), rel("fronts", landmark="Portland Lane")]
+    chain.append(ordinal(position=7, from_landmark="Calthorpe Place", along="Portland Lane"))
+    r = run(g, chain, relax=False)
+    assert seventh in r.candidates
