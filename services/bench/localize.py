@@ -188,7 +188,7 @@ def build_graph(world: World, keep: Callable[[GroundTruthObject], bool] | None =
         return out
     before = set(graph.objects)
     stats = graph.apply(dets, step=0)
-    if stats.skipped == 0 and not stats.merged:
+    if stats.skipped == 0 and stats.on_road == 0 and not stats.merged:
         out.node_of = {o.id: nid for o, nid in zip(objs, stats.created, strict=True)}
         return out
     # Some detection merged or was skipped: match nodes back to objects by centroid.

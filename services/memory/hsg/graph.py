@@ -45,7 +45,7 @@ from shared.geometry import Point2D
 from shared.schemas.detection import Detection
 from shared.schemas.memory import Layer, SceneEdge, SceneGraphView, SceneNode
 from shared.schemas.priors import GeoPriors
-from shared.schemas.vocab import Color, EdgeRelation, ObjectClass
+from shared.schemas.vocab import Color, EdgeRelation, LandmarkCategory, ObjectClass
 from shared.settings.memory import RelationParams
 
 log = logging.getLogger("geonav.memory.hsg")
@@ -58,6 +58,14 @@ GRID_CELL_M = 8.0
 UNION_SIMPLIFY_M = 0.1
 INSIDE_TOL_M = 0.5  # a sighting within the node's box (± this) adds nothing to an extended outline
 REPUBLISH_AREA = 0.10  # an extended object republishes (edges recomputed) when its outline grew by 10 %
+#: A roof standing mostly (this share of its area or more) on a road of the map is asphalt that
+#: perception took for a roof: the priors say no building stands there. Such sightings are dropped
+#: before merging — one of them would otherwise grow a "building" along the whole road.
+ROOF_ON_ROAD_SHARE = 0.5
+#: Nor does a building straddle a road: a roof with this share of its area on a road and pieces of
+#: at least ROAD_ACROSS_PART_M2 on both sides of it is the road and the rows beside it, run together.
+ROAD_ACROSS_SHARE = 0.1
+ROAD_ACROSS_PART_M2 = 20.0
 
 
 @dataclass
@@ -65,6 +73,7 @@ class ApplyStats:
     created: list[str] = field(default_factory=list)
     merged: list[str] = field(default_factory=list)
     skipped: int = 0
+    on_road: int = 0  # roofs dropped because the map has a road where they stand
 
 
 class SceneGraph:
@@ -102,6 +111,10 @@ class SceneGraph:
             dtype=object,
         )
         self._lm_tree = shapely.STRtree(self._lm_geoms)
+        roads = [lm.geom for lm in self._lm_list if lm.category is LandmarkCategory.ROAD]
+        self._roads = shapely.union_all(roads) if roads else None
+        if self._roads is not None:
+            shapely.prepare(self._roads)
         shapely.prepare(self._lm_geoms)  # containment tests against landmarks run for every object
         #: Position of every node in the canonical order (block, landmarks, objects by creation).
         self.rank: dict[str, int] = {BLOCK_ID: 0, **{lm.id: 1 + i for i, lm in enumerate(self._lm_list)}}
@@ -199,6 +212,9 @@ class SceneGraph:
         if not detections:
             return stats
         sightings = [Sighting.of(d, i) for i, d in enumerate(detections)]
+        kept = [s for s in sightings if not self._roof_on_road(s)]
+        stats.on_road = len(sightings) - len(kept)
+        sightings = kept
         targets = assign(sightings, self._merge_candidates, self.merge)
         touched: list[ObjectNode] = []
         for s, target in zip(sightings, targets, strict=True):
@@ -219,6 +235,24 @@ class SceneGraph:
         self._refresh(touched)
         self.version += 1
         return stats
+
+    def _roof_on_road(self, s: Sighting) -> bool:
+        """Does the map put a road under most of this roof, or right across it?"""
+        if s.object_class is not ObjectClass.BUILDING or self._roads is None or s.area <= 0:
+            return False
+        if not self._roads.intersects(s.geom):
+            return False
+        try:
+            on_road = float(shapely.area(shapely.intersection(self._roads, s.geom)))
+            if on_road >= ROOF_ON_ROAD_SHARE * s.area:
+                return True
+            if on_road < ROAD_ACROSS_SHARE * s.area:
+                return False
+            rest = shapely.difference(s.geom, self._roads)
+        except shapely.errors.GEOSException:
+            return False
+        sides = [g for g in getattr(rest, "geoms", [rest]) if float(g.area) >= ROAD_ACROSS_PART_M2]
+        return len(sides) >= 2
 
     def _merge_candidates(self, s: Sighting) -> Iterator[tuple[ObjectNode, float]]:
         far = self.merge.gate.half_length_factor * s.length

@@ -263,3 +263,28 @@ def test_a_count_survives_a_split_roof_a_driveway_taken_for_a_roof_and_a_missed_
     chain.append(ordinal(position=7, from_landmark="Calthorpe Place", along="Portland Lane"))
     r = run(g, chain, relax=False)
     assert seventh in r.candidates
+
+
+def test_asphalt_taken_for_a_roof_is_dropped_where_the_map_has_a_road():
+    """A 'building' along Portland Lane (asphalt the detector took for a roof) would grow along the
+    whole road and hide every house behind it; the priors say no building stands there."""
+    from services.memory.hsg.graph import SceneGraph as Graph
+    from tests.unit.memory.street import box, detections, priors, thing
+
+    g = Graph(priors())
+    asphalt = thing(ObjectClass.BUILDING, box(115, 99, 215, 109), Color.GRAY)
+    house_beside = thing(ObjectClass.BUILDING, box(230, 106, 239, 115), Color.RED)  # 2 of its 9 m on the road
+    stats = g.apply([*detections(), asphalt, house_beside], 0)
+    assert stats.on_road == 1
+    assert not any(n.length > 50 for n in g.objects.values() if n.object_class is ObjectClass.BUILDING)
+    assert node_at(g, 234.5, 110.5, ObjectClass.BUILDING)
+
+
+def test_a_roof_across_a_road_is_the_road_and_its_rows_run_together():
+    from services.memory.hsg.graph import SceneGraph as Graph
+    from tests.unit.memory.street import box, priors, thing
+
+    g = Graph(priors())
+    across = thing(ObjectClass.BUILDING, box(150, 80, 250, 128), Color.GRAY)  # 8 of its 48 m are road
+    stats = g.apply([across], 0)
+    assert stats.on_road == 1 and not g.objects
