@@ -36,7 +36,10 @@ class OrchestratorSettings(ServiceSettings):
     search_budget: Annotated[int, Field(ge=1, le=1000)] = 100  # steps of Search before Localize is forced
     localize_reserve: Annotated[int, Field(ge=0, le=200)] = 30  # steps kept for the final approach
     navigate_radius_m: Annotated[float, Field(gt=0.0)] = 50.0  # Navigate → Search switch distance
-    strict_match_min_coverage: Annotated[float, Field(ge=0.0, le=1.0)] = 0.2  # unrelaxed match ends Search
+    #: An unrelaxed full-chain match ends Search once this share of the search area was seen: earlier,
+    #: "the white car in a driveway on Holly Road" matches the first white car of the road (measured:
+    #: 0.2 → 0.5 raised SR on seeds 202/303 by 2/4 points at equal SPL).
+    strict_match_min_coverage: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
     #: ... but a count ("the 4th house from X") is only trustworthy once most of the row was seen
     strict_match_min_coverage_ordinal: Annotated[float, Field(ge=0.0, le=1.0)] = 0.85
     reasoner_deadline_s: Annotated[float, Field(gt=0.0, le=600.0)] = 20.0

@@ -458,7 +458,7 @@ class AttributeStep(Step):
         want, c = Color(self.value), node.color
         if c is None:  # only an object can be of a colour nobody read
             return self.level >= 2 and isinstance(node, ObjectNode)
-        return c is want or (self.level >= 1 and c in family(want))
+        return c is want or _second_reading(node, want) or (self.level >= 1 and c in family(want))
 
     def _by_size(self, ctx: Context, cur: Ids) -> Ids:
         word = SIZE_WORDS.get(self.value.strip().lower())
@@ -475,6 +475,18 @@ class AttributeStep(Step):
             yield f"colour {self.value} → family or unknown", replace(self, level=2)
         elif self.key == "size":
             yield f"size {self.value} → or medium", replace(self, level=1)
+
+
+#: A colour that got this share of an object's colour votes is one of its colours, not only the
+#: majority: a gray car read as silver in 6 of 10 frames is still "the gray car" people see.
+SECOND_READING_SHARE = 0.35
+
+
+def _second_reading(node: Node, want: Color) -> bool:
+    if not isinstance(node, ObjectNode) or not node.color_votes:
+        return False
+    total = sum(node.color_votes.values())
+    return total > 0 and node.color_votes.get(want.value, 0.0) >= SECOND_READING_SHARE * total
 
 
 def size_class(ctx: Context, node: Node) -> str:
@@ -515,7 +527,9 @@ class Description:
         c = node.color
         if c is None:
             return False
-        return c is self.colour or (self.colour_level >= 1 and c in family(self.colour))
+        if c is self.colour or _second_reading(node, self.colour):
+            return True
+        return self.colour_level >= 1 and c in family(self.colour)
 
     def text(self) -> str:
         parts = []

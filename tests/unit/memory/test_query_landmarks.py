@@ -288,3 +288,17 @@ def test_a_roof_across_a_road_is_the_road_and_its_rows_run_together():
     across = thing(ObjectClass.BUILDING, box(150, 80, 250, 128), Color.GRAY)  # 8 of its 48 m are road
     stats = g.apply([across], 0)
     assert stats.on_road == 1 and not g.objects
+
+
+def test_a_colour_read_in_a_good_share_of_the_frames_is_one_of_the_objects_colours():
+    """Seen 3 times as silver and twice as gray, the car is "the gray car" too; once in 5 frames is noise."""
+    from services.memory.hsg.graph import SceneGraph as Graph
+    from tests.unit.memory.street import car, priors
+
+    g = Graph(priors())
+    for step, seen in enumerate([Color.SILVER, Color.GRAY, Color.SILVER, Color.GRAY, Color.SILVER]):
+        g.apply([car(250.0, 104.0, seen, heading=0.0), car(290.0, 104.0, Color.WHITE if step else Color.RED)], step)
+    chain = [name("Portland Lane"), children("contains"), cls("car")]
+    assert len(run(g, [*chain, colour("gray")], relax=False).candidates) == 1
+    assert len(run(g, [*chain, colour("silver")], relax=False).candidates) == 1
+    assert run(g, [*chain, colour("red")], relax=False).candidates == []
