@@ -354,6 +354,8 @@ def house_rank_from_corner(o: GroundTruthObject, road: str, road2: str, gt: Grou
         return v.position.x - jx if axis == "h" else v.position.y - jy
 
     sign = math.copysign(1.0, along(o))
+    if _junction_between(gt, road, road2, jx, jy, axis, along(o)):
+        return None  # nobody counts houses "from the corner" across another junction
     peers = [
         v
         for v in gt.objects
@@ -365,6 +367,20 @@ def house_rank_from_corner(o: GroundTruthObject, road: str, road2: str, gt: Grou
     ]
     peers.sort(key=lambda v: (abs(along(v)), v.id))
     return next(i + 1 for i, v in enumerate(peers) if v.id == o.id)
+
+
+def _junction_between(gt: GroundTruth, road: str, road2: str, jx: float, jy: float, axis: object, d: float) -> bool:
+    """Does another road cross ``road`` between its junction with ``road2`` and a point ``d`` along it?"""
+    for name in gt.named:
+        if name in (road, road2) or gt.named[name].object_class is not ObjectClass.ROAD:
+            continue
+        k = gt.junction(road, name)
+        if k is None:
+            continue
+        dk = float(k.x) - jx if axis == "h" else float(k.y) - jy
+        if 0.0 < dk * math.copysign(1.0, d) < abs(d):
+            return True
+    return False
 
 
 def _nth_from_corner(o: GroundTruthObject, c: Constraint, gt: GroundTruth) -> bool:

@@ -151,3 +151,22 @@ def test_unknown_landmark_matches_nothing():
 def test_constraints_round_trip_as_json():
     x = c(K.BETWEEN, colors=(Color.RED, Color.GRAY))
     assert Constraint.model_validate(x.to_json()) == x
+
+
+def test_houses_are_counted_from_a_corner_only_up_to_the_next_junction():
+    """Main Road runs north–south; Elm Street crosses at y=0, Oak Lane at y=50. The west row north of
+    Oak Lane is not 'the 1st/2nd from the corner with Elm Street': another junction lies in between."""
+    from services.simulator.synth.checker import house_rank_from_corner
+
+    road = box("r1", ObjectClass.ROAD, 0, 100, 8, 300, name="Main Road", category=LandmarkCategory.ROAD, axis="v")
+    elm = box("r2", ObjectClass.ROAD, 0, 0, 300, 8, name="Elm Street", category=LandmarkCategory.ROAD, axis="h")
+    oak = box("r3", ObjectClass.ROAD, 0, 50, 300, 8, name="Oak Lane", category=LandmarkCategory.ROAD, axis="h")
+
+    def house(oid, y):
+        return box(oid, ObjectClass.BUILDING, -12, y, 8, 8, kind="house", road="Main Road", road_side="west")
+
+    near, beyond = house("h1", 15), house("h2", 70)
+    gt = GroundTruth([road, elm, oak, near, beyond])
+    assert house_rank_from_corner(near, "Main Road", "Elm Street", gt) == 1
+    assert house_rank_from_corner(beyond, "Main Road", "Elm Street", gt) is None
+    assert house_rank_from_corner(beyond, "Main Road", "Oak Lane", gt) == 1
