@@ -38,10 +38,10 @@ if str(REPO) not in sys.path:
 import zenoh  # noqa: E402
 from pydantic import SecretStr  # noqa: E402
 
+from services.bench.procs import free_port, wait_tcp  # noqa: E402
 from shared import topics  # noqa: E402
 from shared.bus import build_config  # noqa: E402
 from shared.settings import BusSettings  # noqa: E402
-from tests.support.procs import free_port, wait_tcp  # noqa: E402
 
 PING = topics.detections("bench")
 PONG = topics.applied("bench")

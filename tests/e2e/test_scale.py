@@ -58,7 +58,8 @@ def test_workers_join_and_leave_during_a_run(stack):
     try:
         runs = asyncio.run(main())
         for r in runs:
-            assert r.view is not None and r.view.status is EpisodeState.FINISHED, (r.episode.id, r.view and r.view.error)
+            finished = r.view is not None and r.view.status is EpisodeState.FINISHED
+            assert finished, (r.episode.id, r.view and r.view.error)
         assert live_workers(run_dir) == ["w0"]
     finally:
         geonav("scale", "perception-worker", "2", "--run-dir", str(run_dir))  # leave the shared stack as found

@@ -37,8 +37,13 @@ def test_running_episodes_are_recovered_in_order_and_attempts_count(tmp_path):
         s.insert(f"ep-{i}", req(i), idem_key=None)
     assert s.mark_running("ep-1") == 1
     s.append_events("ep-1", [Event(0, "step", {"step": 1})])
-    s.finish("ep-0", EpisodeState.FINISHED, metrics=EpisodeMetrics(
-        ne=1, success=True, oracle_success=True, spl=1, path_length=1, reference_length=1, steps=1, stopped=True))
+    s.finish(
+        "ep-0",
+        EpisodeState.FINISHED,
+        metrics=EpisodeMetrics(
+            ne=1, success=True, oracle_success=True, spl=1, path_length=1, reference_length=1, steps=1, stopped=True
+        ),
+    )
     assert s.unfinished() == ["ep-1", "ep-2"]
     assert s.mark_running("ep-1") == 2
     assert s.events("ep-1") == []  # the earlier attempt's events are discarded
