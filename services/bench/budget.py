@@ -107,26 +107,26 @@ class CostModel:
     """Seconds of stack time per run: ``per_episode + per_step × expected steps``.
 
     Calibrated on the 2-core machine with ``geonav bench all`` (2 perception workers, 8 episodes in
-    parallel, the machine shared with other work): 258 runs, 7,922 steps in 1,166 s at a load average
-    of 7–10 (0.13 s per step), about 0.09 s per step at a load of 2–3; the expected steps per variant
-    are that run's means.
+    parallel): after the perception and memory speed-ups, 258 runs took 8,867 steps in 338 s
+    (0.038 s per step, load average 2–3; it was 0.13 s before them). ``per_step_s`` keeps a third of
+    margin for a machine shared with other work; the expected steps per variant are that run's means.
     """
 
     per_episode_s: float = 0.5
-    per_step_s: float = 0.12
+    per_step_s: float = 0.05
     steps: Mapping[str, float] = field(
         default_factory=lambda: {
             "random": 9.3,
-            "greedy": 29.3,
-            "geonav": 39.5,
-            "geonav llm": 39.5,
-            "geonav no_hsg no_mns": 32.7,
-            "geonav no_mns": 33.3,
-            "geonav no_hsg": 60.7,
-            "geonav no_scm": 88.7,
-            "geonav 20m": 89.3,
-            "geonav 80m": 52.7,
-            "geonav 100m": 50.2,
+            "greedy": 28.0,
+            "geonav": 55.8,
+            "geonav llm": 55.8,
+            "geonav no_hsg no_mns": 24.2,
+            "geonav no_mns": 24.3,
+            "geonav no_hsg": 58.7,
+            "geonav no_scm": 78.3,
+            "geonav 20m": 81.3,
+            "geonav 80m": 38.7,
+            "geonav 100m": 32.5,
         }
     )
     llm_extra_s: float = 20.0  # LLM latency per run (10 calls of ~2 s), on top of the stack's work
