@@ -107,26 +107,28 @@ class CostModel:
     """Seconds of stack time per run: ``per_episode + per_step × expected steps``.
 
     Calibrated on the 2-core machine with ``geonav bench all`` (2 perception workers, 8 episodes in
-    parallel): after the perception and memory speed-ups, 258 runs took 8,867 steps in 338 s
-    (0.038 s per step, load average 2–3; it was 0.13 s before them). ``per_step_s`` keeps a third of
-    margin for a machine shared with other work; the expected steps per variant are that run's means.
+    parallel): after the perception and memory speed-ups, 510 runs took 18,140 steps in 678 s
+    (0.037 s per step with the per-episode work included; 0.13 s before them). The figures below keep
+    about a tenth of margin for a machine shared with other work — past budget × grace the runner
+    cancels what is still queued, so a slower machine loses repeats, not the report. The expected
+    steps per variant are that run's means.
     """
 
-    per_episode_s: float = 0.5
-    per_step_s: float = 0.05
+    per_episode_s: float = 0.2
+    per_step_s: float = 0.04
     steps: Mapping[str, float] = field(
         default_factory=lambda: {
             "random": 9.3,
-            "greedy": 28.0,
-            "geonav": 55.8,
-            "geonav llm": 55.8,
-            "geonav no_hsg no_mns": 24.2,
-            "geonav no_mns": 24.3,
-            "geonav no_hsg": 58.7,
-            "geonav no_scm": 78.3,
-            "geonav 20m": 81.3,
-            "geonav 80m": 38.7,
-            "geonav 100m": 32.5,
+            "greedy": 28.8,
+            "geonav": 57.1,
+            "geonav llm": 57.1,
+            "geonav no_hsg no_mns": 24.6,
+            "geonav no_mns": 26.8,
+            "geonav no_hsg": 56.3,
+            "geonav no_scm": 64.4,
+            "geonav 20m": 89.8,
+            "geonav 80m": 35.8,
+            "geonav 100m": 31.8,
         }
     )
     llm_extra_s: float = 20.0  # LLM latency per run (10 calls of ~2 s), on top of the stack's work

@@ -56,7 +56,9 @@ class ReasonerSettings(ServiceSettings):
     search_counts_earlier_views: bool = True
     search_step_budget: Annotated[int, Field(ge=1, le=1000)] = 100  # ... or after this many Search steps
     search_candidate_confidence: Fraction = 0.5  # ... or when a matching object this confident is seen
-    search_candidate_min_coverage: Fraction = 0.6  # (and at least this much of the area was seen)
+    #: (and at least this much of the area was seen: a class+colour match on the map says nothing of
+    #: the relations, so it ends Search late — 0.6 → 0.85 raised SR on seeds 101/202 by 6/2 points)
+    search_candidate_min_coverage: Fraction = 0.85
     search_viewpoint_spacing_m: Metres = 10.0
     virtual_cell_m: Metres = 5.0  # explored grid kept per episode when a request carries no SCM layers
     episodes_kept: Annotated[int, Field(ge=1, le=1_000_000)] = 1024  # per-episode state (usage, search anchor)

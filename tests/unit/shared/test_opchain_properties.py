@@ -14,7 +14,7 @@ import math
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from shared.schemas.query import MAX_CHAIN_LENGTH, ChainError, OpMethod, bind_chain, parse_chain
@@ -50,11 +50,6 @@ step = st.fixed_dictionaries(
 chains = st.one_of(st.lists(step, max_size=MAX_CHAIN_LENGTH + 2), any_json)
 
 
-def _unhashable_method(raw: Any) -> bool:
-    """Known bug (reported, owner's file): a list/dict ``method`` raises TypeError in parse_chain."""
-    return isinstance(raw, list) and any(isinstance(s, dict) and isinstance(s.get("method"), (list, dict)) for s in raw)
-
-
 def validate(raw: Any) -> None:
     """The property: a bound chain, or a ChainError pointing inside the chain."""
     try:
@@ -69,14 +64,12 @@ def validate(raw: Any) -> None:
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(chains)
 def test_arbitrary_json_is_bound_or_a_chain_error(raw):
-    assume(not _unhashable_method(raw))
     validate(raw)
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(step, min_size=1, max_size=MAX_CHAIN_LENGTH))
 def test_chain_shaped_input_with_any_arguments(raw):
-    assume(not _unhashable_method(raw))
     validate(raw)
 
 
@@ -87,7 +80,6 @@ def test_json_decoded_from_arbitrary_bytes(data):
         raw = json.loads(data)
     except ValueError:
         raw = data  # not JSON: the bytes themselves
-    assume(not _unhashable_method(raw))
     validate(raw)
 
 
