@@ -135,14 +135,14 @@ def test_search_ends_on_a_confident_candidate():
     )
 
 
-def test_ground_seen_before_search_counts_unless_configured_otherwise():
+def test_ground_seen_before_search_counts_only_when_configured():
     req = request(
         "the white car next to the One Stop", S, (230.0, 180.0, 55.0, math.pi / 2), scm=layers(explored_grid(40))
     )
-    d = decide(req)
-    assert d.stage_done and "Coverage reached" in d.reasoning
-    d = decide(req, search_counts_earlier_views=False)
+    d = decide(req)  # the default: glimpses from Navigate are not a search
     assert not d.stage_done and d.actions
+    d = decide(req, search_counts_earlier_views=True)
+    assert d.stage_done and "Coverage reached" in d.reasoning
 
 
 def test_search_candidate_needs_the_named_neighbours():
