@@ -63,8 +63,9 @@ status: install  ## health of each service and the workers seen through liveline
 e2e: install  ## full stack, a fixed set of >= 12 episodes through the REST API, non-zero exit on any failure
 	$(GEONAV) e2e
 
-bench: install  ## regenerate docs/benchmarks.md and docs/img/bench_*.png from scratch (about 30 min on 2 cores)
+bench: install  ## docs/benchmarks.md and docs/img/bench_*.png from scratch, then the load test (about 25 min on 2 cores)
 	$(GEONAV) bench all
+	$(GEONAV) bench load --json .geonav/bench/load.json
 
 bench-quick: install  ## the same machinery on a tiny plan, written to .geonav/bench/quick/ (under 3 min)
 	$(GEONAV) bench all --quick
