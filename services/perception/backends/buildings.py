@@ -62,8 +62,8 @@ class RoofParams:
 
 
 @dataclass(frozen=True)
-class Roofs:
-    """Upright boxes in canvas pixels ([x0, x1) × [y0, y1)), centroids, mean RGB, pixel areas."""
+class UprightBoxes:
+    """Upright boxes in canvas pixels ([x0, x1) × [y0, y1)), their centroids and pixel areas."""
 
     x0: FloatArray
     y0: FloatArray
@@ -72,12 +72,18 @@ class Roofs:
     cx: FloatArray
     cy: FloatArray
     area: FloatArray
-    rgb: FloatArray  # K×3
-    score: FloatArray
-    mask: Mask  # 0/1: every pixel of an accepted roof (its patches and the edges inside its box)
 
     def __len__(self) -> int:
         return len(self.cx)
+
+
+@dataclass(frozen=True)
+class Roofs(UprightBoxes):
+    """Roof boxes with their mean RGB, score and the mask of every accepted roof pixel."""
+
+    rgb: FloatArray  # K×3
+    score: FloatArray
+    mask: Mask  # 0/1: every pixel of an accepted roof (its patches and the edges inside its box)
 
 
 class _UnionFind:
@@ -304,18 +310,8 @@ class SmallRoofParams:
     min_ring_vegetation: float = 0.6
 
 
-@dataclass(frozen=True)
-class SmallRoofs:
-    x0: FloatArray
-    y0: FloatArray
-    x1: FloatArray
-    y1: FloatArray
-    cx: FloatArray
-    cy: FloatArray
-    area: FloatArray
-
-    def __len__(self) -> int:
-        return len(self.cx)
+class SmallRoofs(UprightBoxes):
+    """Small roofs found by shape alone (no colour or score of their own)."""
 
 
 def find_small_roofs(canvas: Canvas, masks: Masks, p: SmallRoofParams) -> SmallRoofs:

@@ -35,6 +35,7 @@ from services.perception.backends.buildings import (
     Roofs,
     SmallRoofParams,
     SmallRoofs,
+    UprightBoxes,
     find_roofs,
     find_small_roofs,
 )
@@ -146,7 +147,7 @@ def _small_roof_objects(r: SmallRoofs) -> list[CanvasObject]:
     return _upright_box_objects(r, [0.6] * len(r), spread=0.25)
 
 
-def _upright_box_objects(r: Roofs | SmallRoofs, scores: list[float], spread: float) -> list[CanvasObject]:
+def _upright_box_objects(r: UprightBoxes, scores: list[float], spread: float) -> list[CanvasObject]:
     """Roof boxes as canvas objects; ``spread`` is how far (as a fraction of the side) colour samples reach."""
     out = []
     for i, score in enumerate(scores):
