@@ -26,6 +26,7 @@ from tests.support.stack import Outcome, StackHarness, when_any_at_step
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 MAX_STEPS = 25
+SETTLE_S = 0.3  # longer than a reply already sent takes to arrive, shorter than the lease
 ACTIONS = {a.value for a in Action}
 
 
@@ -124,7 +125,7 @@ def test_kill_9_of_one_of_two_workers_mid_run(stack, requests, baseline):
 def test_sigstop_of_a_worker_is_detected_within_the_lease_and_its_frames_move(stack, requests, baseline):
     lease_s = int(stack.layout.env["GEONAV_ZENOH_LEASE_MS"]) / 1000
     seen: dict[str, float] = {}
-    lost_before = stack.metric("perception", "perception_redispatches_total", reason="worker_lost")
+    moved_before = stack.metric("perception", "perception_redispatches_total")
 
     def hang_w1() -> None:
         deadline = time.monotonic() + 5
@@ -134,7 +135,10 @@ def test_sigstop_of_a_worker_is_detected_within_the_lease_and_its_frames_move(st
         t0 = time.monotonic()
         stuck = 0
         while (w1 := stack.workers().get("w1")) is not None and w1["usable"]:
-            stuck = max(stuck, int(w1["inflight"]))  # type: ignore[call-overload]
+            # a reply w1 sent just before the signal can still be on its way: only a frame still held
+            # well after the signal is one the frozen process really holds
+            if time.monotonic() - t0 > SETTLE_S:
+                stuck = max(stuck, int(w1["inflight"]))  # type: ignore[call-overload]
             assert time.monotonic() - t0 < 10 * lease_s + 5, "a hung worker was never noticed"
             time.sleep(0.01)
         seen["detected_s"] = time.monotonic() - t0
@@ -145,7 +149,8 @@ def test_sigstop_of_a_worker_is_detected_within_the_lease_and_its_frames_move(st
     finally:
         stack.signal("worker-w1", signal.SIGCONT)
     same_as_baseline(stack, baseline, requests, outs)
-    lost = stack.metric("perception", "perception_redispatches_total", reason="worker_lost") - lost_before
+    # moved on the lost token (worker_lost) or on the job timeout (no_reply), whichever fires first
+    lost = stack.metric("perception", "perception_redispatches_total") - moved_before
     print(f"\nhung worker noticed after {seen['detected_s']:.2f}s (lease {lease_s:.1f}s), {lost:.0f} frame(s) moved")
     # the bound that can be asserted without flakiness on a loaded 2-core box: a few leases
     assert seen["detected_s"] <= 5 * lease_s + 2
