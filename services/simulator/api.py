@@ -81,11 +81,13 @@ async def read_orthophoto(sim: SimDep, map_name: str) -> Response:
 
 @router.post("/episodes", response_model=SimEpisodeInfo, status_code=201)
 async def create_episode(sim: SimDep, state: StateDep, req: SimEpisodeCreate) -> SimEpisodeInfo:
-    """Start an episode from a dataset episode or a custom task; publishes the step-0 observation."""
+    """Start an episode from a dataset episode or a custom task; publishes the step-0 observation
+    (unless ``publish_initial`` is false: then the first republish does)."""
     ep = sim.create(req)
     state.metrics.episodes.inc()
     state.metrics.live.set(sim.live())
-    await state.publish(ep)
+    if req.publish_initial:
+        await state.publish(ep)
     return ep.info(sim.priors(ep.task.map_name))
 
 

@@ -74,7 +74,8 @@ def declare_rpcs(bus: Bus, state: SimState) -> None:
     async def on_republish(q: IncomingQuery) -> Answer:
         call = _parse(RepublishCall, q.payload)
         ep = state.require().get(call.episode_id)
-        ep.attempt += 1
+        if ep.seq:  # a first publication (``publish_initial`` false) is no repeat
+            ep.attempt += 1
         await state.publish(ep)
         return Answer(ep.result(FRAME_URL.format(id=ep.id)).to_bytes())
 

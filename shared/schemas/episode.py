@@ -51,6 +51,9 @@ class SimEpisodeCreate(Message):
     max_steps: Annotated[int, Field(ge=1, le=1000)] = 200
     gps_noise_m: Annotated[float, Field(ge=0.0, le=50.0)] = 0.0
     seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
+    # False: the step-0 observation waits for a republish. The orchestrator first tells perception the
+    # episode's labels; a frame published at creation would be detected with the default ones.
+    publish_initial: bool = True
 
     @model_validator(mode="after")
     def _one_source(self) -> SimEpisodeCreate:

@@ -72,6 +72,7 @@ class EpisodeRunner:
             altitude_m=r.altitude_m,
             max_steps=r.max_steps,
             seed=r.seed,
+            publish_initial=False,  # step 0 is published once perception knows the episode's labels
         )
 
     async def run(self) -> EpisodeMetrics:
@@ -127,7 +128,8 @@ class EpisodeRunner:
         agent = make_agent(self.request.agent, ctx)
         labels = await agent.begin()
         await b.configure_perception(self.episode_id, labels or ["car", "building", "parking lot", "road"])
-        # Step 0's observation was published at creation, before memory knew the episode: ask again.
+        # Step 0 is published now, with memory and perception set up for this episode: its
+        # detections use the episode's labels, whatever the parse took.
         await b.republish(self.episode_id)
         await b.wait_initial(self.episode_id, ack0)
         while not ctx.done:
