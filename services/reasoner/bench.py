@@ -139,6 +139,7 @@ def _request(stage: Strategy, scm: ScmLayers | None, pose: tuple[float, float]) 
         ground_level=5.0,
         rationale=Rationale(),
         stage_steps=5,
+        stage_trail=[(pose[0], pose[1] - 5.0 * k, 55.0, math.pi / 2) for k in range(5, 0, -1)],
         scm=scm,
     )
 
@@ -215,7 +216,9 @@ def search_efficiency() -> dict[str, Any]:
         steps = {"Navigate": 0, "Search": 0}
         for stage in (Strategy.NAVIGATE, Strategy.SEARCH):
             stage_steps = 0
+            trail: list[tuple[float, float, float, float]] = []
             while stage_steps < 200:
+                trail.append((x, y, 55.0, math.pi / 2))
                 grid.mark(grid.explored, x, y, half)
                 h, w = grid.shape
                 scm = ScmLayers(
@@ -233,17 +236,20 @@ def search_efficiency() -> dict[str, Any]:
                     ground_level=5.0,
                     rationale=Rationale(),
                     stage_steps=stage_steps,
+                    stage_trail=trail,
                     scm=scm,
                 )
                 d = POLICIES.get(stage.value)().decide(req, PolicyContext(settings, detail, store))
                 if d.stage_done or not d.actions:
                     last = d.reasoning
                     break
-                for a in d.actions:
+                for i, a in enumerate(d.actions):
                     dx, dy = PLANAR_MOVES[a]
                     x, y = x + dx, y + dy
                     stage_steps += 1
                     grid.mark(grid.explored, x, y, half)
+                    if i < len(d.actions) - 1:
+                        trail.append((x, y, 55.0, math.pi / 2))
             steps[stage.value] = stage_steps
         out[name] = {"navigate_steps": steps["Navigate"], "search_steps": steps["Search"], "search_end": last[:160]}
     return out

@@ -1,9 +1,9 @@
-"""Per-episode state of the reasoner: LLM usage, the no-landmark search anchor, a virtual explored grid.
+"""Per-episode state of the reasoner: the LLM usage counted to each episode.
 
-Decisions are otherwise stateless (everything comes in the request). The little that must persist
-between calls lives here, bounded (least recently used episodes are forgotten): with several
-reasoner replicas it degrades gracefully (the anchor falls back to the current pose, usage is per
-replica), which is documented rather than hidden.
+Decisions themselves are stateless: everything they depend on comes in the request (Search's
+coverage from the stage's flown trail), so a retried request, a re-run episode, another replica or a
+restarted reasoner decides the same. Usage is bounded (least recently used episodes are forgotten)
+and per replica.
 """
 
 from __future__ import annotations
@@ -11,19 +11,13 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 from shared.schemas.decision import TokenUsage
-
-if TYPE_CHECKING:
-    from services.reasoner.policies.grid import Grid
 
 
 @dataclass
 class EpisodeState:
     usage: TokenUsage = field(default_factory=TokenUsage)
-    search_anchor: tuple[float, float] | None = None
-    virtual: Grid | None = None  # explored cells assumed from the planned moves (no SCM in requests)
 
 
 class EpisodeStore:

@@ -15,6 +15,7 @@ from shared.schemas.query import OpChain
 from shared.schemas.vocab import Color, ObjectClass, Strategy
 
 MAX_ACTIONS_PER_DECISION = 10
+MAX_TRAIL = 1001  # one pose per step of the longest episode (``EpisodeRequest.max_steps``), start included
 B64 = Annotated[str, Field(max_length=8_000_000)]
 
 
@@ -76,6 +77,10 @@ class DecisionRequest(Message):
     ground_level: Finite
     rationale: Rationale
     stage_steps: Annotated[int, Field(ge=0, le=100_000)] = 0  # steps spent in this stage so far
+    # The poses flown in this stage, its first step first (the current pose may be left out). Search
+    # derives what it has covered from these alone, so a decision is a function of its request: a
+    # retried or re-run request, another replica or a restarted reasoner answers the same.
+    stage_trail: Annotated[list[Pose], Field(max_length=MAX_TRAIL)] = Field(default_factory=list)
     scm: ScmLayers | None = None
     scm_png_b64: B64 | None = None
     camera_jpeg_b64: B64 | None = None

@@ -23,7 +23,7 @@ from services.orchestrator.agents.base import AGENTS, Agent
 from services.orchestrator.control import path_to, steps_needed
 from services.orchestrator.runner.context import EpisodeContext
 from shared.errors import GeoNavError
-from shared.geometry import compass8, compass_bearing_deg, footprint
+from shared.geometry import Pose4D, compass8, compass_bearing_deg, footprint
 from shared.schemas import (
     Ablation,
     Action,
@@ -67,6 +67,7 @@ class GeoNavAgent(Agent):
         self.stage_start = 0
         self.localizing = False
         self.degraded = False  # the reasoner service is gone: deterministic fallback for the rest
+        self.flown: list[Pose4D] = []  # the pose at each step, start included (sent as a stage's trail)
 
     # --- set-up ---------------------------------------------------------------------------------
 
@@ -152,6 +153,8 @@ class GeoNavAgent(Agent):
         return self.ctx.step - self.stage_start
 
     async def next_action(self) -> Action:
+        while len(self.flown) <= self.ctx.step:
+            self.flown.append(self.ctx.pose)
         for _ in range(MAX_REDECIDE):
             if self.queue:
                 self.since_decision += 1
@@ -401,6 +404,7 @@ class GeoNavAgent(Agent):
             ground_level=ctx.ground_level,
             rationale=rationale,
             stage_steps=self.stage_steps,
+            stage_trail=self.flown[self.stage_start : ctx.step + 1],
             scm=layers,
             scm_png_b64=png,
             max_actions=min(10, ctx.settings.decision_interval),

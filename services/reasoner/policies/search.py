@@ -28,7 +28,6 @@ from shapely.geometry import Point as ShPoint
 from shapely.geometry import box
 from shapely.geometry.base import BaseGeometry
 
-from services.reasoner.episodes import EpisodeState
 from services.reasoner.parsing import ParseDetail
 from services.reasoner.policies.base import POLICIES, PolicyContext, StagePolicy, focus_for, sub_goal_landmark, where
 from services.reasoner.policies.grid import BoolGrid, Grid, box_sums, footprint_half_side, integral
@@ -198,22 +197,20 @@ class SearchPolicy(StagePolicy):
         bounds = req.map_bounds.to_bounds()
         x, y = req.pose.x, req.pose.y
         half = footprint_half_side(req.pose.z - req.ground_level, req.pose.yaw)
-        state = ctx.episodes.get(req.episode_id)
         lm = sub_goal_landmark(req, ctx)
         if lm is not None:
             area = search_area(focus_for(req, ctx, lm), bounds, s.search_radius_m)
             label = f"around {focus_for(req, ctx, lm).note}"
         else:
-            if state.search_anchor is None or req.stage_steps == 0:
-                state.search_anchor = (x, y)
-            ax, ay = state.search_anchor
+            began = req.stage_trail[0] if req.stage_trail else req.pose
+            ax, ay = began.x, began.y
             area = (
                 ShPoint(ax, ay)
                 .buffer(s.search_no_landmark_radius_m)
                 .intersection(box(bounds.x_min, bounds.y_min, bounds.x_max, bounds.y_max))
             )
             label = f"within {s.search_no_landmark_radius_m:.0f} m of where Search began"
-        grid, covered = self._covered(req, ctx, state, bounds, half)
+        grid, covered = self._covered(req, ctx, bounds, half)
         region = grid.mask(area)
         if not region.any():
             region = grid.mask(area.buffer(grid.cell))
@@ -263,7 +260,6 @@ class SearchPolicy(StagePolicy):
                 stage_done=True,
                 coverage=coverage,
             )
-        self._remember(state, grid, x, y, half, plan.actions)
         wx, wy = plan.waypoints[0]
         text = (
             f"{head} Next viewpoint ({wx:.0f}, {wy:.0f}), {where(x, y, wx, wy)}, over the largest uncovered part; "
@@ -273,39 +269,18 @@ class SearchPolicy(StagePolicy):
             reasoning=text[:4000], actions=plan.actions, waypoint=(wx, wy), stage_done=False, coverage=coverage
         )
 
-    def _covered(
-        self, req: DecisionRequest, ctx: PolicyContext, state: EpisodeState, bounds: Bounds, half: float
-    ) -> tuple[Grid, BoolGrid]:
-        """The grid to plan on and its covered cells (seen during this Search and, if known, in the SCM)."""
+    def _covered(self, req: DecisionRequest, ctx: PolicyContext, bounds: Bounds, half: float) -> tuple[Grid, BoolGrid]:
+        """The grid to plan on and its covered cells: the footprints flown in this Search, and when
+        the request carries the SCM, only what the map confirms was seen there (or all it has seen,
+        where ``search_counts_earlier_views`` says so)."""
         grid = Grid.of(req.scm) if req.scm is not None else Grid.blank(bounds, ctx.settings.virtual_cell_m)
-        seen = state.virtual
-        fresh = (
-            seen is None
-            or req.stage_steps == 0
-            or seen.shape != grid.shape
-            or seen.cell != grid.cell
-            or seen.bounds != grid.bounds
-        )
-        if fresh:
-            seen = Grid(grid.bounds, grid.cell, np.zeros(grid.shape, dtype=bool))
-            state.virtual = seen
-        assert seen is not None
+        flown = np.zeros(grid.shape, dtype=bool)
+        for p in req.stage_trail:
+            grid.mark(flown, p.x, p.y, footprint_half_side(p.z - req.ground_level, p.yaw))
         here = np.zeros(grid.shape, dtype=bool)
         grid.mark(here, req.pose.x, req.pose.y, half)
-        seen.explored |= here
         if req.scm is None:
-            return grid, seen.explored.copy()
+            return grid, flown | here
         if ctx.settings.search_counts_earlier_views:
             return grid, grid.explored | here
-        return grid, seen.explored & (grid.explored | here)
-
-    def _remember(
-        self, state: EpisodeState, grid: Grid, x: float, y: float, half: float, actions: list[Action]
-    ) -> None:
-        seen = state.virtual
-        if seen is None:
-            return
-        for a in actions:
-            dx, dy = PLANAR_MOVES.get(a, (0.0, 0.0))
-            x, y = x + dx, y + dy
-            grid.mark(seen.explored, x, y, half)
+        return grid, (flown | here) & (grid.explored | here)

@@ -106,7 +106,10 @@ def fly(
     while steps < max_steps:
         grid.mark(grid.explored, x, y, half)
         scm = layers(grid, objects) if with_scm else None
-        req = request(instruction, stage, (x, y, pose_z, yaw), scm=scm, stage_steps=steps, landmark=landmark)
+        trail = [(px, py, pose_z, yaw) for px, py in positions]
+        req = request(
+            instruction, stage, (x, y, pose_z, yaw), scm=scm, stage_steps=steps, landmark=landmark, stage_trail=trail
+        )
         d = decide(req, store, **kw)
         decisions.append(d)
         if d.stage_done:

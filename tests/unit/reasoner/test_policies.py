@@ -169,6 +169,27 @@ def test_search_without_scm_plans_on_its_own_memory():
     assert _unique(run["positions"]) >= 0.95
 
 
+def test_search_decides_from_its_request_alone():
+    """A retried, re-run or other replica's request gets the same answer: no state between calls."""
+    trail = [(230.0, 150.0 + 5 * i, 55.0, math.pi / 2) for i in range(6)]
+    store = EpisodeStore(4)
+    for scm in (None, layers(explored_grid(rows_north=5))):
+        req = request("the white car next to the One Stop", S, trail[-1], scm=scm, stage_steps=5, stage_trail=trail)
+        first = decide(req, store)
+        assert first.actions and decide(req, store) == first
+        assert decide(req, EpisodeStore(4)) == first
+
+
+def test_search_counts_the_ground_flown_in_this_stage():
+    here = (230.0, 220.0, 25.0, 0.0)  # 20 m up: a 40 m square footprint
+    flown = [(170.0 + 15 * i, 270.0, 25.0, 0.0) for i in range(9)]  # a pass along the north side
+    text = "the white car next to the One Stop"
+    fresh = decide(request(text, S, here, stage_steps=8))
+    later = decide(request(text, S, here, stage_steps=8, stage_trail=flown))
+    assert fresh.coverage is not None and later.coverage is not None
+    assert later.coverage > fresh.coverage + 0.05
+
+
 def test_search_without_a_landmark_covers_around_where_it_began():
     run = fly("the gray van", (200.0, 200.0), landmark=None, max_steps=120)
     xs = [p[0] for p in run["positions"]]
