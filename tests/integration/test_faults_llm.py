@@ -127,14 +127,6 @@ def outage(stack: StackHarness, fake_llm: str, requests: list[EpisodeRequest]) -
     return run(stack, requests)
 
 
-# Known gap (docs/reliability.md): since Search keeps its own record of what it covered, the offline
-# fallback's planned moves enter it, and with a 1 s LLM read timeout on a loaded 2-core machine which
-# backend answered a decision is a matter of timing; the runs then differ though every one completes
-# within its bound. Not strict until that is fixed (the test still runs and reports XPASS/XFAIL).
-TIMING_GAP = pytest.mark.xfail(strict=False, reason="fallback timing can change Search coverage (known gap)")
-
-
-@TIMING_GAP
 def test_every_llm_fault_falls_back_and_the_runs_equal_an_llm_outage(stack, fake_llm, requests, outage):
     script(fake_llm, FAULTS * 4)
     fallbacks_before = stack.metric("reasoner", "reasoner_fallbacks_total")
@@ -166,7 +158,6 @@ def test_every_llm_fault_falls_back_and_the_runs_equal_an_llm_outage(stack, fake
     print(f"fake LLM served {len(served)} requests, {len(used)} scripted faults")
 
 
-@TIMING_GAP
 def test_orchestrator_kill_9_mid_search_reruns_the_llm_episode_identically(stack, fake_llm, requests, outage):
     """A re-run after a crash starts from clean state everywhere, the reasoner's per-episode state too
     (its explored grid of a run without SCM layers, which the interrupted attempt had filled)."""
