@@ -7,6 +7,12 @@ import socket
 
 from shared.errors import ConfigError
 
+#: How long our servers keep an idle keep-alive connection. It must exceed every client's pool expiry
+#: (``shared.clients.base.KEEPALIVE_EXPIRY_S``): at uvicorn's default (5 s, the same as httpx's) a
+#: client reuses a connection just as the server closes it and gets a ReadError (seen in a benchmark
+#: run: encode/httpx#96, Kludex/uvicorn#824 describe the race).
+SERVER_KEEP_ALIVE_S = 75
+
 
 def bind_socket(host: str, port: int, backlog: int = 2048) -> socket.socket:
     """Bind and listen on ``host:port``; a port in use or a bad address is a :class:`ConfigError`."""

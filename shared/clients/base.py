@@ -27,6 +27,14 @@ from shared.errors import (
 
 M = TypeVar("M", bound=BaseModel)
 
+#: Idle pooled connections are dropped well before a server would close them (our servers keep them
+#: ``shared.listen.SERVER_KEEP_ALIVE_S`` = 75 s); uvicorn's default is only 5 s, hence the retry below.
+KEEPALIVE_EXPIRY_S = 30.0
+#: Methods safe to send twice: a request that met a connection closing under it is retried once.
+IDEMPOTENT = frozenset({"GET", "HEAD", "OPTIONS", "PUT", "DELETE"})
+#: What a pooled connection closed by the server mid-reuse raises before any response.
+STALE_CONNECTION = (httpx.ReadError, httpx.WriteError, httpx.RemoteProtocolError)
+
 _BY_STATUS: dict[int, type[GeoNavError]] = {
     401: Unauthorized,
     404: NotFound,
@@ -55,7 +63,7 @@ class ServiceClient:
             timeout=httpx.Timeout(timeout, connect=min(5.0, timeout)),
             transport=transport,
             headers=headers,
-            limits=httpx.Limits(max_connections=64, max_keepalive_connections=32),
+            limits=httpx.Limits(max_connections=64, max_keepalive_connections=32, keepalive_expiry=KEEPALIVE_EXPIRY_S),
         )
 
     async def aclose(self) -> None:
@@ -78,16 +86,20 @@ class ServiceClient:
         headers: dict[str, str] | None = None,
         timeout: float | None = None,
     ) -> httpx.Response:
+        send = {
+            "json": json,
+            "content": content,
+            "params": params,
+            "headers": headers,
+            "timeout": timeout if timeout is not None else httpx.USE_CLIENT_DEFAULT,
+        }
         try:
-            resp = await self._http.request(
-                method,
-                path,
-                json=json,
-                content=content,
-                params=params,
-                headers=headers,
-                timeout=timeout if timeout is not None else httpx.USE_CLIENT_DEFAULT,
-            )
+            try:
+                resp = await self._http.request(method, path, **send)
+            except STALE_CONNECTION:
+                if method.upper() not in IDEMPOTENT:
+                    raise
+                resp = await self._http.request(method, path, **send)  # on a fresh connection
         except httpx.TimeoutException as exc:
             raise UpstreamTimeout(f"{self.service} did not answer {method} {path} in time") from exc
         except httpx.HTTPError as exc:
