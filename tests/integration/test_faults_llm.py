@@ -15,8 +15,6 @@ appears in a log line or a response.
 from __future__ import annotations
 
 import asyncio
-import subprocess
-import sys
 import uuid
 from collections.abc import Iterator
 from typing import Any
@@ -27,7 +25,7 @@ import pytest
 from services.cli.stack import HTTP_ORDER
 from shared.schemas import Action, EpisodeRequest, EpisodeState
 from tests.support import stack as harness
-from tests.support.procs import REPO, free_port, wait_tcp
+from tests.support.procs import fake_openai_server
 from tests.support.stack import Outcome, StackHarness
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -62,22 +60,8 @@ RUN_BOUND_S = 150.0
 
 @pytest.fixture(scope="module")
 def fake_llm(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    port = free_port()
-    log = open(tmp_path_factory.mktemp("fake-llm") / "fake.log", "wb")  # noqa: SIM115
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "services.reasoner.tools.fake_openai", "--port", str(port)],
-        cwd=REPO,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-    )
-    try:
-        wait_tcp(port, 30)
-        yield f"http://127.0.0.1:{port}"
-    finally:
-        proc.terminate()
-        proc.wait(10)
-        log.close()
+    with fake_openai_server(tmp_path_factory.mktemp("fake-llm") / "fake.log") as url:
+        yield url
 
 
 @pytest.fixture(scope="module")

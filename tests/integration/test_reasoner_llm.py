@@ -9,7 +9,6 @@ from __future__ import annotations
 import base64
 import json
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -20,7 +19,7 @@ import pytest
 from services.reasoner.app import create_app
 from shared.schemas import Action, Decision, bind_chain, parse_chain
 from shared.settings import ReasonerSettings
-from tests.support.procs import REPO, free_port, wait_tcp
+from tests.support.procs import fake_openai_server
 from tests.unit.reasoner.helpers import BOUNDS, LANDMARKS
 
 pytestmark = [pytest.mark.integration, pytest.mark.anyio]
@@ -37,22 +36,8 @@ TEXT = "The white car parked north of the One Stop building"
 
 @pytest.fixture(scope="module")
 def fake():
-    import subprocess
-
-    port = free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "services.reasoner.tools.fake_openai", "--port", str(port)],
-        cwd=REPO,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    try:
-        wait_tcp(port, 30)
-        yield f"http://127.0.0.1:{port}"
-    finally:
-        proc.terminate()
-        proc.wait(10)
+    with fake_openai_server() as url:
+        yield url
 
 
 def load(fake_url: str, script: dict[str, Any]) -> None:

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import httpx
 import pytest
@@ -23,7 +21,7 @@ from shared.schemas import (
     bind_chain,
     parse_chain,
 )
-from tests.support.procs import REPO, ServiceProcess, free_port, wait_tcp
+from tests.support.procs import ServiceProcess, fake_openai_server
 from tests.unit.reasoner.helpers import BOUNDS, LANDMARKS
 
 pytestmark = [pytest.mark.integration, pytest.mark.anyio]
@@ -32,20 +30,8 @@ TEXT = "The white car parked north of the One Stop building, next to a red car"
 
 @pytest.fixture
 def fake_llm():
-    port = free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "services.reasoner.tools.fake_openai", "--port", str(port)],
-        cwd=REPO,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    try:
-        wait_tcp(port, 30)
-        yield f"http://127.0.0.1:{port}"
-    finally:
-        proc.terminate()
-        proc.wait(10)
+    with fake_openai_server() as url:
+        yield url
 
 
 @pytest.fixture

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
@@ -115,3 +116,26 @@ class ServiceProcess(Proc):
                 pass
             time.sleep(0.1)
         raise TimeoutError(f"{self.service} not healthy in {timeout}s:\n{self.output()[-3000:]}")
+
+
+@contextlib.contextmanager
+def fake_openai_server(log: Path | None = None) -> Iterator[str]:
+    """The fault-scripting OpenAI-protocol server (``services.reasoner.tools.fake_openai``) as a real
+    process on a free port; yields its base URL (without ``/v1``)."""
+    port = free_port()
+    out = open(log, "wb") if log is not None else subprocess.DEVNULL  # noqa: SIM115 — closed below
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "services.reasoner.tools.fake_openai", "--port", str(port)],
+        cwd=REPO,
+        stdout=out,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+    try:
+        wait_tcp(port, 30)
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        proc.terminate()
+        proc.wait(10)
+        if log is not None:
+            out.close()  # type: ignore[union-attr]
