@@ -79,45 +79,36 @@ def make_runs(n: int) -> list[Run]:
     return runs
 
 
-def test_only_the_head_of_the_queue_is_polled() -> None:
-    runs = make_runs(6)
+def wait(n: int, deadline_in_s: float) -> tuple[int, list[Run], FakeApi, Sink]:
+    """``wait_fifo`` over ``n`` runs, two at a time; returns what it answered and what it touched."""
+    runs = make_runs(n)
     api = FakeApi([str(r.episode_id) for r in runs])
     sink = Sink()
-
-    async def go() -> int:
-        return await wait_fifo(
-            api,
+    left = asyncio.run(
+        wait_fifo(
+            api,  # type: ignore[arg-type]  # the fake stands in for OrchestratorClient
             runs,
             window=2,
-            deadline=time.monotonic() + 60,
-            artifacts=sink,
+            deadline=time.monotonic() + deadline_in_s,
+            artifacts=sink,  # type: ignore[arg-type]
             progress=None,
-            poll_s=0.0,  # type: ignore[arg-type]
+            poll_s=0.0,
         )
+    )
+    return left, runs, api, sink
 
-    assert asyncio.run(go()) == 0
+
+def test_only_the_head_of_the_queue_is_polled() -> None:
+    left, runs, api, sink = wait(6, deadline_in_s=60)
+    assert left == 0
     assert all(r.view is not None and r.view.status is EpisodeState.FINISHED for r in runs)
     assert sink.done == [f"ep-{i}" for i in range(6)]
     assert max(api.polls.values()) == 2  # nobody polled beyond need: the window moved on
 
 
 def test_past_the_deadline_the_queued_runs_are_cancelled() -> None:
-    runs = make_runs(5)
-    api = FakeApi([str(r.episode_id) for r in runs])
-    sink = Sink()
-
-    async def go() -> int:
-        return await wait_fifo(
-            api,
-            runs,
-            window=2,
-            deadline=time.monotonic() - 1,
-            artifacts=sink,
-            progress=None,
-            poll_s=0.0,  # type: ignore[arg-type]
-        )
-
-    assert asyncio.run(go()) == 3
+    left, runs, api, sink = wait(5, deadline_in_s=-1)
+    assert left == 3
     assert api.cancelled == ["ep-2", "ep-3", "ep-4"]
     assert [r.view.status for r in runs if r.view] == [EpisodeState.FINISHED] * 2 + [EpisodeState.CANCELLED] * 3
     assert sink.done == ["ep-0", "ep-1"]
