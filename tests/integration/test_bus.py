@@ -97,13 +97,23 @@ async def test_bounded_queue_drops_oldest(bus_settings):
     b = await Bus.open(bus_settings, "b")
     try:
         sub = b.subscribe("geonav/test/stream", maxsize=2, overflow=Overflow.DROP_OLDEST)
-        await asyncio.sleep(0.2)
+        # no fixed sleeps: probe until the subscription is live, count what arrives (a loaded CI box
+        # may take longer than any chosen pause)
+        while sub.received == 0:
+            await a.put("geonav/test/stream", b"probe")
+            await asyncio.sleep(0.05)
+        await asyncio.sleep(0.2)  # probes still in flight land before the stream starts
+        received, dropped = sub.received, sub.dropped
+        queued = received - dropped  # nothing has been read yet
         for i in range(10):
             await a.put("geonav/test/stream", str(i).encode())
-        await asyncio.sleep(0.3)
+        deadline = time.monotonic() + 10
+        while sub.received < received + 10 and time.monotonic() < deadline:
+            await asyncio.sleep(0.02)
+        assert sub.received == received + 10, "the stream did not arrive"
         it = sub.__aiter__()
         got = [(await it.__anext__()).payload for _ in range(2)]
-        assert got == [b"8", b"9"] and sub.dropped == 8
+        assert got == [b"8", b"9"] and sub.dropped - dropped == 8 + queued
     finally:
         await a.close()
         await b.close()
