@@ -109,8 +109,9 @@ class CostModel:
     Calibrated on the 2-core machine with ``geonav bench all`` (2 perception workers, 8 episodes in
     parallel): after the perception and memory speed-ups, 510 runs took 18,140 steps in 678 s
     (0.037 s per step with the per-episode work included; 0.13 s before them). The figures below keep
-    about a tenth of margin for a machine shared with other work — past budget × grace the runner
-    cancels what is still queued, so a slower machine loses repeats, not the report. The expected
+    about a tenth of margin for a machine shared with other work; a slower machine takes longer, up
+    to budget × grace (1.4), and only past that loses repeats (the runner cancels what is still
+    queued), never the report. The expected
     steps per variant are that run's means.
     """
 

@@ -51,7 +51,9 @@ class NavSettings:
     repeats: int  # Table 1 on test_unseen
     other_repeats: int  # every other cell
     max_steps: int = 200
-    grace: float = 1.1  # runs still queued at budget × grace are cancelled
+    # Runs still queued at budget × grace are cancelled. 1.1 cut 12 hard runs when the shared machine
+    # ran 13 % slower than the cost model (2026-12-13); a whole table is worth a few more minutes.
+    grace: float = 1.4
     sample_seed: int = 0
     difficulties: tuple[str, ...] = budget.DIFFICULTIES  # the quick run keeps only "easy"
 
