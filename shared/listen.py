@@ -1,11 +1,17 @@
-"""The listening socket every HTTP server binds itself, so a busy port is one line, not a traceback."""
+"""The listening socket every HTTP server binds itself, so a busy port is one line, not a traceback,
+and the one uvicorn configuration every server runs with."""
 
 from __future__ import annotations
 
 import errno
 import socket
+from typing import TYPE_CHECKING
 
 from shared.errors import ConfigError
+
+if TYPE_CHECKING:
+    import uvicorn
+    from fastapi import FastAPI
 
 #: How long our servers keep an idle keep-alive connection. It must exceed every client's pool expiry
 #: (``shared.clients.base.KEEPALIVE_EXPIRY_S``): at uvicorn's default (5 s, the same as httpx's) a
@@ -32,3 +38,17 @@ def bind_socket(host: str, port: int, backlog: int = 2048) -> socket.socket:
     sock.listen(backlog)
     sock.set_inheritable(True)
     return sock
+
+
+def server_config(app: FastAPI) -> uvicorn.Config:
+    """Our logging (no uvicorn log config, no access log), a 5 s graceful stop, long keep-alive."""
+    import uvicorn
+
+    return uvicorn.Config(
+        app,
+        log_config=None,
+        lifespan="on",
+        access_log=False,
+        timeout_graceful_shutdown=5,
+        timeout_keep_alive=SERVER_KEEP_ALIVE_S,
+    )

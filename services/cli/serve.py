@@ -12,7 +12,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from shared.errors import ConfigError
-from shared.listen import SERVER_KEEP_ALIVE_S, bind_socket
+from shared.listen import bind_socket, server_config
 
 HTTP_SERVICES = ("simulator", "perception", "memory", "reasoner", "orchestrator")
 ALL_SERVICES = ("router", *HTTP_SERVICES, "perception-worker")
@@ -143,15 +143,7 @@ async def _serve_http(service: str, args: argparse.Namespace) -> int:
     module_name, func = spec.app_factory.split(":")
     app: FastAPI = getattr(importlib.import_module(module_name), func)(settings)
     sock = bind_socket(settings.host, settings.port)
-    config = uvicorn.Config(
-        app,
-        log_config=None,
-        lifespan="on",
-        access_log=False,
-        timeout_graceful_shutdown=5,
-        timeout_keep_alive=SERVER_KEEP_ALIVE_S,
-    )
-    server = uvicorn.Server(config)
+    server = uvicorn.Server(server_config(app))
     holder: dict[str, BaseException] = {}
     app.state.startup_error_holder = holder
     logging.getLogger("uvicorn.error").addFilter(_StartupErrorFilter(holder))

@@ -210,19 +210,11 @@ def create_worker_app(settings: PerceptionWorkerSettings) -> FastAPI:
 async def _run_with_http(settings: PerceptionWorkerSettings) -> None:
     import uvicorn
 
-    from shared.listen import SERVER_KEEP_ALIVE_S, bind_socket
+    from shared.listen import bind_socket, server_config
 
     app = create_worker_app(settings)
     sock = bind_socket(settings.host, settings.port)
-    config = uvicorn.Config(
-        app,
-        log_config=None,
-        lifespan="on",
-        access_log=False,
-        timeout_graceful_shutdown=5,
-        timeout_keep_alive=SERVER_KEEP_ALIVE_S,
-    )
-    server = uvicorn.Server(config)
+    server = uvicorn.Server(server_config(app))
     holder: dict[str, BaseException] = {}
     app.state.startup_error_holder = holder
     logging.getLogger("uvicorn.error").addFilter(lambda record: "error" not in holder)  # one line, no traceback

@@ -23,7 +23,6 @@ from typing import Any
 
 import numpy as np
 
-from services.reasoner.episodes import EpisodeStore
 from services.reasoner.evaluation import REAL_TEXTS, score_heldout, score_real, score_synthetic
 from services.reasoner.parsing import InstructionParser
 from services.reasoner.policies import POLICIES, PolicyContext
@@ -147,7 +146,6 @@ def _request(stage: Strategy, scm: ScmLayers | None, pose: tuple[float, float]) 
 def decision_latency(repeats: int) -> dict[str, Any]:
     settings = ReasonerSettings(semantic_classes=False)
     parser = InstructionParser()
-    store = EpisodeStore(16)
     scm = _layers(1.0, 200)
     cases = {
         "navigate": _request(Strategy.NAVIGATE, None, (20.0, 20.0)),
@@ -160,7 +158,7 @@ def decision_latency(repeats: int) -> dict[str, Any]:
 
         def call(req: DecisionRequest = req) -> None:
             detail = parser.parse(req.instruction, [lm.name for lm in req.landmarks])
-            POLICIES.get(req.stage.value)().decide(req, PolicyContext(settings, detail, store))
+            POLICIES.get(req.stage.value)().decide(req, PolicyContext(settings, detail))
 
         out[name] = _timed(call, repeats)
     out["http"] = asyncio.run(_http_latency(cases, max(10, repeats // 2)))
@@ -209,16 +207,14 @@ def search_efficiency() -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, (text, landmark, start) in scenarios.items():
         detail = parser.parse(text, [lm.name for lm in LANDMARKS])
-        store = EpisodeStore(4)
         grid = Grid.blank(BOUNDS.to_bounds(), 2.0)
         x, y = start
         half = footprint_half_side(50.0, math.pi / 2)
         steps = {"Navigate": 0, "Search": 0}
         for stage in (Strategy.NAVIGATE, Strategy.SEARCH):
             stage_steps = 0
-            trail: list[tuple[float, float, float, float]] = []
+            trail = [(x, y, 55.0, math.pi / 2)]  # every pose of the stage, the current one last
             while stage_steps < 200:
-                trail.append((x, y, 55.0, math.pi / 2))
                 grid.mark(grid.explored, x, y, half)
                 h, w = grid.shape
                 scm = ScmLayers(
@@ -239,17 +235,16 @@ def search_efficiency() -> dict[str, Any]:
                     stage_trail=trail,
                     scm=scm,
                 )
-                d = POLICIES.get(stage.value)().decide(req, PolicyContext(settings, detail, store))
+                d = POLICIES.get(stage.value)().decide(req, PolicyContext(settings, detail))
                 if d.stage_done or not d.actions:
                     last = d.reasoning
                     break
-                for i, a in enumerate(d.actions):
+                for a in d.actions:
                     dx, dy = PLANAR_MOVES[a]
                     x, y = x + dx, y + dy
                     stage_steps += 1
                     grid.mark(grid.explored, x, y, half)
-                    if i < len(d.actions) - 1:
-                        trail.append((x, y, 55.0, math.pi / 2))
+                    trail.append((x, y, 55.0, math.pi / 2))
             steps[stage.value] = stage_steps
         out[name] = {"navigate_steps": steps["Navigate"], "search_steps": steps["Search"], "search_end": last[:160]}
     return out

@@ -62,5 +62,5 @@ class ReasonerSettings(ServiceSettings):
     #: the relations, so it ends Search late — 0.6 → 0.85 raised SR on seeds 101/202 by 6/2 points)
     search_candidate_min_coverage: Fraction = 0.85
     search_viewpoint_spacing_m: Metres = 10.0
-    virtual_cell_m: Metres = 5.0  # explored grid kept per episode when a request carries no SCM layers
-    episodes_kept: Annotated[int, Field(ge=1, le=1_000_000)] = 1024  # per-episode state (usage, search anchor)
+    virtual_cell_m: Metres = 5.0  # cell of the grid Search plans on when a request carries no SCM layers
+    episodes_kept: Annotated[int, Field(ge=1, le=1_000_000)] = 1024  # per-episode LLM usage counted by the reasoner

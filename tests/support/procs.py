@@ -123,19 +123,17 @@ def fake_openai_server(log: Path | None = None) -> Iterator[str]:
     """The fault-scripting OpenAI-protocol server (``services.reasoner.tools.fake_openai``) as a real
     process on a free port; yields its base URL (without ``/v1``)."""
     port = free_port()
-    out = open(log, "wb") if log is not None else subprocess.DEVNULL  # noqa: SIM115 — closed below
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "services.reasoner.tools.fake_openai", "--port", str(port)],
-        cwd=REPO,
-        stdout=out,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-    )
-    try:
-        wait_tcp(port, 30)
-        yield f"http://127.0.0.1:{port}"
-    finally:
-        proc.terminate()
-        proc.wait(10)
-        if log is not None:
-            out.close()  # type: ignore[union-attr]
+    with open(log or os.devnull, "wb") as out:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "services.reasoner.tools.fake_openai", "--port", str(port)],
+            cwd=REPO,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+        try:
+            wait_tcp(port, 30)
+            yield f"http://127.0.0.1:{port}"
+        finally:
+            proc.terminate()
+            proc.wait(10)

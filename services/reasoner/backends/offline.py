@@ -45,7 +45,7 @@ class OfflineBackend(ReasonerBackend):
 
     def _decide(self, req: DecisionRequest) -> Decision:
         detail = self.detail(req.instruction, req.landmarks)
-        ctx = PolicyContext(self.deps.settings, detail, self.deps.episodes)
+        ctx = PolicyContext(self.deps.settings, detail)
         decision = POLICIES.get(req.stage.value)().decide(req, ctx)
         return decision.model_copy(update={"backend": self.name})
 

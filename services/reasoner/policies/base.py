@@ -6,7 +6,6 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
-from services.reasoner.episodes import EpisodeStore
 from services.reasoner.parsing import ParseDetail
 from services.reasoner.policies.regions import Focus, find_landmark, focus_of
 from shared.geometry import compass8, compass_bearing_deg
@@ -18,9 +17,11 @@ from shared.settings import ReasonerSettings
 
 @dataclass(frozen=True)
 class PolicyContext:
+    """What a policy may use besides the request: no per-episode state, so a decision is a function
+    of its request."""
+
     settings: ReasonerSettings
     detail: ParseDetail  # the offline parse of the request's instruction
-    episodes: EpisodeStore
 
 
 class StagePolicy(ABC):

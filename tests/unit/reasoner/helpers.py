@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from services.reasoner.episodes import EpisodeStore
 from services.reasoner.parsing import InstructionParser
 from services.reasoner.policies import POLICIES, PolicyContext
 from services.reasoner.policies.grid import Grid, encode_explored, footprint_half_side
@@ -77,9 +76,9 @@ def request(
     )
 
 
-def decide(req: DecisionRequest, store: EpisodeStore | None = None, **kw: Any) -> Decision:
+def decide(req: DecisionRequest, **kw: Any) -> Decision:
     detail = PARSER.parse(req.instruction, [lm.name for lm in req.landmarks])
-    ctx = PolicyContext(settings(**kw), detail, store if store is not None else EpisodeStore(16))
+    ctx = PolicyContext(settings(**kw), detail)
     return POLICIES.get(req.stage.value)().decide(req, ctx)
 
 
@@ -99,7 +98,6 @@ def fly(
     x, y = start
     pose_z, yaw = GROUND + 50.0, math.pi / 2
     half = footprint_half_side(50.0, yaw)
-    store = EpisodeStore(4)
     steps = 0
     positions = [(x, y)]
     decisions: list[Decision] = []
@@ -110,7 +108,7 @@ def fly(
         req = request(
             instruction, stage, (x, y, pose_z, yaw), scm=scm, stage_steps=steps, landmark=landmark, stage_trail=trail
         )
-        d = decide(req, store, **kw)
+        d = decide(req, **kw)
         decisions.append(d)
         if d.stage_done:
             break

@@ -172,12 +172,10 @@ def test_search_without_scm_plans_on_its_own_memory():
 def test_search_decides_from_its_request_alone():
     """A retried, re-run or other replica's request gets the same answer: no state between calls."""
     trail = [(230.0, 150.0 + 5 * i, 55.0, math.pi / 2) for i in range(6)]
-    store = EpisodeStore(4)
     for scm in (None, layers(explored_grid(rows_north=5))):
         req = request("the white car next to the One Stop", S, trail[-1], scm=scm, stage_steps=5, stage_trail=trail)
-        first = decide(req, store)
-        assert first.actions and decide(req, store) == first
-        assert decide(req, EpisodeStore(4)) == first
+        first = decide(req)
+        assert first.actions and decide(req) == first
 
 
 def test_search_counts_the_ground_flown_in_this_stage():
