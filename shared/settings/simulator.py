@@ -26,6 +26,10 @@ class SimulatorSettings(ServiceSettings):
     generate_blocks: Annotated[int, Field(ge=1, le=64)] = 4
     generate_size_m: Annotated[float, Field(ge=120.0, le=1000.0)] = 400.0
     generate_mpp: Annotated[float, Field(ge=0.05, le=1.0)] = 0.2
+    #: Layout family, render style and annotator voice of a generated world (``geonav world generate --help``).
+    generate_family: Annotated[str, Field(pattern=r"^[a-z0-9_]{1,32}$")] = "grid"
+    generate_style: Annotated[str, Field(pattern=r"^[a-z0-9_]{1,32}$")] = "classic"
+    generate_voice: Annotated[str, Field(pattern=r"^[a-z0-9_]{1,32}$")] = "plain"
     #: CityRefer box sizes for the generator (default: ``../shared/realdata`` when present, else built-in).
     sizes_csv: Path | None = None
     #: ``citynav_map_metadata.json`` for a real CityNav release without ``rgbd/<map>.json`` files.

@@ -28,6 +28,7 @@ from services.simulator.synth.checker import (
     singles_out,
 )
 from services.simulator.synth.palette import color_words
+from services.simulator.synth.voices import DEFAULT_VOICE, Voice, voice_named
 from services.simulator.world import GroundTruthObject
 from shared.geometry import Bounds
 from shared.schemas.vocab import VEHICLE_CLASSES, Color, LandmarkCategory, ObjectClass
@@ -222,7 +223,8 @@ class Description:
 
 
 class Describer:
-    def __init__(self, gt: GroundTruth, bounds: Bounds, rng: np.random.Generator) -> None:
+    def __init__(self, gt: GroundTruth, bounds: Bounds, rng: np.random.Generator, voice: Voice | None = None) -> None:
+        self.voice = voice or voice_named(DEFAULT_VOICE)
         self.gt = gt
         self.bounds = bounds
         self.rng = rng

@@ -27,11 +27,15 @@ from shapely.ops import unary_union
 
 from services.simulator.synth.checker import GroundTruth
 from services.simulator.synth.describe import Describer, Description, group_of
-from services.simulator.synth.layout import BlockBuilder
+from services.simulator.synth import layout as _grid  # noqa: F401  (registers the grid family)
+from services.simulator.synth.combos import Combination
+from services.simulator.synth.family import FAMILIES
 from services.simulator.synth.names import NamePool
 from services.simulator.synth.paint import paint_scene
 from services.simulator.synth.scene import Scene
 from services.simulator.synth.sizes import SizeTable, default_sizes_path, load_sizes
+from services.simulator.synth.styles import style_named
+from services.simulator.synth.voices import voice_named
 from services.simulator.teacher import reference_length
 from services.simulator.world import (
     DATASETS,
@@ -205,19 +209,20 @@ def build_block(
     names: NamePool,
     sizes: SizeTable,
     role: str,
+    combo: Combination,
 ) -> SyntheticBlock:
     """One block: layout, orthophoto, height map, descriptions and episodes."""
     rng = np.random.default_rng([seed, index, 1])
     bounds = block_bounds(index, blocks, size_m)
     scene = Scene(map_name(index), bounds, round(float(rng.uniform(4.0, 40.0)), 3))
-    BlockBuilder(rng, scene, names, sizes).build()
+    FAMILIES.get(combo.family)(rng, scene, names, sizes).build()
     _tree_cover(scene)
-    raster = paint_scene(scene, ppm, seed * 1000 + index)
+    raster = paint_scene(scene, ppm, seed * 1000 + index, style_named(combo.style))
     objects = scene.ground_truth()
     block = SyntheticBlock(index, scene, raster, _height_map(scene), objects)
     gt = GroundTruth(objects)
     drng = np.random.default_rng([seed, index, 2])
-    describer = Describer(gt, bounds, drng)
+    describer = Describer(gt, bounds, drng, voice_named(combo.voice))
     for cls, cands in _candidates(objects).items():
         picked = 0
         for i in [int(k) for k in drng.permutation(len(cands))]:
@@ -282,7 +287,9 @@ class SyntheticDataset(Dataset):
         mpp: float = 0.2,
         sizes_path: Path | str | None = "auto",
         progress: Progress | None = None,
+        combo: Combination | None = None,
     ) -> None:
+        self.combo = (combo or Combination()).validated()
         if not 1 <= blocks <= 64:
             raise InvalidInput(f"blocks must be in 1..64, got {blocks}")
         if not 120.0 <= size_m <= 1000.0:
@@ -301,7 +308,9 @@ class SyntheticDataset(Dataset):
         for i in range(blocks):
             if progress:
                 progress(f"block {i + 1}/{blocks} ({map_name(i)}, {roles[i]})")
-            self.blocks.append(build_block(seed, i, blocks, size_m, self.ppm, names, self.sizes, roles[i]))
+            self.blocks.append(
+                build_block(seed, i, blocks, size_m, self.ppm, names, self.sizes, roles[i], self.combo)
+            )
         self._worlds = {b.scene.map_name: SyntheticWorld(b, self.ppm) for b in self.blocks}
         self._episodes = {e.episode_id: e for b in self.blocks for e in b.episodes}
 
@@ -314,6 +323,7 @@ class SyntheticDataset(Dataset):
             mpp=settings.generate_mpp,
             sizes_path=settings.sizes_csv or "auto",
             progress=progress,
+            combo=Combination(settings.generate_family, settings.generate_style, settings.generate_voice),
         )
 
     @property

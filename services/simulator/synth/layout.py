@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from services.simulator.synth import palette
+from services.simulator.synth.family import FAMILIES, LayoutFamily
 from services.simulator.synth.names import NamePool
 from services.simulator.synth.scene import Box, Road, Scene, SceneObject
 from services.simulator.synth.sizes import LABEL_BUILDING, LABEL_CAR, LABEL_PARKING, SizeTable
@@ -91,20 +92,12 @@ class Frame:
         return Box(cx, cy, abs(u1 - u0), abs(v1 - v0), self.yaw)
 
 
-class BlockBuilder:
-    """Builds one block; all randomness comes from ``rng`` so a seed fixes the block."""
+@FAMILIES.register("grid")
+class BlockBuilder(LayoutFamily):
+    """The ``grid`` family: straight through-roads cut the block into rectangular cells."""
 
-    def __init__(
-        self,
-        rng: np.random.Generator,
-        scene: Scene,
-        names: NamePool,
-        sizes: SizeTable,
-    ) -> None:
-        self.rng = rng
-        self.scene = scene
-        self.names = names
-        self.sizes = sizes
+    def __init__(self, rng: np.random.Generator, scene: Scene, names: NamePool, sizes: SizeTable) -> None:
+        super().__init__(rng, scene, names, sizes)
         self.b: Bounds = scene.bounds
         self._row_seq = 0
 

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from services.simulator.synth import palette
 from services.simulator.synth.scene import Road, Scene, SceneObject
+from services.simulator.synth.styles import DEFAULT_STYLE, RenderStyle, style_named
 from shared.schemas.vocab import Color, ObjectClass
 
 SHIFT = 3
@@ -45,8 +46,9 @@ POND = (58, 88, 84)
 
 
 class Painter:
-    def __init__(self, scene: Scene, ppm: float, seed: int) -> None:
+    def __init__(self, scene: Scene, ppm: float, seed: int, style: RenderStyle) -> None:
         self.scene = scene
+        self.style = style
         self.ppm = ppm
         self.seed = seed
         b = scene.bounds
@@ -459,6 +461,6 @@ def _circle(x: float, y: float, r: float, n: int) -> list[tuple[float, float]]:
     return [(x + r * math.cos(2 * math.pi * i / n), y + r * math.sin(2 * math.pi * i / n)) for i in range(n)]
 
 
-def paint_scene(scene: Scene, ppm: float, seed: int) -> NDArray[np.uint8]:
+def paint_scene(scene: Scene, ppm: float, seed: int, style: RenderStyle | None = None) -> NDArray[np.uint8]:
     """The RGB orthophoto (H×W×3 uint8, north up) of a scene at ``ppm`` pixels per metre."""
-    return Painter(scene, ppm, seed).paint()
+    return Painter(scene, ppm, seed, style or style_named(DEFAULT_STYLE)).paint()

@@ -1,0 +1,1 @@
+"""The ``mixed`` layout family (being written)."""

@@ -1,0 +1,1 @@
+"""The ``suburban`` layout family (being written)."""
