@@ -25,10 +25,10 @@ from numpy.typing import NDArray
 from shapely import Polygon, STRtree
 from shapely.ops import unary_union
 
-from services.simulator.synth.checker import GroundTruth
-from services.simulator.synth.describe import Describer, Description, group_of
 from services.simulator.synth import layout as _grid  # noqa: F401  (registers the grid family)
+from services.simulator.synth.checker import GroundTruth
 from services.simulator.synth.combos import Combination
+from services.simulator.synth.describe import Describer, Description, group_of
 from services.simulator.synth.family import FAMILIES
 from services.simulator.synth.names import NamePool
 from services.simulator.synth.paint import paint_scene
@@ -308,9 +308,7 @@ class SyntheticDataset(Dataset):
         for i in range(blocks):
             if progress:
                 progress(f"block {i + 1}/{blocks} ({map_name(i)}, {roles[i]})")
-            self.blocks.append(
-                build_block(seed, i, blocks, size_m, self.ppm, names, self.sizes, roles[i], self.combo)
-            )
+            self.blocks.append(build_block(seed, i, blocks, size_m, self.ppm, names, self.sizes, roles[i], self.combo))
         self._worlds = {b.scene.map_name: SyntheticWorld(b, self.ppm) for b in self.blocks}
         self._episodes = {e.episode_id: e for b in self.blocks for e in b.episodes}
 

@@ -23,8 +23,7 @@ class RenderStyle:
 
 
 STYLES: dict[str, RenderStyle] = {
-    s.name: s
-    for s in (RenderStyle("classic", "the original look: mid-morning sun from the south-west, mild texture"),)
+    s.name: s for s in (RenderStyle("classic", "the original look: mid-morning sun from the south-west, mild texture"),)
 }
 
 
