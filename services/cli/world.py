@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from services.cli import gallery
+from services.cli.combos import add_combination_args, combination_of
 from shared.errors import ConfigError, InvalidInput
 
 
@@ -28,9 +30,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     g.add_argument("--mpp", type=float, default=0.2, help="orthophoto metres per pixel, 0.05..1 (default 0.2)")
     g.add_argument("--sizes", type=Path, help="CityRefer bbox_size.csv (default: ../shared/realdata if present)")
     g.add_argument("--builtin-sizes", action="store_true", help="use the built-in size distributions")
+    add_combination_args(g)
     g.add_argument("--force", action="store_true", help="replace an existing output directory")
     g.add_argument("--json", action="store_true", help="print the summary as JSON")
     g.set_defaults(handler=_generate)
+
+    gallery.register(ws)
 
     s = ws.add_parser("show", help="render a map's orthophoto with landmark outlines and names")
     s.add_argument("dir", type=Path, help="dataset directory (CityNav layout)")
@@ -70,7 +75,13 @@ def _generate(args: argparse.Namespace) -> int:
     sizes: Path | str | None = None if args.builtin_sizes else (args.sizes or "auto")
     t0 = time.perf_counter()
     ds = SyntheticDataset(
-        seed=args.seed, blocks=args.blocks, size_m=args.size_m, mpp=args.mpp, sizes_path=sizes, progress=_progress
+        seed=args.seed,
+        blocks=args.blocks,
+        size_m=args.size_m,
+        mpp=args.mpp,
+        sizes_path=sizes,
+        progress=_progress,
+        combo=combination_of(args),
     )
     write_dataset(ds, out, force=args.force, progress=_progress)
     elapsed = time.perf_counter() - t0
@@ -78,6 +89,8 @@ def _generate(args: argparse.Namespace) -> int:
     summary = {
         "out": str(out),
         "maps": ds.map_names(),
+        "combination": ds.combo.label,
+        "held_out": ds.combo.held_out,
         "episodes": episodes,
         "sizes_source": ds.sizes.source,
         "seconds": round(elapsed, 2),
