@@ -1,16 +1,17 @@
-"""Object size distributions: real CityRefer box sizes when available, built-in ones otherwise.
+"""Object size distributions: the CityRefer box sizes shipped with the repository, or built-in ones.
 
-``bbox_size.csv`` (CityRefer metadata, MIT) lists axis-aligned box sizes of real SensatUrban objects
-with their label (2 building, 5 parking, 9 car). The file lives outside the repository, so the
-generator falls back to built-in distributions fitted to the same percentiles; the manifest of a
-generated world records which source (and its SHA-256) was used, because the output depends on it.
+``data/cityrefer_bbox_size.csv`` (CityRefer metadata, MIT, notice in ``data/LICENSE-CityRefer.txt``)
+lists axis-aligned box sizes of real SensatUrban objects with their label (2 building, 5 parking,
+9 car). It ships inside the package and is the default, so the same seed gives the same bytes on
+every checkout: nothing outside the repository (``GEONAV_REALDATA_DIR``, ``../shared``) is read.
+``--sizes FILE`` still overrides it and ``--builtin-sizes`` selects distributions fitted to the same
+percentiles; the manifest of a generated world records which source (and its SHA-256) was used.
 """
 
 from __future__ import annotations
 
 import csv
 import hashlib
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,16 +32,13 @@ _BUILTIN: dict[int, tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...
 }
 
 
-def default_sizes_path() -> Path | None:
-    """``$GEONAV_REALDATA_DIR/cityrefer-meta/bbox_size.csv`` or the checkout's ``../shared/realdata``."""
-    env = os.environ.get("GEONAV_REALDATA_DIR")
-    roots = [Path(env)] if env else []
-    roots.append(Path(__file__).resolve().parents[3].parent / "shared" / "realdata")
-    for root in roots:
-        path = root / "cityrefer-meta" / "bbox_size.csv"
-        if path.is_file():
-            return path
-    return None
+#: The CityRefer size table shipped with the package (the default source).
+SHIPPED_SIZES = Path(__file__).resolve().parent / "data" / "cityrefer_bbox_size.csv"
+
+
+def default_sizes_path() -> Path:
+    """The shipped CityRefer ``bbox_size.csv``; the environment never changes it."""
+    return SHIPPED_SIZES
 
 
 @dataclass(frozen=True)
