@@ -412,23 +412,6 @@ def failures(rows: Iterable[EpisodeScore], n: int = 20) -> list[EpisodeScore]:
     return [r for r in rows if not r.success][:n]
 
 
-def world_dir(seed: int, blocks: int) -> Path:
-    """Where ``--seed`` worlds live (the directory ``geonav bench nav`` uses too)."""
-    return Path(".geonav/bench/worlds") / f"seed{seed}-b{blocks}"
-
-
-def ensure_world(path: Path, seed: int, blocks: int, progress: Callable[[str], None] | None = None) -> Path:
-    """The dataset directory, generated from the seed when it holds no dataset yet."""
-    if (path / "cityrefer").is_dir():
-        return path
-    from services.simulator.datasets.writer import write_dataset
-    from services.simulator.synth.generate import SyntheticDataset
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_dataset(SyntheticDataset(seed=seed, blocks=blocks, progress=progress), path, progress=progress)
-    return path
-
-
 def score_dataset(
     dataset: Dataset,
     parser: InstructionParser,

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from services.bench import worlds
 from services.bench.campaign import (
     Progress,
     Run,
@@ -28,6 +28,7 @@ from services.bench.campaign import (
     wait_all,
 )
 from services.bench.taxonomy import MODES, GroundTruth, classify
+from services.simulator.synth.combos import Combination
 from shared.clients.orchestrator import OrchestratorClient
 from shared.errors import ConfigError, GeoNavError
 from shared.schemas import Ablation, AgentKind, EpisodeRequest
@@ -38,6 +39,7 @@ class NavPlan:
     world: Path
     seed: int | None = None
     blocks: int = 4
+    combo: Combination = field(default_factory=Combination)
     split: str = "test_unseen"
     difficulties: list[str] = field(default_factory=lambda: ["easy", "medium", "hard"])
     per_difficulty: int | None = None
@@ -58,34 +60,12 @@ class NavResult:
 
 
 def ensure_world(plan: NavPlan) -> Path:
-    """The world directory, generated from the seed when it does not exist yet."""
-    world = plan.world
-    if (world / "cityrefer").is_dir():
-        return world
+    """The world directory, generated from the seed (and combination) when it does not exist yet."""
+    if (plan.world / "cityrefer").is_dir():
+        return plan.world
     if plan.seed is None:
-        raise ConfigError(f"{world} does not exist")
-    world.parent.mkdir(parents=True, exist_ok=True)
-    print(f"generating synthetic world seed {plan.seed} ({plan.blocks} blocks) into {world} …", file=sys.stderr)
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "services.cli",
-            "world",
-            "generate",
-            "--seed",
-            str(plan.seed),
-            "--out",
-            str(world),
-            "--blocks",
-            str(plan.blocks),
-        ],
-        capture_output=True,
-        text=True,
-    )
-    if r.returncode != 0:
-        raise ConfigError(f"world generation failed: {r.stderr.strip().splitlines()[-1:]}")
-    return world
+        raise ConfigError(f"{plan.world} does not exist")
+    return worlds.ensure_world(plan.world, plan.seed, plan.blocks, plan.combo)
 
 
 def build_runs(plan: NavPlan, episodes: list[Any]) -> list[Run]:

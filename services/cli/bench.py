@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from services.cli.combos import add_combination_args, combination_of
 from shared.errors import ConfigError
 
 DIFFICULTIES = ("easy", "medium", "hard")
@@ -34,6 +35,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     src.add_argument("--world", type=Path, help="a dataset directory in the CityNav layout")
     src.add_argument("--seed", type=int, help="generate a synthetic world with this seed")
     nav.add_argument("--blocks", type=int, default=4, help="blocks of a generated world (default 4)")
+    add_combination_args(nav)
     nav.add_argument("--split", default="test_unseen")
     nav.add_argument("--difficulty", default="easy,medium,hard", help="comma list (default all three)")
     nav.add_argument("--episodes", type=int, default=None, help="episodes per difficulty (default: all)")
@@ -58,6 +60,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     lsrc.add_argument("--world", type=Path, help="a dataset directory in the CityNav layout")
     lsrc.add_argument("--seed", type=int, help="a synthetic world with this seed (generated when absent)")
     loc.add_argument("--blocks", type=int, default=4, help="blocks of a generated world (default 4)")
+    add_combination_args(loc)
     loc.add_argument(
         "--split",
         default="test_unseen",
@@ -156,7 +159,8 @@ def _transport(args: argparse.Namespace) -> int:
 
 
 def _localize(args: argparse.Namespace) -> int:
-    from services.bench.localize import LocalizePlan, ensure_world, failures, run_localize, world_dir
+    from services.bench.localize import LocalizePlan, failures, run_localize
+    from services.bench.worlds import ensure_world, world_dir
     from shared.schemas.vocab import Split
 
     if args.seed is not None and args.seed < 0:
@@ -169,10 +173,12 @@ def _localize(args: argparse.Namespace) -> int:
         raise ConfigError("--limit must be ≥ 1")
     world = args.world
     if world is None:
+        combo = combination_of(args)
         world = ensure_world(
-            world_dir(args.seed, args.blocks),
+            world_dir(args.seed, args.blocks, combo),
             args.seed,
             args.blocks,
+            combo,
             lambda m: print(f"geonav bench localize: {m}", file=sys.stderr),
         )
     elif not (world / "cityrefer").is_dir():
@@ -198,16 +204,19 @@ def _localize(args: argparse.Namespace) -> int:
 
 def _nav(args: argparse.Namespace) -> int:
     from services.bench.navbench import NavPlan, run_nav
+    from services.bench.worlds import world_dir
 
+    combo = combination_of(args)
     world = args.world
     if world is None:
-        world = Path(f".geonav/bench/worlds/seed{args.seed}-b{args.blocks}")
+        world = world_dir(args.seed, args.blocks, combo)
     elif not (world / "cityrefer").is_dir():
         raise ConfigError(f"{world} is not a dataset directory (no cityrefer/)")
     plan = NavPlan(
         world=world,
         seed=args.seed,
         blocks=args.blocks,
+        combo=combo,
         split=args.split,
         difficulties=_csv(args.difficulty),
         per_difficulty=args.episodes,
