@@ -19,10 +19,17 @@ Semantics (north-up conventions; distances in metres, between footprints unless 
   with a road in between; ``side_of(L, d)``: within 40 m of L, bearing from L's centroid within
   ±45° of d; ``in_front_of(L)``/``behind(L)``: beyond L's facade on the side L faces (or the
   other side), within 35 m, not offset sideways beyond L's width + 5 m.
-- ``corner(R1, R2)``: the centre within 28 m of the junction of R1 and R2.
+- ``corner(R1, R2)``: the centre within 28 m of the junction of R1 and R2 (where their polygons
+  meet; two roads that meet twice, as a crescent does its parent road, have no junction).
 - ``fronts(R)``: a house/shop/driveway that faces road R; ``road_side(R, d)``: and is on side d of R;
   ``nth_from_corner(R, R2, k)``: the k-th such building along R counted from its junction with R2
   (same side of R and of R2 as the object).
+
+Roads are polylines: a road object's ``centreline`` attribute (``x,y;x,y;…``) or, for a grid road,
+its ``axis``/``center`` and polygon. "Along" a road is arc length on that line (shapely
+``project``), a "side" is the sign of the offset from it, and ``road_side(R, d)`` also needs the
+offset to point within 50° of d. Kerb rows (vehicles with a ``road``) are ordered along their road,
+lot rows by compass. A relation whose road has no line (a roundabout, a loaded map) is False.
 - ``has_car(c)``: a vehicle of colour c is parked in the building's driveway; ``in_driveway``:
   the vehicle is parked in a driveway; ``near_vehicle(c, classes)``: another vehicle of that
   colour and class within 7 m (centre to centre).
@@ -37,10 +44,11 @@ from functools import cached_property
 from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
-from shapely import Point, Polygon, shortest_line
+from shapely import LineString, Point, Polygon, shortest_line
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import unary_union
 
+from services.simulator.synth.scene import parse_centreline
 from services.simulator.world import GroundTruthObject
 from shared.geometry import COMPASS_VECTORS, polygon_centroid
 from shared.schemas.vocab import VEHICLE_CLASSES, Color, ObjectClass
@@ -53,6 +61,8 @@ CORNER_M = 28.0
 NEIGHBOUR_M = 9.0
 NEAR_VEHICLE_M = 7.0
 ROAD_CROSS_M = 4.0
+#: ``road_side``: the largest angle between the offset from the centreline and the named direction.
+ROAD_SIDE_DEG = 50.0
 #: Buildings counted along a road ("the third house from the corner"): what a person sees as the row.
 ROW_KINDS = ("house", "shop", "commercial", "landmark")
 
@@ -119,6 +129,9 @@ class GroundTruth:
                 if cur is None or _area(o) > _area(cur):
                     self.named[o.name] = o
         self._shapes: dict[int, Polygon] = {}
+        self._lines: dict[str, LineString | None] = {}
+        self._offsets: dict[tuple[str, int], tuple[float, float, float, float] | None] = {}
+        self._sorted: dict[tuple[str, str], list[GroundTruthObject]] = {}
 
     def shape(self, o: GroundTruthObject) -> Polygon:
         s = self._shapes.get(o.id)
@@ -158,8 +171,8 @@ class GroundTruth:
         if a is None or b is None:
             return None
         inter = self.shape(a).intersection(self.shape(b))
-        if inter.is_empty:
-            return None
+        if inter.is_empty or not isinstance(inter, Polygon):
+            return None  # apart, or meeting more than once (no one junction to name)
         c = inter.centroid
         return Point(c.x, c.y)
 
@@ -176,16 +189,80 @@ class GroundTruth:
             return False
         return bool(line.intersection(self.roads).length >= ROAD_CROSS_M)
 
+    def line_of(self, road: str) -> LineString | None:
+        """The centreline of the named road, or None when it has none (not a road, a roundabout)."""
+        if road not in self._lines:
+            self._lines[road] = _centreline(self.named.get(road))
+        return self._lines[road]
+
+    def offset(self, road: str, o: GroundTruthObject) -> tuple[float, float, float, float] | None:
+        """(along, signed offset, dx, dy) of ``o``'s centre from the road's centreline (+: left of it)."""
+        key = (road, o.id)
+        if key not in self._offsets:
+            line = self.line_of(road)
+            self._offsets[key] = None if line is None else centreline_offset(line, o.position.x, o.position.y)
+        return self._offsets[key]
+
     def sorted_row(self, o: GroundTruthObject, end: str) -> list[GroundTruthObject]:
-        """The object's row ordered from ``end`` (west/east for h rows, north/south for v rows)."""
-        row = self.rows.get(str(o.attr("row_id", "")), [])
+        """The object's row ordered from ``end`` (west/east for h rows, north/south for v rows).
+
+        A kerb row follows its road: it is ordered along the centreline, starting at whichever of
+        its two ends lies further towards ``end``.
+        """
+        rid = str(o.attr("row_id", ""))
+        cached = self._sorted.get((rid, end))
+        if cached is not None:
+            return cached
+        row = self.rows.get(rid, [])
         key: Callable[[GroundTruthObject], float] = {
             "west": lambda v: v.position.x,
             "east": lambda v: -v.position.x,
             "north": lambda v: -v.position.y,
             "south": lambda v: v.position.y,
         }[end]
-        return sorted(row, key=lambda v: (key(v), v.id))
+        road = str(row[0].attr("road", "")) if row else ""
+        along = [self.offset(road, v) for v in row] if road and all(v.attr("road") == road for v in row) else []
+        if along and all(a is not None for a in along):
+            s = {v.id: a[0] for v, a in zip(row, along, strict=True) if a is not None}
+            out = sorted(row, key=lambda v: (s[v.id], v.id))
+            if key(out[0]) > key(out[-1]):
+                out.reverse()
+        else:
+            out = sorted(row, key=lambda v: (key(v), v.id))
+        self._sorted[(rid, end)] = out
+        return out
+
+
+def _centreline(road: GroundTruthObject | None) -> LineString | None:
+    if road is None or road.object_class is not ObjectClass.ROAD:
+        return None
+    raw = road.attr("centreline")
+    if isinstance(raw, str) and raw:
+        pts = parse_centreline(raw)
+        return LineString(pts) if len(pts) >= 2 else None
+    axis, center = road.attr("axis"), road.attr("center")
+    if axis not in ("h", "v") or len(road.polygon) < 3:
+        return None
+    xs, ys = [p.x for p in road.polygon], [p.y for p in road.polygon]
+    if axis == "h":
+        c = float(center) if isinstance(center, (int, float)) else (min(ys) + max(ys)) / 2.0
+        return LineString([(min(xs), c), (max(xs), c)])
+    c = float(center) if isinstance(center, (int, float)) else (min(xs) + max(xs)) / 2.0
+    return LineString([(c, min(ys)), (c, max(ys))])
+
+
+def centreline_offset(line: LineString, x: float, y: float) -> tuple[float, float, float, float]:
+    """(arc length of the nearest point, signed distance, dx, dy) of (x, y) from ``line``.
+
+    The sign is + on the left of the line's direction; (dx, dy) runs from the nearest point to (x, y).
+    """
+    s = float(line.project(Point(x, y)))
+    q = line.interpolate(s)
+    a, b = line.interpolate(max(0.0, s - 0.5)), line.interpolate(min(line.length, s + 0.5))
+    tx, ty = float(b.x - a.x), float(b.y - a.y)
+    dx, dy = x - float(q.x), y - float(q.y)
+    d = math.hypot(dx, dy)
+    return s, math.copysign(d, tx * dy - ty * dx), dx, dy
 
 
 def _area(o: GroundTruthObject) -> float:
@@ -295,10 +372,13 @@ def _side_of(o: GroundTruthObject, c: Constraint, gt: GroundTruth) -> bool:
 
 def _frontness(o: GroundTruthObject, lm: GroundTruthObject) -> tuple[float, float, float, float] | None:
     """(along, lateral, half depth, half width) of ``o`` in the frame of the landmark's facing."""
-    facing = lm.attr("facing")
-    if not isinstance(facing, str) or facing not in COMPASS_VECTORS:
+    facing, facing_yaw = lm.attr("facing"), lm.attr("facing_yaw")
+    if isinstance(facing_yaw, float):  # a building set at an angle to the compass faces its street
+        fx, fy = math.cos(facing_yaw), math.sin(facing_yaw)
+    elif isinstance(facing, str) and facing in COMPASS_VECTORS:
+        fx, fy = COMPASS_VECTORS[facing]
+    else:
         return None
-    fx, fy = COMPASS_VECTORS[facing]
     cen = polygon_centroid(lm.polygon)
     along = [(p.x - cen.x) * fx + (p.y - cen.y) * fy for p in lm.polygon]
     lateral = [-(p.x - cen.x) * fy + (p.y - cen.y) * fx for p in lm.polygon]
@@ -333,8 +413,15 @@ def _fronts(o: GroundTruthObject, c: Constraint, _gt: GroundTruth) -> bool:
     return bool(c.road) and o.attr("road") == c.road
 
 
-def _road_side(o: GroundTruthObject, c: Constraint, _gt: GroundTruth) -> bool:
-    return bool(c.road) and o.attr("road") == c.road and o.attr("road_side") == c.direction
+def _road_side(o: GroundTruthObject, c: Constraint, gt: GroundTruth) -> bool:
+    if not c.road or c.direction is None or o.attr("road") != c.road or o.attr("road_side") != c.direction:
+        return False
+    off = gt.offset(c.road, o)
+    if off is None or abs(off[1]) < 0.5:
+        return False
+    ux, uy = COMPASS_VECTORS[c.direction]
+    cos = (off[2] * ux + off[3] * uy) / math.hypot(off[2], off[3])
+    return cos >= math.cos(math.radians(ROAD_SIDE_DEG))
 
 
 def house_rank_from_corner(o: GroundTruthObject, road: str, road2: str, gt: GroundTruth) -> int | None:
@@ -342,34 +429,32 @@ def house_rank_from_corner(o: GroundTruthObject, road: str, road2: str, gt: Grou
     j = gt.junction(road, road2)
     if j is None or o.attr("road") != road or o.attr("kind") not in ROW_KINDS:
         return None
-    side = o.attr("road_side")
-    r = gt.named.get(road)
-    axis = r.attr("axis") if r is not None else None
-    if axis not in ("h", "v"):
+    line = gt.line_of(road)
+    mine = gt.offset(road, o)
+    if line is None or mine is None:
         return None
-
-    jx, jy = float(j.x), float(j.y)
+    s_j = float(line.project(j))
 
     def along(v: GroundTruthObject) -> float:
-        return v.position.x - jx if axis == "h" else v.position.y - jy
+        off = gt.offset(road, v)
+        return off[0] - s_j if off is not None else math.inf
 
     sign = math.copysign(1.0, along(o))
-    if _junction_between(gt, road, road2, jx, jy, axis, along(o)):
+    side = math.copysign(1.0, mine[1])
+    if _junction_between(gt, road, road2, line, s_j, along(o)):
         return None  # nobody counts houses "from the corner" across another junction
-    peers = [
-        v
-        for v in gt.objects
-        if v.object_class is ObjectClass.BUILDING
-        and v.attr("road") == road
-        and v.attr("road_side") == side
-        and v.attr("kind") in ("house", "shop", "commercial", "landmark")
-        and math.copysign(1.0, along(v)) == sign
-    ]
+    peers = []
+    for v in gt.objects:
+        if v.object_class is not ObjectClass.BUILDING or v.attr("road") != road or v.attr("kind") not in ROW_KINDS:
+            continue
+        off = gt.offset(road, v)
+        if off is not None and math.copysign(1.0, off[1]) == side and math.copysign(1.0, along(v)) == sign:
+            peers.append(v)
     peers.sort(key=lambda v: (abs(along(v)), v.id))
     return next(i + 1 for i, v in enumerate(peers) if v.id == o.id)
 
 
-def _junction_between(gt: GroundTruth, road: str, road2: str, jx: float, jy: float, axis: object, d: float) -> bool:
+def _junction_between(gt: GroundTruth, road: str, road2: str, line: LineString, s_j: float, d: float) -> bool:
     """Does another road cross ``road`` between its junction with ``road2`` and a point ``d`` along it?"""
     for name in gt.named:
         if name in (road, road2) or gt.named[name].object_class is not ObjectClass.ROAD:
@@ -377,7 +462,7 @@ def _junction_between(gt: GroundTruth, road: str, road2: str, jx: float, jy: flo
         k = gt.junction(road, name)
         if k is None:
             continue
-        dk = float(k.x) - jx if axis == "h" else float(k.y) - jy
+        dk = float(line.project(k)) - s_j
         if 0.0 < dk * math.copysign(1.0, d) < abs(d):
             return True
     return False

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from shapely import LineString, Point, Polygon
+
 from services.simulator.world import AttrValue, GroundTruthObject
 from shared.geometry import Bounds, Point2D, polygon_centroid
 from shared.schemas.vocab import LandmarkCategory, ObjectClass
@@ -68,7 +70,14 @@ class SceneObject:
 
 @dataclass(slots=True)
 class Road:
-    """A straight road across the block (axis ``h`` runs west–east, ``v`` south–north)."""
+    """A road: a centreline of some width.
+
+    Grid roads are straight (axis ``h`` runs west–east, ``v`` south–north) and keep their line as
+    ``axis``/``center``/``lo``/``hi``; other families give an explicit ``centreline`` polyline (then
+    ``axis`` is ``""`` and ``lo``/``hi`` are 0 and the line's length). ``kind`` is ``street``,
+    ``roundabout`` (``centreline`` is its centre point, ``width`` the carriageway across the ring) or
+    ``service``; ``head`` is the radius of a cul-de-sac's turning head at the line's end (0: none).
+    """
 
     name: str
     axis: str
@@ -78,17 +87,76 @@ class Road:
     hi: float
     main: bool = False
     obj: SceneObject | None = None
+    centreline: tuple[tuple[float, float], ...] = ()
+    kind: str = "street"
+    head: float = 0.0
+    radius: float = 0.0  # outer radius of a roundabout
+
+    @classmethod
+    def polyline(cls, name: str, pts: list[tuple[float, float]], width: float, *, main: bool = False) -> Road:
+        line = tuple((float(x), float(y)) for x, y in pts)
+        return cls(name, "", 0.0, width, 0.0, LineString(line).length, main, centreline=line)
+
+    @classmethod
+    def roundabout(cls, name: str, x: float, y: float, radius: float, width: float) -> Road:
+        return cls(name, "", 0.0, width, 0.0, 0.0, centreline=((x, y),), kind="roundabout", radius=radius)
 
     def half(self) -> float:
         return self.width / 2.0
 
+    def line(self) -> list[tuple[float, float]]:
+        """The centreline as a polyline (a grid road's two ends; a roundabout's centre alone)."""
+        if self.centreline:
+            return list(self.centreline)
+        if self.axis == "h":
+            return [(self.lo, self.center), (self.hi, self.center)]
+        return [(self.center, self.lo), (self.center, self.hi)]
+
+    def footprint(self, extra: float = 0.0) -> Polygon:
+        """The carriageway (plus ``extra`` metres each side) as a polygon."""
+        if self.kind == "roundabout":
+            x, y = self.centreline[0]
+            return Point(x, y).buffer(self.radius + extra, quad_segs=8)
+        if not self.centreline:
+            return Polygon(_band(self, self.half() + extra))
+        line = LineString(self.centreline)
+        shape = line.buffer(self.half() + extra, cap_style="flat", join_style="round", quad_segs=4)
+        if self.head > 0.0:
+            shape = shape.union(Point(self.centreline[-1]).buffer(self.head + extra, quad_segs=8))
+        return shape if isinstance(shape, Polygon) else Polygon(shape.convex_hull)
+
     def crosses(self, other: Road) -> Point2D | None:
-        if self.axis == other.axis:
+        if not self.centreline and not other.centreline:
+            if self.axis == other.axis:
+                return None
+            h, v = (self, other) if self.axis == "h" else (other, self)
+            if h.lo <= v.center <= h.hi and v.lo <= h.center <= v.hi:
+                return Point2D(v.center, h.center)
             return None
-        h, v = (self, other) if self.axis == "h" else (other, self)
-        if h.lo <= v.center <= h.hi and v.lo <= h.center <= v.hi:
-            return Point2D(v.center, h.center)
-        return None
+        a, b = self.footprint(), other.footprint()
+        if a is b or not a.intersects(b):
+            return None
+        c = a.intersection(b).centroid
+        return Point2D(float(c.x), float(c.y))
+
+
+def _band(r: Road, half: float) -> list[tuple[float, float]]:
+    if r.axis == "h":
+        return [(r.lo, r.center - half), (r.hi, r.center - half), (r.hi, r.center + half), (r.lo, r.center + half)]
+    return [(r.center - half, r.lo), (r.center + half, r.lo), (r.center + half, r.hi), (r.center - half, r.hi)]
+
+
+def centreline_string(pts: list[tuple[float, float]]) -> str:
+    """A polyline as the compact attribute string the checker reads (``x,y;x,y;…``, 0.01 m)."""
+    return ";".join(f"{x:.2f},{y:.2f}" for x, y in pts)
+
+
+def parse_centreline(raw: str) -> list[tuple[float, float]]:
+    out = []
+    for pair in raw.split(";"):
+        x, _, y = pair.partition(",")
+        out.append((float(x), float(y)))
+    return out
 
 
 @dataclass(slots=True)
