@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import random
 import statistics
 from collections.abc import Sequence
 
@@ -30,3 +32,24 @@ def mean_std(values: Sequence[float]) -> tuple[float, float]:
     if len(values) == 1:
         return values[0], 0.0
     return statistics.fmean(values), statistics.stdev(values)
+
+
+def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score 95 % interval of a proportion (as fractions): honest at small n and near 0 or 1."""
+    if n <= 0:
+        return float("nan"), float("nan")
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def bootstrap_mean(values: Sequence[float], n_boot: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """A percentile-bootstrap 95 % interval of the mean (seeded, so a report is reproducible)."""
+    if not values:
+        return float("nan"), float("nan")
+    rng = random.Random(seed)
+    k = len(values)
+    means = sorted(statistics.fmean(rng.choices(values, k=k)) for _ in range(n_boot))
+    return means[int(0.025 * (n_boot - 1))], means[int(0.975 * (n_boot - 1))]

@@ -89,6 +89,25 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     tr.add_argument("--json", dest="json_out", type=Path, default=None)
     tr.set_defaults(handler=_transport)
 
+    mx = bsub.add_parser(
+        "matrix",
+        help="the generalisation matrix: every family × style × voice, GeoNav/greedy/random on test_unseen",
+        description="Generates one world per combination from the same seed and runs the agents on its whole "
+        "test_unseen split through the full stack; rows are marked tuned / untuned / held-out. Finished "
+        "combinations are kept under --out and skipped by a rerun.",
+    )
+    mx.add_argument("--seed", type=int, default=31, help="world seed (default 31, never used for tuning)")
+    mx.add_argument("--blocks", type=int, default=4, help="blocks per world (default 4: one test_unseen block)")
+    mx.add_argument(
+        "--combos", default="default", help="'default' or comma list of family/style/voice, e.g. grid/summer/plain"
+    )
+    mx.add_argument("--agents", default="geonav,greedy,random", help="comma list of agents")
+    mx.add_argument("--out", type=Path, default=Path(".geonav/bench/matrix"), help="per-combination rows")
+    mx.add_argument("--json", dest="json_out", type=Path, default=None, help="write the summary here")
+    mx.add_argument("--markdown", type=Path, default=None, help="write the table here (e.g. docs/benchmarks/…)")
+    _report_stack_flags(mx)
+    mx.set_defaults(handler=_matrix)
+
     for name, helptext in (
         ("perf", "the speed report (latency breakdown, transport, HSG scaling, throughput, memory)"),
         ("report", "the navigation report (the paper's tables on our worlds)"),
@@ -232,6 +251,34 @@ def _nav(args: argparse.Namespace) -> int:
         args.json_out.write_text("".join(json.dumps(r) + "\n" for r in result.rows))
         print(f"wrote {len(result.rows)} rows to {args.json_out}", file=sys.stderr)
     return 0 if not result.failed else 1
+
+
+def _matrix(args: argparse.Namespace) -> int:
+    from services.bench.matrix import MatrixPlan, default_combinations, markdown, run_matrix
+    from services.simulator.synth.combos import Combination
+
+    if args.seed < 0:
+        raise ConfigError("--seed must be ≥ 0")
+    if not 2 <= args.blocks <= 64:
+        raise ConfigError("--blocks must be between 2 and 64 (one block has no unseen split)")
+    if args.combos == "default":
+        combos = default_combinations()
+    else:
+        combos = []
+        for item in _csv(args.combos):
+            parts = item.split("/")
+            if len(parts) != 3:
+                raise ConfigError(f"--combos item {item!r} is not family/style/voice")
+            combos.append(Combination(*parts).validated())
+    plan = MatrixPlan(seed=args.seed, blocks=args.blocks, combos=combos, agents=_csv(args.agents), out=args.out)
+    result = run_matrix(plan, args)
+    table = markdown(result)
+    print(table)
+    for path, text in ((args.json_out, json.dumps(result, indent=1)), (args.markdown, table + "\n")):
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+    return 0
 
 
 def _report(args: argparse.Namespace) -> int:

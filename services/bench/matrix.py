@@ -1,0 +1,164 @@
+"""``geonav bench matrix``: the generalisation matrix — every world combination, the same agents.
+
+One row per combination (layout family × render style × annotator voice), each on a freshly
+generated world of the same seed, its whole ``test_unseen`` split, through the full stack. A row
+is marked ``training`` when the tuning ledger lists its world, ``tuned`` when none of its parts is
+held out, ``held-out`` for the declared combination,
+and ``untuned`` when it shares a held-out part: those numbers were never tuned on either, but are
+not the headline. Each combination's per-episode rows are written as soon as it finishes, and a
+rerun skips the combinations already on disk, so an interrupted matrix loses nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from services.bench.ledger import tuned_on
+from services.bench.navbench import NavPlan, run_nav
+from services.bench.stats import bootstrap_mean, wilson
+from services.bench.worlds import world_dir
+from services.simulator.synth.combos import HELD_OUT, Combination
+from shared.errors import ConfigError
+
+AGENTS = ("geonav", "greedy", "random")
+
+
+def default_combinations() -> list[Combination]:
+    """Every family × style in the plain voice, each other voice on grid/classic, and the held-out one."""
+    families, styles, voices = (
+        ("grid", "suburban", "mixed"),
+        ("classic", "summer", "overcast", "dusk"),
+        (
+            "local",
+            "guide",
+            "rambler",
+        ),
+    )
+    combos = [Combination(f, s, "plain") for f in families for s in styles]
+    combos += [Combination("grid", "classic", v) for v in voices]
+    combos.append(HELD_OUT)
+    return list(dict.fromkeys(combos))
+
+
+def role_of(c: Combination, seed: int, split: str) -> str:
+    """``held-out``, ``untuned`` (shares a held-out part), ``tuned``, or ``training`` (a ledger world)."""
+    trained = tuned_on(seed, c, split)
+    if c == HELD_OUT:
+        if trained:
+            raise ConfigError(f"the tuning ledger lists {c.label} seed {seed} ({trained[0].what}): not held-out")
+        return "held-out"
+    if trained:
+        return "training"
+    return "untuned" if c.held_out else "tuned"
+
+
+@dataclass
+class MatrixPlan:
+    seed: int
+    blocks: int
+    combos: list[Combination] = field(default_factory=default_combinations)
+    agents: Sequence[str] = AGENTS
+    split: str = "test_unseen"
+    out: Path = Path(".geonav/bench/matrix")
+
+
+def _rows_path(plan: MatrixPlan, c: Combination) -> Path:
+    return plan.out / f"seed{plan.seed}-b{plan.blocks}" / f"{c.family}-{c.style}-{c.voice}.jsonl"
+
+
+def run_matrix(plan: MatrixPlan, args: argparse.Namespace) -> dict[str, Any]:
+    started = time.monotonic()
+    cells = []
+    roles = {c: role_of(c, plan.seed, plan.split) for c in plan.combos}  # refuses before any work
+    for i, c in enumerate(plan.combos, 1):
+        path = _rows_path(plan, c)
+        if not path.exists():
+            print(f"matrix {i}/{len(plan.combos)}: {c.label} ({roles[c]})", file=sys.stderr, flush=True)
+            nav = NavPlan(
+                world=world_dir(plan.seed, plan.blocks, c),
+                seed=plan.seed,
+                blocks=plan.blocks,
+                combo=c,
+                split=plan.split,
+                agents=list(plan.agents),
+            )
+            result = run_nav(nav, args)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(".partial")
+            tmp.write_text("".join(json.dumps(r) + "\n" for r in result.rows))
+            tmp.replace(path)
+        rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        cells.append(summarise(c, roles[c], rows, plan.agents))
+    return {
+        "seed": plan.seed,
+        "blocks": plan.blocks,
+        "split": plan.split,
+        "held_out": HELD_OUT.label,
+        "cells": cells,
+        "wall_s": round(time.monotonic() - started, 1),
+    }
+
+
+def summarise(c: Combination, role: str, rows: Sequence[dict[str, Any]], agents: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {"combination": c.label, "role": role, "agents": {}}
+    for agent in agents:
+        mine = [r for r in rows if r["label"] == agent and r.get("metrics")]
+        sr = [1.0 if r["metrics"]["success"] else 0.0 for r in mine]
+        spl = [float(r["metrics"]["spl"]) for r in mine]
+        ne = [float(r["metrics"]["ne"]) for r in mine]
+        k, n = int(sum(sr)), len(sr)
+        lo, hi = wilson(k, n)
+        failures: dict[str, int] = {}
+        for r in rows:
+            if r["label"] == agent and r.get("failure"):
+                failures[r["failure"]] = failures.get(r["failure"], 0) + 1
+        out["agents"][agent] = {
+            "n": n,
+            "successes": k,
+            "sr": round(100 * k / n, 1) if n else None,
+            "sr_ci": [round(100 * lo, 1), round(100 * hi, 1)] if n else None,
+            "spl": round(100 * statistics.fmean(spl), 1) if spl else None,
+            "spl_ci": [round(100 * v, 1) for v in bootstrap_mean(spl)] if spl else None,
+            "ne_median_m": round(statistics.median(ne), 1) if ne else None,
+            "failures": dict(sorted(failures.items())),
+            "errors": sum(1 for r in rows if r["label"] == agent and not r.get("metrics")),
+        }
+    return out
+
+
+def markdown(result: dict[str, Any]) -> str:
+    agents = list(result["cells"][0]["agents"]) if result["cells"] else []
+    head = ["combination (family/style/voice)", "role", "episodes"]
+    head += [f"{a} SR % [95 % CI]" for a in agents] + ["GeoNav SPL %", "GeoNav NE median (m)", "GeoNav failures"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for cell in result["cells"]:
+        ag = cell["agents"]
+        g = ag.get("geonav", {})
+        srs = [_sr(ag[a]) for a in agents]
+        fails = ", ".join(f"{k} {v}" for k, v in (g.get("failures") or {}).items()) or "–"
+        role = f"**{cell['role']}**" if cell["role"] == "held-out" else cell["role"]
+        n = g.get("n") or max((a["n"] for a in ag.values()), default=0)
+        lines.append(
+            f"| {cell['combination']} | {role} | {n} | " + " | ".join(srs) + f" | {_num(g.get('spl'))} | "
+            f"{_num(g.get('ne_median_m'))} | {fails} |"
+        )
+    return "\n".join(lines)
+
+
+def _sr(a: dict[str, Any]) -> str:
+    if not a.get("n"):
+        return "–"
+    lo, hi = a["sr_ci"]
+    return f"{a['sr']:.1f} [{lo:.0f}–{hi:.0f}]"
+
+
+def _num(v: Any) -> str:
+    return "–" if v is None else f"{float(v):.1f}"
