@@ -3,7 +3,8 @@
 For a target the describer proposes constraint sets that hold for it (its class and colour plus
 relations to named landmarks: roads, buildings, lots, green spaces, and to nearby vehicles), keeps
 those that :func:`~services.simulator.synth.checker.singles_out` the target, and writes one with a
-sentence template for exactly that set of relation kinds. Words vary (synonyms, "gray"/"grey",
+sentence template for exactly that set of relation kinds (the ``plain`` voice; the others compose
+clauses from their phrase banks, :mod:`~services.simulator.synth.phrasing`). Words vary (synonyms, "gray"/"grey",
 "car park"/"parking lot"), landmark names sometimes change case or carry a typo (still nearest to
 the right name), and some texts carry a real-looking typo elsewhere. True but non-identifying
 details ("near the edge of the map", "a tree next to it") are added now and then, as people do.
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from rapidfuzz import fuzz, process, utils
 
+from services.simulator.synth import frames, phrasing
 from services.simulator.synth.checker import (
     Constraint,
     GroundTruth,
@@ -28,179 +30,29 @@ from services.simulator.synth.checker import (
     singles_out,
 )
 from services.simulator.synth.palette import color_words
+from services.simulator.synth.phrasing import FLAVOUR, typo_word
+from services.simulator.synth.templates import (
+    BUILDING_NOUNS,
+    CAR_NOUNS,
+    COLOR_WORDS,
+    HOUSE_NOUNS,
+    LOT_NOUNS,
+    N_PATTERNS,
+    ORDINALS,
+    ORDINALS_NUM,
+    TEMPLATE_INDEX,
+    USED_RELATIONS,
+    VAN_NOUNS,
+    WAREHOUSE_NOUNS,
+)
 from services.simulator.synth.voices import DEFAULT_VOICE, Voice, voice_named
 from services.simulator.world import GroundTruthObject
 from shared.geometry import Bounds
 from shared.schemas.vocab import VEHICLE_CLASSES, Color, LandmarkCategory, ObjectClass
 
+__all__ = ["N_PATTERNS", "TEMPLATE_INDEX", "USED_RELATIONS", "Describer", "Description", "group_of"]
 K = Kind
-
-
-@dataclass(frozen=True)
-class Template:
-    """Sentence patterns for one set of relation kinds and one target group."""
-
-    group: str  # vehicle | building | lot
-    kinds: frozenset[Kind]
-    patterns: tuple[str, ...]
-
-
-def _t(group: str, kinds: Sequence[Kind], *patterns: str) -> Template:
-    return Template(group, frozenset(kinds), patterns)
-
-
-TEMPLATES: tuple[Template, ...] = (
-    # --- vehicles ------------------------------------------------------------------------
-    _t("vehicle", [K.IN_LOT], "The {col} {veh} parked in the {lot} of {L}.", "{Col} {veh} in the {L} {lot}."),
-    _t(
-        "vehicle",
-        [K.IN_LOT, K.ROW],
-        "The {col} {veh} in the {row} of the {lot} at {L}.",
-        "A {col} {veh} parked in the {row} of {L}'s {lot}.",
-    ),
-    _t(
-        "vehicle",
-        [K.IN_LOT, K.BETWEEN],
-        "The {col} {veh} in the {L} {lot}, between {between}.",
-        "{Col} {veh} parked between {between} in the {lot} of {L}.",
-    ),
-    _t(
-        "vehicle",
-        [K.IN_LOT, K.ROW, K.ORDINAL],
-        "The {col} {veh} in the {row} of the {L} {lot}, {ord}.",
-        "In the {lot} of {L}, it is the {ordw} {veh} {end} in the {row}. The {veh} is {col}.",
-    ),
-    _t(
-        "vehicle",
-        [K.IN_LOT, K.ROW, K.BETWEEN],
-        "The {col} {veh} in the {row} of the {lot} by {L}, parked between {between}.",
-        "There is a {col} {veh} in the {row} of {L}'s {lot}. It sits between {between}.",
-    ),
-    _t("vehicle", [K.IN_LOT, K.NEAR_VEHICLE], "The {col} {veh} next to {near} in the {lot} of {L}."),
-    _t("vehicle", [K.ON_ROAD], "The {col} {veh} {onroad} {R}.", "{Col} {veh} {onroad} {R}."),
-    _t(
-        "vehicle",
-        [K.ON_ROAD, K.BETWEEN],
-        "The {col} {veh} {onroad} {R} between {between}.",
-        "On {R}, a {col} {veh} parked between {between}.",
-    ),
-    _t(
-        "vehicle",
-        [K.ON_ROAD, K.CORNER],
-        "The {col} {veh} on {R} near the corner of {R} and {R2}.",
-        "A {col} {veh} {onroad} {R}, close to the junction with {R2}.",
-    ),
-    _t(
-        "vehicle",
-        [K.ON_ROAD, K.SIDE_OF],
-        "The {col} {veh} on {R}, {dir} of {Lref}.",
-        "A {col} {veh} {onroad} {R} on the {dir} side of {Lref}.",
-    ),
-    _t(
-        "vehicle",
-        [K.ON_ROAD, K.IN_FRONT_OF],
-        "The {col} {veh} on {R} in front of {Lref}.",
-        "{Col} {veh} {onroad} {R}, right in front of {Lref}.",
-    ),
-    _t("vehicle", [K.ON_ROAD, K.NEAR_VEHICLE], "The {col} {veh} on {R} next to {near}."),
-    _t(
-        "vehicle",
-        [K.IN_DRIVEWAY, K.FRONTS],
-        "The {col} {veh} parked in a driveway on {R}.",
-        "A {col} {veh} in the driveway of a house on {R}.",
-    ),
-    _t("vehicle", [K.IN_DRIVEWAY, K.FRONTS, K.ROAD_SIDE], "The {col} {veh} in a driveway on the {dir} side of {R}."),
-    _t(
-        "vehicle",
-        [K.IN_DRIVEWAY, K.FRONTS, K.NEAR_VEHICLE],
-        "The {col} {veh} parked in a driveway on {R}, next to {near}.",
-        "A {col} {veh} in front of a house on {R}, beside {near}.",
-    ),
-    _t(
-        "vehicle",
-        [K.IN_DRIVEWAY, K.FRONTS, K.CORNER],
-        "The {col} {veh} parked in a driveway on {R} near the corner with {R2}.",
-    ),
-    # --- buildings -----------------------------------------------------------------------
-    _t(
-        "building",
-        [K.FRONTS, K.ROAD_SIDE],
-        "The {bld} with a {col} roof on the {dir} side of {R}.",
-        "{Col}-roofed {bld} on {R}, {dir} side of the road.",
-    ),
-    _t(
-        "building",
-        [K.FRONTS, K.ROAD_SIDE, K.NTH_FROM_CORNER],
-        "The {k} {bld} from the corner of {R} and {R2}, on the {dir} side of {R}. It has a {col} roof.",
-        "On the {dir} side of {R}, the {k} {bld} from {R2}, with a {col} roof.",
-    ),
-    _t("building", [K.FRONTS, K.NTH_FROM_CORNER], "The {col}-roofed {bld} on {R}, {k} from the corner with {R2}."),
-    _t(
-        "building",
-        [K.FRONTS, K.CORNER],
-        "The {bld} with the {col} roof at the corner of {R} and {R2}.",
-        "{Col} roof {bld} on {R} at the junction with {R2}.",
-    ),
-    _t(
-        "building",
-        [K.FRONTS, K.HAS_CAR],
-        "The {bld} on {R} with a {col} roof and {hascar} in the driveway.",
-        "A {col}-roofed {bld} on {R}. There is {hascar} parked in front of it.",
-    ),
-    _t(
-        "building",
-        [K.FRONTS, K.ROAD_SIDE, K.HAS_CAR],
-        "The {bld} on the {dir} side of {R} that has a {col} roof and {hascar} in its driveway.",
-    ),
-    _t(
-        "building",
-        [K.NEXT_TO],
-        "The {col}-roofed {bld} next to {Lref}.",
-        "A {bld} with a {col} roof beside {Lref}.",
-    ),
-    _t(
-        "building",
-        [K.ACROSS_FROM],
-        "The {bld} with a {col} roof across the street from {Lref}.",
-        "{Col} roof {bld} across the road from {Lref}.",
-    ),
-    _t(
-        "building",
-        [K.SIDE_OF],
-        "The {col}-roofed {bld} to the {dir} of {Lref}.",
-        "A {bld} with a {col} roof on the {dir} side of {Lref}.",
-    ),
-    _t(
-        "building",
-        [K.BEHIND],
-        "The {col}-roofed {bld} behind {Lref}.",
-        "This {bld} has a {col} roof and is behind {Lref}.",
-    ),
-    _t("building", [K.IN_FRONT_OF], "The {bld} with a {col} roof in front of {Lref}."),
-    _t("building", [K.NEXT_TO, K.FRONTS], "The {col}-roofed {bld} on {R}, next to {Lref}."),
-    _t("building", [K.ACROSS_FROM, K.FRONTS], "The {bld} on {R} with a {col} roof, across from {Lref}."),
-    # --- parking lots --------------------------------------------------------------------
-    _t("lot", [K.NEXT_TO], "The {lot} next to {Lref}.", "The {lot} right beside {Lref}."),
-    _t("lot", [K.BEHIND], "The {lot} behind {Lref}.", "{Lot} located at the back of {Lref}."),
-    _t("lot", [K.SIDE_OF], "The {lot} on the {dir} side of {Lref}.", "A {lot} to the {dir} of {Lref}."),
-    _t("lot", [K.IN_FRONT_OF], "The {lot} in front of {Lref}."),
-    _t("lot", [K.ACROSS_FROM], "The {lot} across the street from {Lref}.", "{Lot} across the road from {Lref}."),
-)
-
-TEMPLATE_INDEX: dict[tuple[str, frozenset[Kind]], Template] = {(t.group, t.kinds): t for t in TEMPLATES}
-N_PATTERNS = sum(len(t.patterns) for t in TEMPLATES)
-USED_RELATIONS = sorted({k.value for t in TEMPLATES for k in t.kinds})
-
-ORDINALS = ("first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth")
-ORDINALS_NUM = ("1st", "2nd", "3rd", "4th", "5th", "6th", "7th", "8th")
-CAR_NOUNS = ("car", "car", "hatchback", "car")
-VAN_NOUNS = {"van": ("van",), "truck": ("truck", "lorry")}
-HOUSE_NOUNS = ("house", "house", "home", "building")
-BUILDING_NOUNS = ("building", "building", "structure")
-WAREHOUSE_NOUNS = ("warehouse", "industrial building", "building")
-LOT_NOUNS = ("parking lot", "car park", "parking area")
-#: Words a typo never touches (colours carry the target's identity; a misspelt one is a different fact).
-COLOR_WORDS = frozenset(w for c in Color for word in color_words(c) for w in word.replace("-", " ").split())
+_OPPOSITE = {"east": "west", "west": "east", "north": "south", "south": "north"}
 
 
 def group_of(o: GroundTruthObject) -> str | None:
@@ -414,32 +266,98 @@ class Describer:
         group = group_of(o)
         assert group is not None
         rel = [c for c in cs if c.kind not in (K.CLASS, K.COLOR)]
-        tpl = TEMPLATE_INDEX[(group, frozenset(c.kind for c in rel))]
-        pattern = self.pick(tpl.patterns)
         by_kind = {c.kind: c for c in cs}
-        slots = self._slots(o, by_kind)
-        text = pattern.format_map(slots)
+        mentioned: list[str] = []
+        if self.voice.name == DEFAULT_VOICE:
+            tpl = TEMPLATE_INDEX[(group, frozenset(c.kind for c in rel))]
+            pattern = self.pick(tpl.patterns)
+            slots = self._slots(o, by_kind)
+            text = pattern.format_map(slots)
+        else:
+            slots = self._slots(o, by_kind)
+            text, mentioned = self._compose(o, group, by_kind, slots)
         text = self._flavour(o, text)
-        text = self._typos(text, [v for k, v in slots.items() if k in ("L", "Lref", "R", "R2")])
+        text = self._typos(text, [v for k, v in slots.items() if k in ("L", "Lref", "R", "R2", "via")])
         landmarks: list[str] = []
         for c in rel:
             for name in (c.landmark, c.road, c.road2):
                 if name and name not in landmarks:
                     landmarks.append(name)
+        landmarks += [n for n in mentioned if n not in landmarks]
         return Description(text, cs, self._target_phrase(o, slots), landmarks, self._surroundings(o, by_kind))
+
+    # --- the voices that compose clauses -------------------------------------------------
+
+    def _compose(
+        self, o: GroundTruthObject, group: str, by: dict[Kind, Constraint], s: dict[str, str]
+    ) -> tuple[str, list[str]]:
+        """Text in the voice's own words, and any landmark it names beyond the constraints' ones."""
+        voice = self.voice.name
+        s["noun"] = s["veh"] = s["bld"] = self._voice_noun(o, generic=len(by[K.CLASS].classes) > 1)
+        s["lot"] = s["noun"] if group == "lot" else self.pick(phrasing.LEXICON[voice]["lot"])
+        if self.voice.spelling:
+            other = "gray" if self.voice.spelling == "grey" else "grey"
+            for key in ("col", "between", "near", "hascar"):
+                if key in s:
+                    s[key] = s[key].replace(other, self.voice.spelling)
+        travel = self._travel(o, by) if voice == "guide" else None
+        mentioned: list[str] = []
+        if travel is not None:
+            via = travel.from_road
+            s["hand"] = travel.hand
+            s["heading"] = "" if travel.at_end else f" heading {travel.heading}"
+            if via is not None:
+                s["via"] = s["R2"] if K.NTH_FROM_CORNER in by else self._name(via)
+                s["from"] = f" from {s['via']}"
+                mentioned.append(via)
+            else:
+                s["from"] = f" from its {_OPPOSITE[travel.heading]} end"
+        units = phrasing.units_of(frozenset(by) - {K.CLASS, K.COLOR}, o.attr("parked") == "moving", travel is not None)
+        cl = phrasing.clauses(voice, units, s, self.pick)
+        text = phrasing.assemble(voice, group, cl, s, self.pick)
+        return text, mentioned
+
+    def _travel(self, o: GroundTruthObject, by: dict[Kind, Constraint]) -> frames.Travel | None:
+        """A direction of travel for egocentric words, only where the constraints make one exact."""
+        fr = by.get(K.FRONTS)
+        if fr is None or not fr.road:
+            return None
+        nth = by.get(K.NTH_FROM_CORNER)
+        if nth is not None and nth.road2:
+            return frames.towards(self.gt, o, fr.road, nth.road2)
+        if K.ROAD_SIDE in by:
+            pick = int(self.rng.integers(8))
+            return frames.along(self.gt, o, fr.road, self._crossing_roads(fr.road), pick)
+        return None
+
+    def _voice_noun(self, o: GroundTruthObject, generic: bool) -> str:
+        lex = phrasing.LEXICON[self.voice.name]
+        if generic and o.object_class in VEHICLE_CLASSES:
+            return "vehicle"
+        if o.object_class is ObjectClass.CAR:
+            return self.pick(lex["car"])
+        if o.object_class is ObjectClass.VAN_TRUCK:
+            return self.pick(lex["truck" if o.attr("vehicle") == "truck" else "van"])
+        if o.object_class is ObjectClass.PARKING_LOT:
+            return self.pick(lex["lot"])
+        kind = o.attr("kind")
+        if kind == "house":
+            return self.pick(lex[frames.house_form(self.gt, o)] if "house" not in lex else lex["house"])
+        return self.pick(lex["warehouse" if kind == "warehouse" else "commercial"])
 
     def _name(self, name: str) -> str:
         """A landmark name as a person types it: mostly exact, sometimes lower case or misspelt."""
         roll = self.rng.random()
+        lower, tail_lower, typo, apostrophe = self.voice.noise.name
         variant = name
-        if roll < 0.12:
+        if roll < lower:
             variant = name.lower()
-        elif roll < 0.17 and name.endswith((" Road", " Street", " Avenue", " Lane", " Drive")):
+        elif roll < tail_lower and name.endswith((" Road", " Street", " Avenue", " Lane", " Drive")):
             head, tail = name.rsplit(" ", 1)
             variant = f"{head} {tail.lower()}"
-        elif roll < 0.23:
-            variant = _typo_word(name, self.rng, keep_first=True)
-        elif roll < 0.26 and "'" in name:
+        elif roll < typo:
+            variant = typo_word(name, self.rng, keep_first=True)
+        elif roll < apostrophe and "'" in name:
             variant = name.replace("'", "")
         if variant != name:
             best = process.extractOne(variant, self.names, scorer=fuzz.ratio, processor=utils.default_process)
@@ -581,46 +499,48 @@ class Describer:
         return out
 
     def _flavour(self, o: GroundTruthObject, text: str) -> str:
+        key = self._flavour_key(o)
+        if key is None:
+            return text
+        options = FLAVOUR[self.voice.name][key]
+        line = options[0] if len(options) == 1 else self.pick(options)
+        if self.voice.name == "rambler":
+            return text + self.pick(phrasing.RAMBLER_JOINS[:2]) + line
+        return text + " " + line
+
+    def _flavour_key(self, o: GroundTruthObject) -> str | None:
+        """Which true aside to add, if any (the chances are drawn in the plain writer's order)."""
         b = self.bounds
         x, y = o.position
         edge = min(x - b.x_min, b.x_max - x, y - b.y_min, b.y_max - y)
         if edge < 25.0 and self.chance(0.5):
-            return text + " " + self.pick(("It is near the edge of the map.", "It is close to the edge of the map."))
+            return "edge"
         if o.object_class is not ObjectClass.PARKING_LOT and self.chance(0.3):
             shape = self.gt.shape(o)
             for t in self.gt.objects:
                 if t.object_class is ObjectClass.TREE_VEGETATION and shape.distance(self.gt.shape(t)) < 1.5:
-                    return text + " " + self.pick(("There is a tree next to it.", "A tree stands right beside it."))
+                    return "tree"
         if o.object_class is ObjectClass.PARKING_LOT and self.chance(0.4):
             n = sum(1 for v in self.gt.vehicles if self.gt.shape(o).contains(self.gt.shape(v).centroid))
             if n >= 4:
-                return text + " There are lots of cars parked in it."
-        return text
+                return "full"
+        return None
 
     def _typos(self, text: str, names: list[str]) -> str:
-        if self.chance(0.1):
-            text = text[0].lower() + text[1:]
-        if not self.chance(0.12):
-            return text
+        noise = self.voice.noise
         protected = {w.lower() for n in names for w in n.split()} | COLOR_WORDS
+        if noise.per_word:
+            quiet = np.random.default_rng(int(self.rng.integers(2**32)))
+            text = text.lower() + ("" if self.chance(phrasing.RAMBLER_NO_STOP) else ".")
+            return phrasing.slip(text, protected, noise, quiet)
+        if self.chance(noise.lower_first):
+            text = text[0].lower() + text[1:]
+        if not self.chance(noise.typo):
+            return text
         words = text.split(" ")
         idx = [i for i, w in enumerate(words) if w.isalpha() and len(w) >= 5 and w.lower() not in protected]
         if not idx:
             return text
         i = idx[int(self.rng.integers(len(idx)))]
-        words[i] = _typo_word(words[i], self.rng, keep_first=True)
+        words[i] = typo_word(words[i], self.rng, keep_first=True)
         return " ".join(words)
-
-
-def _typo_word(word: str, rng: np.random.Generator, keep_first: bool) -> str:
-    """Swap two neighbours, drop one letter or double one (never the first letter)."""
-    letters = [i for i, ch in enumerate(word) if ch.isalpha() and (i > 0 or not keep_first)]
-    if len(letters) < 3:
-        return word
-    i = letters[int(rng.integers(1, len(letters) - 1))]
-    op = int(rng.integers(3))
-    if op == 0 and i + 1 < len(word) and word[i + 1].isalpha() and word[i + 1] != word[i]:
-        return word[:i] + word[i + 1] + word[i] + word[i + 2 :]
-    if op == 1:
-        return word[:i] + word[i + 1 :]
-    return word[:i] + word[i] + word[i:]
