@@ -2,10 +2,19 @@
 
 Reads ``cityrefer/objects.json``, ``cityrefer/processed_descriptions.json`` (optional),
 ``citynav/citynav_<split>[_<difficulty>].json`` and per map ``rgbd/<map>.png`` with its
-georeference: ``rgbd/<map>.json`` (this project's format, written by the generator) or, for a real
-release, an entry of ``citynav_map_metadata.json`` (bounds and ground level per map; the raster
-scale comes from the PNG size). Every record and field is validated; a broken one is a
-:class:`~shared.errors.DatasetError` naming the file, the record and the field.
+georeference, one of
+
+- ``rgbd/<map>.json``: this project's format, written by the generator;
+- the release as shipped: the tags of the height GeoTIFF ``rgbd/<map>.tif`` give the bounds (see
+  :mod:`~services.simulator.datasets.geotiff`); the ground level is the map's entry of
+  ``citynav_map_metadata.json`` when that optional file has one, else a low percentile of the
+  height cells (a log line says which). When both the metadata and the tags give bounds they must
+  agree within :data:`BOUNDS_TOLERANCE_PX` pixels;
+- no GeoTIFF: the map's entry of ``citynav_map_metadata.json`` (bounds and ground level).
+
+The orthophoto scale comes from the PNG size. Every record and field is validated; a broken one is
+a :class:`~shared.errors.DatasetError` naming the file, the record and the field, and an episode
+whose start or target lies outside its map is one too.
 
 Conventions taken from the reference code (see ../shared/reference/geonav-citynav-facts.md §1):
 map name ``<area>_block_<block>``; episode key (map, ``object_ids[0]``, ``ann_ids[0]``); the start
@@ -20,6 +29,7 @@ import logging
 import math
 import re
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +38,14 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ValidationError
 
 from services.simulator.datasets.files import png_size, read_image, read_json, rel, safe_child, safe_name
+from services.simulator.datasets.geotiff import (
+    GROUND_PERCENTILE,
+    GeoTiff,
+    ground_from_height,
+    read_georeference,
+    read_height,
+    valid_cells,
+)
 from services.simulator.datasets.records import (
     GeoreferenceRecord,
     ObjectRecord,
@@ -61,6 +79,8 @@ SPLIT_STEMS: dict[Split, tuple[str, ...]] = {
     Split.TEST_UNSEEN: ("test_unseen",),
 }
 METADATA_FILE = "citynav_map_metadata.json"
+#: How far (in raster pixels) metadata bounds may lie from the GeoTIFF's before they contradict.
+BOUNDS_TOLERANCE_PX = 2.0
 _MAP_RE = re.compile(r"^[A-Za-z0-9_\-][A-Za-z0-9_.\-]{0,127}$")
 
 
@@ -102,6 +122,15 @@ def _to_object(rec: ObjectRecord) -> GroundTruthObject:
     )
 
 
+@dataclass(frozen=True, slots=True)
+class HeightRaster:
+    """Where a map's heights are: a uint16 PNG (``scale_m`` per unit, above ground) or a GeoTIFF (absolute z)."""
+
+    path: Path
+    scale_m: float = 1.0
+    geotiff: GeoTiff | None = None
+
+
 class CityNavWorld(World):
     """One map of a CityNav-layout dataset; the raster is read on first use and kept."""
 
@@ -114,7 +143,7 @@ class CityNavWorld(World):
         ppm: float,
         image: Path,
         objects: list[GroundTruthObject],
-        height: tuple[Path, float, float] | None = None,
+        height: HeightRaster | None = None,
     ) -> None:
         self._root = root
         self._name = name
@@ -176,13 +205,18 @@ class CityNavWorld(World):
         return self._raster
 
     def height(self) -> NDArray[np.float32] | None:
-        if self._height_spec is None:
+        """Height above ground (m); GeoTIFF z minus the ground level, nodata cells 0."""
+        spec = self._height_spec
+        if spec is None:
             return None
-        path, _, scale = self._height_spec
-        img = read_image(path, self._root, unchanged=True)
+        if spec.geotiff is not None:
+            z = read_height(spec.path, self._root)
+            above = np.where(valid_cells(z, spec.geotiff.nodata), z - self._ground, 0.0)
+            return np.asarray(np.maximum(above, 0.0), dtype=np.float32)
+        img = read_image(spec.path, self._root, unchanged=True)
         if img.ndim != 2:
-            raise DatasetError(rel(self._root, path), "height raster must have one channel")
-        return np.asarray(img, dtype=np.float32) * scale
+            raise DatasetError(rel(self._root, spec.path), "height raster must have one channel")
+        return np.asarray(img, dtype=np.float32) * spec.scale_m
 
 
 @DATASETS.register("citynav")
@@ -274,7 +308,7 @@ class CityNavDataset(Dataset):
         self, objects: dict[str, dict[int, GroundTruthObject]], metadata_file: Path | None
     ) -> dict[str, CityNavWorld]:
         rgbd = self._root / "rgbd"
-        meta: dict[str, Any] | None = None
+        meta: tuple[str, dict[str, tuple[Bounds, float]]] | None = None
         worlds: dict[str, CityNavWorld] = {}
         for name in sorted(objects):
             png = safe_child(rgbd, f"{name}.png")
@@ -291,24 +325,70 @@ class CityNavDataset(Dataset):
                 image = _local(rgbd, g.image, file, name, "image")
                 height = None
                 if g.height is not None:
-                    height = (_local(rgbd, g.height.file, file, name, "height.file"), g.height.ppm, g.height.scale_m)
+                    height = HeightRaster(_local(rgbd, g.height.file, file, name, "height.file"), g.height.scale_m)
                 worlds[name] = CityNavWorld(self._root, name, bounds, g.ground_level, g.ppm, image, objs, height)
                 continue
             if meta is None:
                 meta = self._read_metadata(metadata_file)
-            entry = meta.get(name)
-            if entry is None:
-                raise DatasetError(rel(self._root, georef), f"map {name} has no georeference (nor a metadata entry)")
-            bounds, ground = entry
-            ppm = png_size(png, self._root)[0] / bounds.width
-            tif = safe_child(rgbd, f"{name}.tif")
-            height = (tif, ppm, 1.0) if tif.exists() else None
-            worlds[name] = CityNavWorld(self._root, name, bounds, ground, ppm, png, objs, height)
+            worlds[name] = self._release_world(name, png, objs, *meta)
         return worlds
 
-    def _read_metadata(self, metadata_file: Path | None) -> dict[str, tuple[Bounds, float]]:
+    def _release_world(
+        self,
+        name: str,
+        png: Path,
+        objs: list[GroundTruthObject],
+        meta_file: str,
+        meta: dict[str, tuple[Bounds, float]],
+    ) -> CityNavWorld:
+        """A map as the release ships it: ``<map>.png`` + ``<map>.tif``, metadata entry optional."""
+        tif = safe_child(self._root / "rgbd", f"{name}.tif")
+        entry = meta.get(name)
+        if not tif.exists() and entry is None:
+            raise DatasetError(
+                rel(self._root, tif),
+                f"file is missing: map {name} has no georeference (no rgbd/{name}.json, no {meta_file} entry)",
+            )
+        geo = read_georeference(tif, self._root) if tif.exists() else None
+        if geo is None:
+            assert entry is not None
+            bounds, ground = entry
+            log.info("map %s: bounds and ground level %.2f m from %s (no GeoTIFF)", name, ground, meta_file)
+        else:
+            bounds = geo.bounds
+            _check_bounds(bounds, geo.file, name)
+            if entry is not None:
+                _check_agree(entry[0], geo, meta_file, name)
+                ground = entry[1]
+                log.info("map %s: bounds from %s tags, ground level %.2f m from %s", name, geo.file, ground, meta_file)
+            else:
+                ground = ground_from_height(read_height(tif, self._root), geo)
+                log.info(
+                    "map %s: bounds from %s tags, ground level %.2f m from its height cells "
+                    "(%g-th percentile; no %s entry)",
+                    name,
+                    geo.file,
+                    ground,
+                    GROUND_PERCENTILE,
+                    meta_file,
+                )
+        width, height_px = png_size(png, self._root)
+        ppm = width / bounds.width
+        if abs(height_px - bounds.height * ppm) > BOUNDS_TOLERANCE_PX:
+            raise DatasetError(
+                rel(self._root, png),
+                f"is {width}×{height_px} px, the georeference ({bounds.width:.1f}×{bounds.height:.1f} m) "
+                f"expects {width}×{bounds.height * ppm:.0f}",
+            )
+        spec = HeightRaster(tif, 1.0, geo) if geo is not None else None
+        return CityNavWorld(self._root, name, bounds, ground, ppm, png, objs, spec)
+
+    def _read_metadata(self, metadata_file: Path | None) -> tuple[str, dict[str, tuple[Bounds, float]]]:
+        """(file name, entries) of the metadata file; none when the default one is absent (it is optional)."""
         path = metadata_file or self._root / METADATA_FILE
         file = rel(self._root, path)
+        if metadata_file is None and not path.exists():
+            return file, {}
         data = read_json(path, self._root)
         maps = data.get("maps") if isinstance(data, dict) else None
         if not isinstance(maps, dict):
@@ -322,8 +402,10 @@ class CityNavDataset(Dataset):
             except (KeyError, TypeError, ValueError):
                 raise DatasetError(file, "needs bounds_m {x_min..y_max} and ground_level_m", record=str(name)) from None
             _check_bounds(bounds, file, str(name))
+            if not math.isfinite(ground):
+                raise DatasetError(file, "must be a finite number", record=str(name), field="ground_level_m")
             out[str(name)] = (bounds, ground)
-        return out
+        return file, out
 
     def _difficulties(self, stem: str) -> dict[str, Difficulty]:
         out: dict[str, Difficulty] = {}
@@ -369,6 +451,8 @@ class CityNavDataset(Dataset):
             if key in self._episodes:
                 continue
             x, y, yaw = rec.start_xy_yaw()
+            _check_inside(world, x, y, file, str(i), "trajectory", "start")
+            _check_inside(world, target.position.x, target.position.y, file, str(i), "object_ids", f"target {obj_id}")
             start = Pose4D(x, y, world.ground_level + DEFAULT_ALTITUDE_M, yaw)
             dist = math.hypot(x - target.position.x, y - target.position.y)
             pd = processed.get(name, {}).get(obj_id, [])
@@ -430,3 +514,30 @@ def _local(folder: Path, name: str, file: str, record: str, field: str) -> Path:
 def _check_bounds(b: Bounds, file: str, record: str) -> None:
     if not all(math.isfinite(v) for v in b) or b.x_max <= b.x_min or b.y_max <= b.y_min:
         raise DatasetError(file, "bounds need finite x_min < x_max and y_min < y_max", record=record, field="bounds")
+
+
+def _check_agree(meta: Bounds, geo: GeoTiff, meta_file: str, record: str) -> None:
+    """Metadata bounds within :data:`BOUNDS_TOLERANCE_PX` pixels of the GeoTIFF's, else a one-line error."""
+    for field in Bounds._fields:
+        a, b = getattr(meta, field), getattr(geo.bounds, field)
+        if abs(a - b) > BOUNDS_TOLERANCE_PX * geo.mpp:
+            raise DatasetError(
+                meta_file,
+                f"{a:.3f} contradicts {b:.3f} from the tags of {geo.file} "
+                f"(more than {BOUNDS_TOLERANCE_PX:g} px of {geo.mpp:g} m apart)",
+                record=record,
+                field=f"bounds_m.{field}",
+            )
+
+
+def _check_inside(world: World, x: float, y: float, file: str, record: str, field: str, what: str) -> None:
+    """A start or target on the map (a pixel of slack at the edges), else an error naming the record."""
+    b, slack = world.bounds, 1.0 / world.ppm
+    if not (b.x_min - slack <= x <= b.x_max + slack and b.y_min - slack <= y <= b.y_max + slack):
+        raise DatasetError(
+            file,
+            f"{what} ({x:.1f}, {y:.1f}) lies outside map {world.name} "
+            f"(x {b.x_min:.1f}..{b.x_max:.1f}, y {b.y_min:.1f}..{b.y_max:.1f})",
+            record=record,
+            field=field,
+        )

@@ -5,8 +5,9 @@ synthetic generator adds optional fields the reference code does not read: ``cat
 ``attributes`` and ``yaw`` on objects, ``constraints`` on processed descriptions and
 ``reference_length_m`` on trajectories.
 
-The georeference file ``rgbd/<map>.json`` is this project's own small format (the reference code
-reads a GeoTIFF): map bounds, raster scale, ground level and an optional height raster.
+The georeference file ``rgbd/<map>.json`` is this project's own small format: map bounds, raster
+scale, ground level and an optional height raster. A release as shipped has none; its GeoTIFF tags
+are read by :mod:`services.simulator.datasets.geotiff`.
 """
 
 from __future__ import annotations
