@@ -20,6 +20,8 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from shapely import LineString
+from shapely.ops import substring, unary_union
 
 from services.simulator.synth import palette
 from services.simulator.synth.scene import Road, Scene, SceneObject
@@ -43,6 +45,7 @@ GLASS = (30, 34, 42)
 PATH = (176, 160, 132)
 DECOR_ORDER = {"Hardstanding": 0, "Garden": 1, "FrontGarden": 1, "Patio": 2, "Driveway": 3}
 POND = (58, 88, 84)
+BUS_LANE = (150, 64, 58)
 
 
 class Painter:
@@ -162,6 +165,8 @@ class Painter:
             self._markings(img, r)
 
     def _band(self, r: Road, half: float) -> list[tuple[float, float]]:
+        if r.centreline:  # a polyline street (with its turning head) or a roundabout's disc
+            return [(float(x), float(y)) for x, y in r.footprint(half - r.half()).exterior.coords[:-1]]
         if r.axis == "h":
             return [(r.lo, r.center - half), (r.hi, r.center - half), (r.hi, r.center + half), (r.lo, r.center + half)]
         return [(r.center - half, r.lo), (r.center + half, r.lo), (r.center + half, r.hi), (r.center - half, r.hi)]
@@ -169,6 +174,8 @@ class Painter:
     def _kerb_joints(self, img: Canvas, r: Road) -> None:
         """Paving-slab joints on the pavement: faint lines every 2.7 m."""
         dark = tuple(c * 0.9 for c in PAVEMENT)
+        if r.centreline:
+            return  # joints follow straight kerbs only
         s = r.lo
         while s < r.hi:
             for sign in (-1.0, 1.0):
@@ -180,6 +187,9 @@ class Painter:
             s += 0.9 * 3
 
     def _markings(self, img: Canvas, r: Road) -> None:
+        if r.centreline:
+            self._curve_markings(img, r)
+            return
         crossings = [c for o in self.scene.roads if (c := r.crosses(o)) is not None]
         stops = [(c.x if r.axis == "h" else c.y) for c in crossings]
         half_cross = {id(o): o.half() + 2.0 for o in self.scene.roads}
@@ -212,6 +222,49 @@ class Painter:
                     off = -r.half() + 0.5 + k * 1.0
                     if k % 2 == 0:
                         self.line(img, seg(t, t + 3.0, off), PAINT, 0.5)
+
+    def _curve_markings(self, img: Canvas, r: Road) -> None:
+        """Markings of a polyline road: a dashed centre line along the curve, clear of junctions;
+        edge lines and bus lanes on a main road; a roundabout's island and give-way ring."""
+        if r.kind == "roundabout":
+            x, y = r.centreline[0]
+            island = r.radius - r.width
+            self.line(img, _circle(x, y, r.radius - r.width / 2.0, 48), PAINT, 0.12, closed=True)
+            self.fill(img, _circle(x, y, island + 0.4, 32), PAVEMENT)
+            self.fill(img, _circle(x, y, island, 32), LAWN)
+            return
+        others = [o.footprint(1.5) for o in self.scene.roads if o is not r]
+        near = unary_union(others) if others else None
+        line = LineString(r.line())
+        end = line.length - (r.head + 1.0 if r.head else 0.0)
+
+        def along(s0: float, s1: float, off: float) -> list[tuple[float, float]]:
+            piece = substring(line, s0, s1)
+            if off:
+                piece = piece.offset_curve(off)
+            return [(float(px), float(py)) for px, py in piece.coords]
+
+        def free(s: float) -> bool:
+            return near is None or not near.contains(line.interpolate(s))
+
+        dash, gap = (4.0, 5.0) if r.main else (3.0, 6.0)
+        s = 0.0
+        while s + dash < end:
+            if free(s) and free(s + dash):
+                self.line(img, along(s, s + dash, 0.0), PAINT, 0.15)
+            s += dash + gap
+        if not r.main:
+            return
+        bus = bool(r.obj is not None and r.obj.style.get("bus_lane"))
+        s = 0.0
+        while s + 6.0 < end:
+            if free(s) and free(s + 6.0):
+                for sign in (1.0, -1.0):
+                    self.line(img, along(s, s + 6.0, sign * (r.half() - 0.4)), PAINT, 0.12)
+                    if bus:  # a red-surfaced lane inside each kerb, a solid line on its inner edge
+                        self.line(img, along(s, s + 6.0, sign * (r.half() - 1.9)), BUS_LANE, 2.6)
+                        self.line(img, along(s, s + 6.0, sign * (r.half() - 3.3)), PAINT, 0.25)
+            s += 6.0
 
     def _lot(self, img: Canvas, o: SceneObject) -> None:
         rng = self.rng_for(o)
