@@ -110,3 +110,17 @@ def color_words(color: Color | str) -> tuple[str, ...]:
         C.LIGHT_BLUE: ("light blue", "light-blue"),
     }
     return words.get(c, (c.value.replace("_", " "),))
+
+
+#: Realistic tones per roof colour name (styles with ``roof_tones`` mix two of them per roof): clay and
+#: concrete tiles for brown and red, slate and concrete greys, felt and bitumen blacks, painted metal.
+ROOF_TONES: dict[Color, tuple[tuple[int, int, int], ...]] = {
+    C.BROWN: ((128, 82, 60), (112, 72, 52), (142, 96, 70), (100, 70, 56), (150, 104, 76)),
+    C.RED: ((160, 72, 52), (172, 88, 62), (146, 62, 48), (180, 98, 70), (136, 70, 58)),
+    C.GRAY: ((112, 114, 118), (96, 100, 108), (126, 126, 124), (88, 92, 98), (134, 132, 128)),
+    C.BLACK: ((48, 48, 52), (40, 42, 46), (58, 58, 60), (36, 38, 44)),
+    C.BEIGE: ((186, 166, 128), (176, 158, 124), (196, 178, 142), (170, 150, 114)),
+    C.WHITE: ((214, 214, 210), (222, 222, 218), (204, 206, 204), (228, 226, 218)),
+    C.BLUE: ((70, 100, 150), (62, 90, 136), (84, 112, 158)),
+    C.GREEN: ((72, 112, 80), (62, 100, 74), (86, 122, 90)),
+}
