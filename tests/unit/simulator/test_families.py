@@ -11,7 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely import LineString, Polygon
 
-from services.simulator.synth import suburban as _suburban  # noqa: F401  (registers the family)
+from services.simulator.synth import mixed as _mixed  # noqa: F401  (registers the family)
+from services.simulator.synth import suburban as _suburban  # noqa: F401
 from services.simulator.synth.checker import (
     Constraint,
     GroundTruth,
@@ -29,7 +30,7 @@ from services.simulator.synth.streets import bezier
 from services.simulator.world import GroundTruthObject
 from shared.schemas.vocab import LandmarkCategory, ObjectClass
 
-FAMILY_NAMES = ("suburban",)
+FAMILY_NAMES = ("suburban", "mixed")
 
 
 def build(family: str, seed: int, size: float = 400.0) -> Scene:
