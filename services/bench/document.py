@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from services.bench import figures, machine, tables
+from services.bench import figures, machine, matrix_doc, tables
 from services.bench.budget import DIFFICULTIES, SPLITS
 from services.bench.latency import COMPONENTS
 
@@ -516,6 +516,10 @@ def render(
         "## 1. Navigation on synthetic worlds (`geonav bench report`)",
         "",
         navigation(nav, rows, written),
+        "",
+        "## 1b. Generalisation matrix (`geonav bench matrix`)",
+        "",
+        matrix_doc.section(out_dir),
         "",
         "## 2. Speed (`geonav bench perf`)",
         "",

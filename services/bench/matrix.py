@@ -98,6 +98,7 @@ def run_matrix(plan: MatrixPlan, args: argparse.Namespace) -> dict[str, Any]:
         rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
         cells.append(summarise(c, roles[c], rows, plan.agents))
     return {
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "seed": plan.seed,
         "blocks": plan.blocks,
         "split": plan.split,
@@ -132,33 +133,3 @@ def summarise(c: Combination, role: str, rows: Sequence[dict[str, Any]], agents:
             "errors": sum(1 for r in rows if r["label"] == agent and not r.get("metrics")),
         }
     return out
-
-
-def markdown(result: dict[str, Any]) -> str:
-    agents = list(result["cells"][0]["agents"]) if result["cells"] else []
-    head = ["combination (family/style/voice)", "role", "episodes"]
-    head += [f"{a} SR % [95 % CI]" for a in agents] + ["GeoNav SPL %", "GeoNav NE median (m)", "GeoNav failures"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for cell in result["cells"]:
-        ag = cell["agents"]
-        g = ag.get("geonav", {})
-        srs = [_sr(ag[a]) for a in agents]
-        fails = ", ".join(f"{k} {v}" for k, v in (g.get("failures") or {}).items()) or "–"
-        role = f"**{cell['role']}**" if cell["role"] == "held-out" else cell["role"]
-        n = g.get("n") or max((a["n"] for a in ag.values()), default=0)
-        lines.append(
-            f"| {cell['combination']} | {role} | {n} | " + " | ".join(srs) + f" | {_num(g.get('spl'))} | "
-            f"{_num(g.get('ne_median_m'))} | {fails} |"
-        )
-    return "\n".join(lines)
-
-
-def _sr(a: dict[str, Any]) -> str:
-    if not a.get("n"):
-        return "–"
-    lo, hi = a["sr_ci"]
-    return f"{a['sr']:.1f} [{lo:.0f}–{hi:.0f}]"
-
-
-def _num(v: Any) -> str:
-    return "–" if v is None else f"{float(v):.1f}"

@@ -104,7 +104,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     mx.add_argument("--agents", default="geonav,greedy,random", help="comma list of agents")
     mx.add_argument("--out", type=Path, default=Path(".geonav/bench/matrix"), help="per-combination rows")
     mx.add_argument("--json", dest="json_out", type=Path, default=None, help="write the summary here")
-    mx.add_argument("--markdown", type=Path, default=None, help="write the table here (e.g. docs/benchmarks/…)")
+    mx.add_argument(
+        "--docs", type=Path, default=None, help="docs directory: write benchmarks/generalisation.json, re-render"
+    )
     _report_stack_flags(mx)
     mx.set_defaults(handler=_matrix)
 
@@ -254,7 +256,8 @@ def _nav(args: argparse.Namespace) -> int:
 
 
 def _matrix(args: argparse.Namespace) -> int:
-    from services.bench.matrix import MatrixPlan, default_combinations, markdown, run_matrix
+    from services.bench.matrix import MatrixPlan, default_combinations, run_matrix
+    from services.bench.matrix_doc import RESULTS, markdown
     from services.simulator.synth.combos import Combination
 
     if args.seed < 0:
@@ -272,12 +275,17 @@ def _matrix(args: argparse.Namespace) -> int:
             combos.append(Combination(*parts).validated())
     plan = MatrixPlan(seed=args.seed, blocks=args.blocks, combos=combos, agents=_csv(args.agents), out=args.out)
     result = run_matrix(plan, args)
-    table = markdown(result)
-    print(table)
-    for path, text in ((args.json_out, json.dumps(result, indent=1)), (args.markdown, table + "\n")):
-        if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text)
+    result["command"] = "geonav bench matrix " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "geonav bench matrix"
+    print(markdown(result))
+    if args.json_out is not None:
+        args.json_out.parent.mkdir(parents=True, exist_ok=True)
+        args.json_out.write_text(json.dumps(result, indent=1))
+    if args.docs is not None:
+        from services.bench import report
+
+        (args.docs / RESULTS).parent.mkdir(parents=True, exist_ok=True)
+        (args.docs / RESULTS).write_text(json.dumps(result, indent=1) + "\n")
+        report.write(args.docs, {}, quick=False)
     return 0
 
 
