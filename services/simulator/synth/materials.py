@@ -88,7 +88,8 @@ def road_wear(before: Canvas, img: Canvas, style: RenderStyle, rng: np.random.Ge
     h, w = changed.shape
     a = style.road_wear
     lum = img.mean(axis=2)
-    dark = (changed & (lum < 125.0)).astype(np.uint8)
+    inner = cv2.erode(changed.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)  # not the AA rim
+    dark = (inner & (lum < 125.0)).astype(np.uint8)
     k = max(3, round(0.8 * ppm) | 1)
     carriage = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, np.ones((k, k), np.uint8)).astype(bool) & changed
     fine = rng.normal(0.0, 1.0, size=(h, w)).astype(np.float32)
