@@ -77,6 +77,8 @@ class Description:
 class Describer:
     def __init__(self, gt: GroundTruth, bounds: Bounds, rng: np.random.Generator, voice: Voice | None = None) -> None:
         self.voice = voice or voice_named(DEFAULT_VOICE)
+        #: Per-word slips draw from their own stream, so a quiet copy of the voice says the same words.
+        self.slips = np.random.default_rng(int(rng.integers(2**32))) if self.voice.noise.per_word else rng
         self.gt = gt
         self.bounds = bounds
         self.rng = rng
@@ -245,7 +247,7 @@ class Describer:
             if kinds in seen or not singles_out(cs, self.gt, o.id):
                 continue
             seen.add(kinds)
-            out.append(self._write(o, self._generic_noun(o, cs)))
+            out.append(self.write(o, self._generic_noun(o, cs)))
             if len(out) >= n:
                 break
         return out
@@ -262,7 +264,8 @@ class Describer:
 
     # --- writing -------------------------------------------------------------------------
 
-    def _write(self, o: GroundTruthObject, cs: list[Constraint]) -> Description:
+    def write(self, o: GroundTruthObject, cs: list[Constraint]) -> Description:
+        """The voice's words for a constraint set already proved to single ``o`` out."""
         group = group_of(o)
         assert group is not None
         rel = [c for c in cs if c.kind not in (K.CLASS, K.COLOR)]
@@ -356,7 +359,7 @@ class Describer:
             head, tail = name.rsplit(" ", 1)
             variant = f"{head} {tail.lower()}"
         elif roll < typo:
-            variant = typo_word(name, self.rng, keep_first=True)
+            variant = typo_word(name, self.slips, keep_first=True)
         elif roll < apostrophe and "'" in name:
             variant = name.replace("'", "")
         if variant != name:
@@ -530,9 +533,8 @@ class Describer:
         noise = self.voice.noise
         protected = {w.lower() for n in names for w in n.split()} | COLOR_WORDS
         if noise.per_word:
-            quiet = np.random.default_rng(int(self.rng.integers(2**32)))
             text = text.lower() + ("" if self.chance(phrasing.RAMBLER_NO_STOP) else ".")
-            return phrasing.slip(text, protected, noise, quiet)
+            return phrasing.slip(text, protected, noise, self.slips)
         if self.chance(noise.lower_first):
             text = text[0].lower() + text[1:]
         if not self.chance(noise.typo):
