@@ -211,3 +211,11 @@ def test_sensor_noise_follows_the_style():
 def test_white_balance_casts_the_colour():
     warm = _develop(dataclasses.replace(CLASSIC, white_balance=(1.1, 1.0, 0.85))).reshape(-1, 3).mean(axis=0)
     assert warm[0] > warm[1] > warm[2]
+
+
+@pytest.mark.parametrize("name", sorted(STYLES))
+def test_a_style_changes_pixels_never_the_ground_truth(name):
+    scene = small_scene()
+    before = scene.ground_truth()
+    paint_scene(scene, PPM, 3, style_named(name))
+    assert scene.ground_truth() == before
