@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from shapely import LineString
 from shapely.ops import substring, unary_union
 
-from services.simulator.synth import palette
+from services.simulator.synth import camera, light, materials, palette
 from services.simulator.synth.scene import Road, Scene, SceneObject
 from services.simulator.synth.styles import DEFAULT_STYLE, RenderStyle, style_named
 from shared.schemas.vocab import Color, ObjectClass
@@ -46,6 +46,7 @@ PATH = (176, 160, 132)
 DECOR_ORDER = {"Hardstanding": 0, "Garden": 1, "FrontGarden": 1, "Patio": 2, "Driveway": 3}
 POND = (58, 88, 84)
 BUS_LANE = (150, 64, 58)
+CORRUGATION_PITCH = 14.0  # degrees, for the Lambert shading of warehouse bays
 
 
 class Painter:
@@ -58,9 +59,9 @@ class Painter:
         self.w = round(b.width * ppm)
         self.h = round(b.height * ppm)
         rng = np.random.default_rng([seed, 0xC0FFEE])
-        a = math.radians(70.0 + float(rng.uniform(-15.0, 15.0)))  # shadows fall towards the north-east
-        self.shadow_dir = (math.cos(a), math.sin(a))
-        self.shadow_k = float(rng.uniform(0.45, 0.7))  # shadow length per metre of height
+        self.sun = light.sun_for(style, rng)
+        self.shadow_dir = self.sun.shadow_dir
+        self.shadow_k = self.sun.shadow_k  # shadow length per metre of height
         self.tint = rng.uniform(0.95, 1.05, size=3).astype(np.float32)
         self.global_rng = rng
 
@@ -90,41 +91,45 @@ class Painter:
 
     def noise(self, cell_px: float, rng: np.random.Generator) -> NDArray[np.float32]:
         """Smooth value noise in [-1, 1] with features of about ``cell_px`` pixels."""
-        gh, gw = max(2, int(self.h / cell_px) + 2), max(2, int(self.w / cell_px) + 2)
-        small = rng.uniform(-1.0, 1.0, size=(gh, gw)).astype(np.float32)
-        return np.asarray(cv2.resize(small, (self.w, self.h), interpolation=cv2.INTER_CUBIC), dtype=np.float32)
+        return materials.value_noise(self.h, self.w, cell_px, rng)
 
     # --- entry point -------------------------------------------------------------------------
 
     def paint(self) -> NDArray[np.uint8]:
         rng = self.global_rng
         img = np.empty((self.h, self.w, 3), dtype=np.float32)
-        img[:] = GRASS
+        img[:] = self.style.grass_rgb
         coarse = self.noise(90.0, rng)
         mid = self.noise(18.0, rng)
         img *= (1.0 + 0.10 * coarse + 0.05 * mid)[..., None]
         img[..., 0] += 14.0 * np.maximum(coarse, 0.0)  # dry patches: browner
+        if self.style.grass_texture > 0.0:
+            materials.grass(img, self.style, np.random.default_rng([self.seed, 0x6A55]), self.ppm)
         objs = self.scene.objects
         by_class: dict[ObjectClass, list[SceneObject]] = {}
         for o in objs:
             by_class.setdefault(o.object_class, []).append(o)
         for o in by_class.get(ObjectClass.GROUND, []):
             self._park(img, o)
+        before = img.copy() if self.style.road_wear > 0.0 else None
         self._roads(img)
+        if before is not None:
+            materials.road_wear(before, img, self.style, np.random.default_rng([self.seed, 0x0AD5]), self.ppm)
         for o in sorted(self.scene.decor, key=lambda d: (DECOR_ORDER.get(d.object_type, 9), -d.id)):
             self._decor(img, o)
         for o in by_class.get(ObjectClass.PARKING_LOT, []):
             self._lot(img, o)
         vehicles = by_class.get(ObjectClass.CAR, []) + by_class.get(ObjectClass.VAN_TRUCK, [])
-        self._shadows(img, vehicles, 0.62)
+        dark_vehicle, dark_building, dark_tree = self.style.shadow_darkness
+        self._shadows(img, vehicles, dark_vehicle)
         for o in vehicles:
             self._vehicle(img, o)
         buildings = by_class.get(ObjectClass.BUILDING, [])
-        self._shadows(img, buildings, 0.55)
+        self._shadows(img, buildings, dark_building)
         for o in buildings:
             self._building(img, o)
         trees = by_class.get(ObjectClass.TREE_VEGETATION, [])
-        self._shadows(img, trees, 0.6, keep_footprint=False)
+        self._shadows(img, trees, dark_tree, keep_footprint=False, crown=self.style.tree_crown_base)
         for o in trees:
             self._tree(img, o)
         return self._finish(img, rng)
@@ -143,7 +148,9 @@ class Painter:
         a = float(rng.uniform(0, math.pi))
         proj = (xs * math.cos(a) + ys * math.sin(a)) / (5.0 * self.ppm)
         stripe = np.where((proj.astype(np.int64) % 2) == 0, 1.05, 0.95).astype(np.float32)
-        img[ys, xs] = base[None, :] * stripe[:, None] * (0.95 + 0.1 * (img[ys, xs, 1:2] / GRASS[1] - 1.0) + 0.05)
+        img[ys, xs] = (
+            base[None, :] * stripe[:, None] * (0.95 + 0.1 * (img[ys, xs, 1:2] / self.style.grass_rgb[1] - 1.0) + 0.05)
+        )
         for path in _style_list(o, "paths"):
             self.line(img, path, PATH, 2.5)
         pond = o.style.get("pond")
@@ -273,6 +280,7 @@ class Painter:
         yard = bool(o.style.get("yard"))
         base = np.array(YARD if yard else LOT_ASPHALT, np.float32) * rng.uniform(0.93, 1.07, 3).astype(np.float32)
         self.fill(img, o.polygon, base)
+        self._surface(img, o, "gravel" if yard else "asphalt", rng)
         self.line(img, o.polygon, tuple(base * 0.8), 0.4, closed=True)
         for bay in _style_list(o, "bays"):
             self.line(img, [bay[1], bay[2]], PAINT, 0.12)
@@ -284,6 +292,7 @@ class Painter:
         if kind == "Hardstanding":
             concrete = np.array((138, 136, 128), np.float32) * rng.uniform(0.95, 1.05, 3).astype(np.float32)
             self.fill(img, o.polygon, concrete)
+            self._surface(img, o, "asphalt", rng)
         elif kind == "Garden":
             lawn = (
                 np.array(LAWN, np.float32)
@@ -295,29 +304,42 @@ class Painter:
         elif kind == "FrontGarden":
             front = (140, 132, 118) if rng.random() < 0.35 else LAWN
             self.fill(img, o.polygon, np.array(front, np.float32) * float(rng.uniform(0.88, 1.1)))
+            if front != LAWN:
+                self._surface(img, o, "gravel", rng)
         elif kind == "Patio":
             self.fill(img, o.polygon, np.array((158, 150, 136), np.float32) * float(rng.uniform(0.85, 1.1)))
+            self._surface(img, o, "paving", rng)
         else:  # driveway
-            paving = (150, 140, 124) if rng.random() < 0.5 else (124, 122, 118)
+            gravel = rng.random() < 0.5
+            paving = (150, 140, 124) if gravel else (124, 122, 118)
             self.fill(img, o.polygon, np.array(paving, np.float32) * float(rng.uniform(0.9, 1.1)))
+            self._surface(img, o, "gravel" if gravel else "paving", rng)
+
+    def _surface(self, img: Canvas, o: SceneObject, kind: str, rng: np.random.Generator) -> None:
+        """The style's texture of ``kind`` over an object's footprint (nothing when the style has none)."""
+        if self.style.surface_texture <= 0.0:
+            return
+        pts = self.px(o.polygon)
+        x0, y0 = np.maximum(pts.min(axis=0) >> SHIFT, 0)
+        x1, y1 = np.minimum((pts.max(axis=0) >> SHIFT) + 2, (self.w, self.h))
+        if x1 <= x0 or y1 <= y0:
+            return
+        weight = np.zeros((int(y1 - y0), int(x1 - x0)), np.float32)
+        local = pts - np.array([x0 << SHIFT, y0 << SHIFT], np.int32)
+        cv2.fillPoly(weight, [local], 1.0, lineType=cv2.LINE_AA, shift=SHIFT)
+        region = img[y0:y1, x0:x1]
+        materials.surface(region, weight, kind, self.style.surface_texture, rng, self.ppm)
 
     # --- shadows ---------------------------------------------------------------------------
 
-    def _shadows(self, img: Canvas, objs: Sequence[SceneObject], darkness: float, keep_footprint: bool = True) -> None:
+    def _shadows(
+        self, img: Canvas, objs: Sequence[SceneObject], darkness: float, keep_footprint: bool = True, crown: float = 0.0
+    ) -> None:
         if not objs:
             return
-        shade = np.ones((self.h, self.w), np.float32)
-        dx, dy = self.shadow_dir
-        hulls = []
-        for o in objs:
-            k = o.height * self.shadow_k
-            pts = list(o.polygon) + [(x + dx * k, y + dy * k) for x, y in o.polygon]
-            hulls.append(cv2.convexHull(self.px(pts)))
-        cv2.fillPoly(shade, hulls, darkness, lineType=cv2.LINE_AA, shift=SHIFT)
-        if keep_footprint:
-            cv2.fillPoly(shade, [self.px(o.polygon) for o in objs], 1.0, lineType=cv2.LINE_AA, shift=SHIFT)
-        soft = np.asarray(cv2.GaussianBlur(shade, (0, 0), 0.6 * self.ppm / 5.0 + 0.4), dtype=np.float32)
-        img *= soft[..., None]
+        sigma = self.style.shadow_softness * (0.6 * self.ppm / 5.0) + 0.4
+        soft = light.shadow_map(self.px, (self.h, self.w), objs, self.sun, darkness, sigma, keep_footprint, crown)
+        light.apply_shade(img, soft, darkness, self.style.shadow_tint)
 
     # --- vehicles ---------------------------------------------------------------------------
 
@@ -345,6 +367,13 @@ class Painter:
         self.fill(img, self._local(o, _rect(hl - inset, -hl + inset, hw - inset, -hw + inset)), body)
         kind = o.object_type
         glass = np.array(GLASS, np.float32) * float(rng.uniform(0.85, 1.3))
+        if self.style.car_detail:
+            _, left = self._axes(o)
+            gains = (self._gain(left, 25.0), self._gain((-left[0], -left[1]), 25.0))
+            for pts, c in materials.car_finish(kind, color, length, width, body, glass, gains, rng):
+                self.fill(img, self._local(o, pts), c)
+            if kind == "Car":
+                return
         if kind == "Car":
             self.fill(img, self._local(o, _rect(hl - 0.27 * length, -hl + 0.2 * length, hw - 0.1, -hw + 0.1)), glass)
             roof = np.clip(body * 1.06 + 6.0, 0, 255)
@@ -364,15 +393,21 @@ class Painter:
 
     # --- buildings --------------------------------------------------------------------------
 
-    def _lit(self, base: NDArray[np.float32], normal: tuple[float, float]) -> NDArray[np.float32]:
-        to_sun = (-self.shadow_dir[0], -self.shadow_dir[1])
-        lit = np.clip(base * (1.0 + 0.28 * (normal[0] * to_sun[0] + normal[1] * to_sun[1])), 0, 255)
-        return np.asarray(lit, dtype=np.float32)
+    def _lit(
+        self, base: NDArray[np.float32], normal: tuple[float, float], pitch_deg: float | None = None
+    ) -> NDArray[np.float32]:
+        return light.lit(base, self._gain(normal, pitch_deg))
+
+    def _gain(self, normal: tuple[float, float], pitch_deg: float | None = None) -> float:
+        return light.facet_gain(self.sun, self.style, normal, pitch_deg)
 
     def _building(self, img: Canvas, o: SceneObject) -> None:
         rng = self.rng_for(o)
         roof_c = Color(str(o.attributes.get("roof_color", "gray")))
-        base = np.array(palette.ROOF_RGB.get(roof_c, (120, 120, 120)), np.float32)
+        if self.style.roof_tones:
+            base = materials.roof_tone(roof_c, rng)
+        else:
+            base = np.array(palette.ROOF_RGB.get(roof_c, (120, 120, 120)), np.float32)
         base = np.clip(base * rng.uniform(0.93, 1.07, 3) * float(rng.uniform(0.9, 1.08)), 0, 255)
         shape = str(o.attributes.get("roof_shape", "flat"))
         painters = {"gable": self._gable, "hip": self._hip, "corrugated": self._corrugated}
@@ -461,10 +496,9 @@ class Painter:
         for k in range(n):
             u0 = -hl + k * length / n
             u1 = u0 + length / (2 * n)
-            self.fill(img, self._local(o, _rect(u1, u0, hw, -hw)), self._lit(base, front))
-            self.fill(
-                img, self._local(o, _rect(u1 + length / (2 * n), u1, hw, -hw)), self._lit(base, (-front[0], -front[1]))
-            )
+            self.fill(img, self._local(o, _rect(u1, u0, hw, -hw)), self._lit(base, front, CORRUGATION_PITCH))
+            back = self._lit(base, (-front[0], -front[1]), CORRUGATION_PITCH)
+            self.fill(img, self._local(o, _rect(u1 + length / (2 * n), u1, hw, -hw)), back)
         self.line(img, o.polygon, base * 0.7, 0.4, closed=True)
 
     # --- trees -----------------------------------------------------------------------------
@@ -476,9 +510,19 @@ class Painter:
         radius_v = o.style.get("radius", 3.0)
         radius = float(radius_v) if isinstance(radius_v, (int, float)) else 3.0
         base = np.array((50, 76, 38), np.float32) * rng.uniform(0.85, 1.2, 3).astype(np.float32)
-        self.fill(img, o.polygon, base)
         to_sun = (-self.shadow_dir[0], -self.shadow_dir[1])
-        for _ in range(int(rng.integers(5, 10))):
+        if self.style.canopy_scale == (1.0, 1.0):
+            self.fill(img, o.polygon, base)
+        else:  # a crown drawn larger than its footprint overhangs whatever is under it
+            scale = float(rng.uniform(*self.style.canopy_scale))
+            radius *= scale
+            self.fill(img, [(cx + (x - cx) * scale, cy + (y - cy) * scale) for x, y in o.polygon], base)
+            self.fill(
+                img,
+                _circle(cx - to_sun[0] * radius * 0.2, cy - to_sun[1] * radius * 0.2, radius * 0.8, 11),
+                base * 0.74,
+            )
+        for _ in range(int(rng.integers(*self.style.canopy_blobs))):
             r = radius * float(rng.uniform(0.25, 0.5))
             a = float(rng.uniform(0, 2 * math.pi))
             d = radius * float(rng.uniform(0.0, 0.55))
@@ -495,12 +539,7 @@ class Painter:
     # --- finish ----------------------------------------------------------------------------
 
     def _finish(self, img: Canvas, rng: np.random.Generator) -> NDArray[np.uint8]:
-        grain = self.noise(2.5, rng)
-        img *= (1.0 + 0.05 * grain)[..., None]
-        img *= self.tint[None, None, :]
-        img = np.asarray(cv2.GaussianBlur(img, (0, 0), 0.55), dtype=np.float32)
-        img += rng.normal(0.0, 3.2, size=img.shape).astype(np.float32)
-        return np.asarray(np.clip(img, 0, 255).astype(np.uint8), dtype=np.uint8)
+        return camera.develop(img, self.style, self.tint, rng, self.ppm)
 
 
 def _style_list(o: SceneObject, key: str) -> list[Any]:
