@@ -359,6 +359,9 @@ def _fail(layout: StackLayout, name: str, why: str) -> None:
 
 
 def _wait_healthy(layout: StackLayout, deadline: float) -> None:
+    """Until every /health is 200; a simulator that reports its world failed to load stops the wait at once."""
+    from services.simulator.readiness import load_failure
+
     pending = set(HTTP_ORDER)
     last: dict[str, str] = {}
     while pending:
@@ -369,8 +372,12 @@ def _wait_healthy(layout: StackLayout, deadline: float) -> None:
             code, body = health(layout.url(name), timeout=0.5)
             if code == 200:
                 pending.discard(name)
-            else:
-                last[name] = "; ".join(body.get("reasons", [])) or f"HTTP {code}"
+                continue
+            reasons = body.get("reasons", [])
+            failure = load_failure(reasons) if name == "simulator" and isinstance(reasons, list) else None
+            if failure is not None:
+                raise StackError(f"the simulator could not load its world: {failure}")
+            last[name] = "; ".join(str(r) for r in reasons) or f"HTTP {code}"
         if pending and time.monotonic() > deadline:
             name = sorted(pending)[0]
             _fail(layout, name, f"not healthy in time ({last.get(name, 'no answer')})")

@@ -1,8 +1,10 @@
 """Simulator service app factory.
 
 Lifespan parts: ``world`` loads (or first generates) the dataset in a worker thread while the app
-already serves ``/live`` and a 503 ``/health``; ``zenoh`` wires the observation publisher and the
-step/republish queryables onto the bus (when the app has one).
+already serves ``/live`` and a 503 ``/health``; a world that cannot be loaded keeps ``/health`` at
+503 with ``world: failed: <file, field, why>`` (see :mod:`services.simulator.readiness`), so a waiting
+side can stop at once. ``zenoh`` wires the observation publisher and the step/republish queryables
+onto the bus (when the app has one).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from fastapi import FastAPI
 from services.simulator.api import router
 from services.simulator.core import Simulator
 from services.simulator.loading import load_dataset
+from services.simulator.readiness import WORLD_CHECK, world_readiness
 from services.simulator.state import SimMetrics, SimState
 from services.simulator.zenoh_io import ObservationPublisher, declare_rpcs
 from shared.errors import GeoNavError
@@ -36,6 +39,7 @@ def _world_part(settings: SimulatorSettings) -> LifespanPart:
             t0 = time.monotonic()
             try:
                 ds = await asyncio.to_thread(load_dataset, settings, lambda msg: log.info("world: %s", msg))
+                sim = Simulator(ds, max_episodes=settings.max_episodes, frame_noise_sigma=settings.frame_noise_sigma)
             except GeoNavError as exc:
                 state.error = exc.message
                 log.error("world not loaded: %s", exc.message)
@@ -44,9 +48,7 @@ def _world_part(settings: SimulatorSettings) -> LifespanPart:
                 state.error = f"{type(exc).__name__}: {exc}"
                 log.exception("world not loaded")
                 return
-            state.simulator = Simulator(
-                ds, max_episodes=settings.max_episodes, frame_noise_sigma=settings.frame_noise_sigma
-            )
+            state.simulator = sim
             log.info(
                 "world ready: %d maps, %d episodes in %.1f s",
                 len(ds.map_names()),
@@ -54,7 +56,7 @@ def _world_part(settings: SimulatorSettings) -> LifespanPart:
                 time.monotonic() - t0,
             )
 
-        app.state.health.add("world", state.readiness)
+        app.state.health.add(WORLD_CHECK, lambda: world_readiness(state.error, state.simulator is not None))
         task = asyncio.create_task(load())
         try:
             yield

@@ -35,10 +35,12 @@ from services.simulator.core import Simulator
 from services.simulator.datasets.citynav import CityNavDataset
 from services.simulator.datasets.writer import write_dataset
 from services.simulator.inspection import map_picture
+from services.simulator.readiness import load_failure
 from services.simulator.render import render_view
 from services.simulator.synth.describe import N_PATTERNS, USED_RELATIONS
 from services.simulator.synth.generate import SyntheticDataset
 from services.simulator.world import Dataset
+from shared.errors import Unavailable
 from shared.frames import encode_frame, pack_observation
 from shared.geometry import Pose4D
 from shared.schemas.actions import Action
@@ -125,6 +127,37 @@ async def _service_round_trips(url: str, endpoint: str, episode: str, steps: int
     return out
 
 
+def _wait_ready(url: str, proc: subprocess.Popen[bytes], deadline: float) -> None:
+    """Until the simulator's /health is 200; its world failing to load (or the process exiting) stops at once."""
+    last = "no answer"
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise Unavailable(f"the simulator exited with code {proc.returncode} during start-up")
+        try:
+            r = httpx.get(f"{url}/health", timeout=0.5)
+        except httpx.HTTPError as exc:
+            last = type(exc).__name__
+        else:
+            if r.status_code == 200:
+                return
+            reasons = _reasons(r)
+            failure = load_failure(reasons)
+            if failure is not None:
+                raise Unavailable(f"the simulator could not load its world: {failure}")
+            last = "; ".join(str(x) for x in reasons) or f"HTTP {r.status_code}"
+        time.sleep(0.1)
+    raise Unavailable(f"the simulator was not ready in time ({last})")
+
+
+def _reasons(r: httpx.Response) -> list[object]:
+    try:
+        body = r.json()
+    except ValueError:
+        return []
+    reasons = body.get("reasons") if isinstance(body, dict) else None
+    return list(reasons) if isinstance(reasons, list) else []
+
+
 def bench_service(root: Path, episode: str, steps: int) -> dict[str, float]:
     """Step round trips against a real router + simulator process (HTTP vs the Zenoh queryable)."""
     zport, hport = _free_port(), _free_port()
@@ -136,14 +169,7 @@ def bench_service(root: Path, episode: str, steps: int) -> dict[str, float]:
         env = {"GEONAV_SIMULATOR_WORLD_DIR": str(root)}
         sim = _spawn(["serve", "simulator", "--port", str(hport), "--zenoh", endpoint], env)
         url = f"http://127.0.0.1:{hport}"
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{url}/health", timeout=0.5).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.1)
+        _wait_ready(url, sim, time.monotonic() + 60.0)
         return asyncio.run(_service_round_trips(url, endpoint, episode, steps))
     finally:
         for proc in (sim, router):

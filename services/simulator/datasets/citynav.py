@@ -365,7 +365,7 @@ class CityNavDataset(Dataset):
                 ground = ground_from_height(read_height(tif, self._root), geo)
                 log.info(
                     "map %s: bounds from %s tags, ground level %.2f m from its height cells "
-                    "(%g-th percentile; no %s entry)",
+                    "(percentile %g of the valid cells; no %s entry)",
                     name,
                     geo.file,
                     ground,

@@ -207,3 +207,15 @@ def test_the_simulator_and_bench_loading_path_accepts_the_release(release):
     ds = load_dataset(settings)
     assert ds.map_names() == [MAP] and ds.episodes()
     assert np.asarray(ds.world(MAP).raster()).shape == (1600, 1600, 3)
+
+
+def test_readiness_reason_round_trips_the_load_failure():
+    from services.simulator.readiness import WORLD_CHECK, load_failure, world_readiness
+
+    reason = world_readiness(f"{TIF} field 'ModelTiepoint (33922)': no\ngeoreference", loaded=False)
+    assert reason is not None and "\n" not in reason
+    assert load_failure([f"{WORLD_CHECK}: {reason}", "bus: no router connection"]) == (
+        f"{TIF} field 'ModelTiepoint (33922)': no georeference"
+    )
+    assert load_failure([f"{WORLD_CHECK}: {world_readiness(None, loaded=False)}"]) is None
+    assert world_readiness(None, loaded=True) is None
