@@ -23,15 +23,12 @@ class Combination:
 
     def validated(self) -> Combination:
         """This combination, or :class:`InvalidInput` naming the unknown part and the known ones."""
-        from services.simulator.synth import layout as _grid  # noqa: F401  (registers grid)
-        from services.simulator.synth import mixed as _mixed  # noqa: F401
-        from services.simulator.synth import suburban as _suburban  # noqa: F401
-        from services.simulator.synth.family import FAMILIES
+        from services.simulator.synth.family import builtin_families
         from services.simulator.synth.styles import STYLES
         from services.simulator.synth.voices import VOICES
 
         for what, value, known in (
-            ("family", self.family, FAMILIES.names()),
+            ("family", self.family, builtin_families()),
             ("style", self.style, sorted(STYLES)),
             ("voice", self.voice, sorted(VOICES)),
         ):

@@ -31,3 +31,16 @@ class LayoutFamily(ABC):
 
 
 FAMILIES: Registry[LayoutFamily] = Registry("layout family", LayoutFamily)
+
+
+def family_named(name: str) -> type[LayoutFamily]:
+    """The registered family (the built-in ones are imported first, whatever the caller imported)."""
+    builtin_families()
+    return FAMILIES.get(name)
+
+
+def builtin_families() -> list[str]:
+    """Register the families that ship with the generator; returns every registered name."""
+    from services.simulator.synth import layout, mixed, suburban  # noqa: F401  (they register themselves)
+
+    return FAMILIES.names()

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.simulator.synth.combos import Combination
-from services.simulator.synth.family import FAMILIES
+from services.simulator.synth.family import family_named
 from services.simulator.synth.generate import _tree_cover
 from services.simulator.synth.names import NamePool
 from services.simulator.synth.paint import paint_scene
@@ -31,7 +31,7 @@ def _scene(seed: int, family: str, size_m: float) -> Scene:
     rng = np.random.default_rng([seed, 0, 1])
     scene = Scene(f"gallery_{family}", Bounds(0.0, 0.0, size_m, size_m), 10.0)
     names = NamePool(np.random.default_rng([seed, 999]))
-    FAMILIES.get(family)(rng, scene, names, load_sizes(default_sizes_path())).build()
+    family_named(family)(rng, scene, names, load_sizes(default_sizes_path())).build()
     _tree_cover(scene)
     return scene
 

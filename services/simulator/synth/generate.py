@@ -25,11 +25,10 @@ from numpy.typing import NDArray
 from shapely import Polygon, STRtree
 from shapely.ops import unary_union
 
-from services.simulator.synth import layout as _grid  # noqa: F401  (registers the grid family)
 from services.simulator.synth.checker import GroundTruth
 from services.simulator.synth.combos import Combination
 from services.simulator.synth.describe import Describer, Description, group_of
-from services.simulator.synth.family import FAMILIES
+from services.simulator.synth.family import family_named
 from services.simulator.synth.names import NamePool
 from services.simulator.synth.paint import paint_scene
 from services.simulator.synth.scene import Scene
@@ -215,7 +214,7 @@ def build_block(
     rng = np.random.default_rng([seed, index, 1])
     bounds = block_bounds(index, blocks, size_m)
     scene = Scene(map_name(index), bounds, round(float(rng.uniform(4.0, 40.0)), 3))
-    FAMILIES.get(combo.family)(rng, scene, names, sizes).build()
+    family_named(combo.family)(rng, scene, names, sizes).build()
     _tree_cover(scene)
     raster = paint_scene(scene, ppm, seed * 1000 + index, style_named(combo.style))
     objects = scene.ground_truth()
