@@ -1,0 +1,202 @@
+"""What a chain runs against: the graph, its cached derivations, and the landmark predicates' helpers."""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+
+from services.memory.hsg.graph import SceneGraph
+from services.memory.hsg.names import RELAXED_CUTOFF, STRICT_CUTOFF, match_landmarks
+from services.memory.hsg.nodes import LandmarkNode, Node, ObjectNode
+from services.memory.hsg.rules import (
+    WITH_M,
+    Frontage,
+    frontage,
+    in_row,
+    unblocked,
+)
+from shared.geometry import Point2D
+from shared.schemas.vocab import LandmarkCategory, ObjectClass
+from shared.settings.memory import RelationParams
+
+Ids = list[str]
+
+
+@dataclass
+class _GraphCache:
+    """What the landmark predicates derive from a graph state (kept while its version holds)."""
+
+    version: int
+    rules: RelationParams
+    radius: dict[ObjectClass, float] = field(default_factory=dict)
+    frontages: dict[str, dict[str, Frontage]] = field(default_factory=dict)
+
+
+_CACHES: weakref.WeakKeyDictionary[SceneGraph, _GraphCache] = weakref.WeakKeyDictionary()
+
+
+def graph_cache(graph: SceneGraph, rules: RelationParams) -> _GraphCache:
+    c = _CACHES.get(graph)
+    if c is None or c.version != graph.version or c.rules != rules:
+        c = _GraphCache(graph.version, rules)
+        _CACHES[graph] = c
+    return c
+
+
+@dataclass
+class Context:
+    graph: SceneGraph
+    rules: RelationParams
+    uav: Point2D | None
+    _roads: shapely.Geometry | None = None
+    _names: dict[str, list[LandmarkNode]] | None = None
+    _sightings: dict[str, bool] | None = None
+
+    def node(self, node_id: str) -> Node:
+        return self.graph.node(node_id)
+
+    def ordered(self, ids: set[str] | Ids) -> Ids:
+        return sorted(set(ids), key=self.graph.rank.__getitem__)
+
+    def roads(self) -> shapely.Geometry | None:
+        """The union of the road landmarks (None when the map has none)."""
+        if self._roads is None:
+            polys = [lm.geom for lm in self.graph.landmark_nodes() if lm.category is LandmarkCategory.ROAD]
+            self._roads = shapely.union_all(polys) if polys else shapely.Polygon()
+        return None if self._roads.is_empty else self._roads
+
+    def landmarks(self, name: str) -> list[LandmarkNode]:
+        """A landmark named in a step's argument: the strict matches, else the relaxed ones."""
+        if self._names is None:
+            self._names = {}
+        if name not in self._names:
+            lms = self.graph.landmark_nodes()
+            self._names[name] = match_landmarks(name, lms, STRICT_CUTOFF) or match_landmarks(name, lms, RELAXED_CUTOFF)
+        return self._names[name]
+
+    def is_sighting(self, node_id: str) -> bool:
+        """Is this object node a landmark seen by perception (its outline is the landmark's: IoU ≥ ½)?
+
+        A description names a landmark by its name, so "the brown-roofed house next to X" is not X's
+        own sighting, nor another landmark's: such nodes are picked last.
+        """
+        if self._sightings is None:
+            self._sightings = {}
+        if node_id not in self._sightings:
+            n = self.node(node_id)
+            self._sightings[node_id] = isinstance(n, ObjectNode) and any(
+                same_place(lm, n) for lm in self.graph.landmarks_within(n.geom, 0.0)
+            )
+        return self._sightings[node_id]
+
+    def fronts(self, x: Node, lm: LandmarkNode) -> bool:
+        """Does x front the landmark: a building of its front row, or a vehicle at such a building (in
+        its driveway) — a vehicle at no building fronts it when nothing stands in between."""
+        reach = self.rules.landmark_adjacent_m
+        if x.object_class is not ObjectClass.BUILDING:
+            owner = owner_of(self, x, ObjectClass.BUILDING)
+            if owner is None:
+                return unblocked(x, lm.geom, self.buildings_near(x.geom, reach))
+            x = owner
+        mine = self._frontage(lm).get(x.id)
+        if mine is None:
+            return False
+        for road in self.graph.landmarks_within(x.geom, reach):
+            if road is lm or road.category is not LandmarkCategory.ROAD:
+                continue
+            theirs = self._frontage(road).get(x.id)
+            if theirs is None:
+                continue
+            here, there = in_row(mine, self._frontage(lm)), in_row(theirs, self._frontage(road))
+            if there and not here:
+                return False
+            if here == there and theirs.gap > mine.gap:
+                return False
+        return True
+
+    def _frontage(self, road: LandmarkNode) -> dict[str, Frontage]:
+        cache = graph_cache(self.graph, self.rules).frontages
+        f = cache.get(road.id)
+        if f is None:
+            reach = self.rules.landmark_adjacent_m
+            near = self.buildings_near(road.geom, reach)
+            f = frontage(road, near, reach, lambda b: self.buildings_near(b.geom, reach))
+            cache[road.id] = f
+        return f
+
+    def frontage_road(self, lm: LandmarkNode) -> shapely.Geometry | None:
+        """The road a landmark faces: the nearest one it fronts (its front row), else the nearest road."""
+        reach = self.rules.landmark_adjacent_m
+        roads = [r for r in self.graph.landmarks_within(lm.geom, reach) if r.category is LandmarkCategory.ROAD]
+        roads.sort(key=lambda r: (float(shapely.distance(r.geom, lm.geom)), r.seq))
+        front = next((r for r in roads if r is not lm and self.fronts(lm, r)), None)
+        if front is not None:
+            return front.geom
+        return self.roads()
+
+    def max_radius(self, cls: ObjectClass) -> float:
+        """The largest radius of an object of this class (search reaches per class: a road seen as
+        an object is hundreds of metres long, a house is not)."""
+        radius = graph_cache(self.graph, self.rules).radius
+        if cls not in radius:
+            radius[cls] = max((o.radius for o in self.graph.objects.values() if o.object_class is cls), default=0.0)
+        return radius[cls]
+
+    def buildings_near(self, geom: shapely.Geometry, r: float) -> list[Node]:
+        """Building objects and landmarks within ``r`` metres of ``geom`` (what can stand in between)."""
+        c = geom.centroid
+        reach = r + float(shapely.minimum_bounding_radius(geom)) + self.max_radius(ObjectClass.BUILDING)
+        near = [o for o, _ in self.graph.objects_within(c.x, c.y, reach) if o.object_class is ObjectClass.BUILDING]
+        out: list[Node] = []
+        if near:
+            gaps = shapely.distance(geom, np.array([o.geom for o in near], dtype=object))
+            out = [o for o, d in zip(near, gaps.tolist(), strict=True) if d <= r]
+        out += [lm for lm in self.graph.landmarks_within(geom, r) if lm.object_class is ObjectClass.BUILDING]
+        return out
+
+
+def same_place(a: Node, b: Node) -> bool:
+    """Two nodes for one thing: their outlines overlap by half their union or more (IoU ≥ ½)."""
+    inter = float(shapely.area(shapely.intersection(a.geom, b.geom)))
+    return inter > 0 and inter >= 0.5 * (a.area + b.area - inter)
+
+
+def owner_of(ctx: Context, y: Node, cls: ObjectClass) -> Node | None:
+    """The node of class ``cls`` a vehicle belongs to: the first one straight ahead of or behind it
+    along its heading within WITH_M (a driveway leads to its house), else the nearest within WITH_M."""
+    if isinstance(y, ObjectNode) and y.length > 0:
+        ux, uy = math.cos(y.heading), math.sin(y.heading)
+        reach = WITH_M + y.length / 2
+        x0, y0 = y.centroid
+        ray = shapely.LineString([(x0 - ux * reach, y0 - uy * reach), (x0 + ux * reach, y0 + uy * reach)])
+        cands: list[Node] = [o for o, _ in ctx.graph.objects_within(x0, y0, reach + ctx.max_radius(cls))]
+        cands += ctx.graph.landmarks_within(ray, 0.0)
+        p = shapely.Point(x0, y0)
+        hit = [
+            (float(n.geom.distance(p)), n.order_key, n)
+            for n in cands
+            if n.id != y.id and n.object_class is cls and ray.intersects(n.geom)
+        ]
+        if hit:
+            return min(hit, key=lambda h: h[:2])[2]
+    return _nearest_of_class(ctx, y, cls, WITH_M)
+
+
+def _nearest_of_class(ctx: Context, y: Node, cls: ObjectClass, within: float) -> Node | None:
+    """The node of class ``cls`` (object or landmark) whose outline is nearest to y's centroid."""
+    p = shapely.Point(y.centroid)
+    best: tuple[float, tuple[int, int], Node] | None = None
+    reach = within + ctx.max_radius(cls)
+    cands: list[Node] = [o for o, _ in ctx.graph.objects_within(y.centroid[0], y.centroid[1], reach)]
+    cands += ctx.graph.landmarks_within(p, within)
+    for n in cands:
+        if n.id == y.id or n.object_class is not cls:
+            continue
+        d = float(n.geom.distance(p))
+        if d <= within and (best is None or (d, n.order_key) < best[:2]):
+            best = (d, n.order_key, n)
+    return None if best is None else best[2]
