@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
-from shared.schemas.query import Operation, OpMethod, bind_chain, parse_chain
+from shared.schemas.query import FilterRelation, Operation, OpMethod, bind_chain, parse_chain
 from shared.schemas.vocab import VEHICLE_CLASSES, Color, EdgeRelation, ObjectClass, Relation
 
 _NEAR = (EdgeRelation.CONTAINS, EdgeRelation.ADJACENT_TO, EdgeRelation.NEAR_CORNER)
@@ -89,17 +89,17 @@ SIDE_RELATIONS: dict[str, Relation] = {
 COMPASS_SIDES = frozenset({"north", "south", "east", "west", "northeast", "northwest", "southeast", "southwest"})
 
 #: A surrounding's relation tag → the neighbour relation of ``filter_by_relation``.
-NEIGHBOUR_RELATIONS: dict[Relation, str] = {
-    Relation.NEXT_TO: "adjacent_to",
-    Relation.NEAR: "near",
-    Relation.IN_FRONT_OF: "near",
-    Relation.BEHIND: "near",
-    Relation.ACROSS_FROM: "across_from",
-    Relation.ROW: "same_row",
-    Relation.NORTH_OF: "north_of",
-    Relation.SOUTH_OF: "south_of",
-    Relation.EAST_OF: "east_of",
-    Relation.WEST_OF: "west_of",
+NEIGHBOUR_RELATIONS: dict[Relation, FilterRelation] = {
+    Relation.NEXT_TO: FilterRelation.ADJACENT_TO,
+    Relation.NEAR: FilterRelation.NEAR,
+    Relation.IN_FRONT_OF: FilterRelation.NEAR,
+    Relation.BEHIND: FilterRelation.NEAR,
+    Relation.ACROSS_FROM: FilterRelation.ACROSS_FROM,
+    Relation.ROW: FilterRelation.SAME_ROW,
+    Relation.NORTH_OF: FilterRelation.NORTH_OF,
+    Relation.SOUTH_OF: FilterRelation.SOUTH_OF,
+    Relation.EAST_OF: FilterRelation.EAST_OF,
+    Relation.WEST_OF: FilterRelation.WEST_OF,
 }
 _NEIGHBOUR_CLASSES = frozenset({ObjectClass.CAR, ObjectClass.VAN_TRUCK, ObjectClass.BUILDING})
 
@@ -136,6 +136,8 @@ class Ordinal:
     from_side: str = "left"
     unit: str = "object"
     from_landmark: str | None = None  # counted by distance from this landmark ("from the corner with X")
+    travel_side: str | None = None  # "on the left if you come from X": the traveller's hand along ``along``
+    along: str | None = None  # the road counted along (else the road the target is on, when it is the anchor)
 
 
 @dataclass(frozen=True, slots=True)
@@ -174,8 +176,8 @@ def _children(*rels: EdgeRelation) -> Operation:
     return _op(OpMethod.GET_CHILD_NODES, relation_type=[r.value for r in rels])
 
 
-def _landmark_filter(relation: str, name: str) -> Operation:
-    return _op(OpMethod.FILTER_BY_RELATION, relation=relation, landmark=name[:200])
+def _landmark_filter(relation: FilterRelation, name: str) -> Operation:
+    return _op(OpMethod.FILTER_BY_RELATION, relation=relation.value, landmark=name[:200])
 
 
 def target_color(spec: ChainSpec) -> Color | None:
@@ -199,9 +201,9 @@ def build_chain(spec: ChainSpec) -> list[Operation]:
         ops.append(colour_op)
     ops.extend(_landmark_filters(spec))
     if spec.driveway and spec.vehicle:
-        ops.append(_op(OpMethod.FILTER_BY_RELATION, relation="adjacent_to", object_class="building"))
+        ops.append(_op(OpMethod.FILTER_BY_RELATION, relation=FilterRelation.ADJACENT_TO.value, object_class="building"))
     elif spec.in_a_lot and spec.vehicle and not spec.in_lot:
-        ops.append(_op(OpMethod.FILTER_BY_RELATION, relation="inside", object_class="parking_lot"))
+        ops.append(_op(OpMethod.FILTER_BY_RELATION, relation=FilterRelation.INSIDE.value, object_class="parking_lot"))
     if spec.row is not None:
         ops.append(_op(OpMethod.SELECT_ORDINAL, spec.row.position, spec.row.from_side, "row"))
     if spec.ordinal is not None:
@@ -257,25 +259,25 @@ def _landmark_filters(spec: ChainSpec) -> list[Operation]:
     for r in spec.roles:
         is_primary = r.name == spec.primary
         if r.has(Role.SIDE) and r.side in COMPASS_SIDES:
-            ops.append(_landmark_filter(f"{r.side}_of", r.name))
+            ops.append(_landmark_filter(FilterRelation(f"{r.side}_of"), r.name))
         if r.has(Role.IN_FRONT):
-            ops.append(_landmark_filter("in_front_of", r.name))
+            ops.append(_landmark_filter(FilterRelation.IN_FRONT_OF, r.name))
         if r.has(Role.BEHIND):
-            ops.append(_landmark_filter("behind", r.name))
+            ops.append(_landmark_filter(FilterRelation.BEHIND, r.name))
         if r.has(Role.ON) or (r.has(Role.CORNER) and is_primary and not spec.in_lot):
             if spec.vehicle and (spec.in_lot or spec.in_a_lot):
                 pass  # a lot along the road: the lot, not the road, holds it
             elif spec.vehicle and not spec.driveway:
                 if not is_primary:
-                    ops.append(_landmark_filter("inside", r.name))
+                    ops.append(_landmark_filter(FilterRelation.INSIDE, r.name))
             else:
-                ops.append(_landmark_filter("fronts", r.name))
+                ops.append(_landmark_filter(FilterRelation.FRONTS, r.name))
         if is_primary:
             continue
         if r.has(Role.ACROSS):
-            ops.append(_landmark_filter("across_from", r.name))
+            ops.append(_landmark_filter(FilterRelation.ACROSS_FROM, r.name))
         if r.has(Role.NEXT_TO):
-            ops.append(_landmark_filter("adjacent_to", r.name))
+            ops.append(_landmark_filter(FilterRelation.ADJACENT_TO, r.name))
     return ops
 
 
@@ -284,8 +286,12 @@ def _ordinal_op(spec: ChainSpec, o: Ordinal) -> Operation:
         return _op(OpMethod.SELECT_ORDINAL, o.position, o.from_side, o.unit)
     kw: dict[str, Any] = {"position": o.position, "from_landmark": o.from_landmark[:200]}
     line = spec.role(spec.primary)
-    if spec.primary and spec.primary != o.from_landmark and line is not None and line.has(Role.ON):
+    if o.along is not None and o.along != o.from_landmark:
+        kw["along"] = o.along[:200]
+    elif spec.primary and spec.primary != o.from_landmark and line is not None and line.has(Role.ON):
         kw["along"] = spec.primary[:200]
+    if o.travel_side in ("left", "right") and "along" in kw:
+        kw["travel_side"] = o.travel_side
     return _op(OpMethod.SELECT_ORDINAL, **kw)
 
 
@@ -309,7 +315,11 @@ def _neighbour_ops(neighbours: Sequence[tuple[Relation, ObjectClass, Color | Non
     between = [(c, col) for rel, c, col in neighbours if rel is Relation.BETWEEN and c in _NEIGHBOUR_CLASSES]
     if len(between) >= 1:
         (c1, col1), (c2, col2) = between[0], between[1] if len(between) > 1 else between[0]
-        kw: dict[str, Any] = {"relation": "between", "object_class": c1.value, "other_class": c2.value}
+        kw: dict[str, Any] = {
+            "relation": FilterRelation.BETWEEN.value,
+            "object_class": c1.value,
+            "other_class": c2.value,
+        }
         if col1 is not None:
             kw["color"] = col1.value
         if col2 is not None:
@@ -321,7 +331,7 @@ def _neighbour_ops(neighbours: Sequence[tuple[Relation, ObjectClass, Color | Non
     # A coloured neighbour pins the target down better than "near a building".
     usable.sort(key=lambda n: n[2] is None)
     for rel, cls, col in usable[:1]:
-        kw = {"relation": NEIGHBOUR_RELATIONS[rel], "object_class": cls.value}
+        kw = {"relation": NEIGHBOUR_RELATIONS[rel].value, "object_class": cls.value}
         if col is not None:
             kw["color"] = col.value
         return [_op(OpMethod.FILTER_BY_RELATION, **kw)]
@@ -332,7 +342,10 @@ def _has_ops(spec: ChainSpec) -> list[Operation]:
     """ "with a white car in the driveway": the car belongs to the target (is nearest to it)."""
     out = []
     for cls, col in spec.has[:1]:
-        kw: dict[str, Any] = {"relation": "with", "object_class": "vehicle" if cls in VEHICLE_CLASSES else cls.value}
+        kw: dict[str, Any] = {
+            "relation": FilterRelation.WITH.value,
+            "object_class": "vehicle" if cls in VEHICLE_CLASSES else cls.value,
+        }
         if col is not None:
             kw["color"] = col.value
         out.append(_op(OpMethod.FILTER_BY_RELATION, **kw))

@@ -202,10 +202,46 @@ class FilterByAttribute(OpParams):
         return self
 
 
+class FilterRelation(StrEnum):
+    """The relations of ``filter_by_relation`` (the one list the parser, memory and the trace read)."""
+
+    ADJACENT_TO = "adjacent_to"
+    BETWEEN = "between"
+    SAME_ROW = "same_row"
+    NORTH_OF = "north_of"
+    NORTHEAST_OF = "northeast_of"
+    EAST_OF = "east_of"
+    SOUTHEAST_OF = "southeast_of"
+    SOUTH_OF = "south_of"
+    SOUTHWEST_OF = "southwest_of"
+    WEST_OF = "west_of"
+    NORTHWEST_OF = "northwest_of"
+    ACROSS_FROM = "across_from"
+    NEAR = "near"
+    INSIDE = "inside"
+    FRONTS = "fronts"
+    IN_FRONT_OF = "in_front_of"
+    BEHIND = "behind"
+    WITH = "with"
+
+
+#: The compass relations of ``filter_by_relation`` (on that side of a landmark, or of a neighbour).
+DIRECTION_RELATIONS = frozenset(
+    {
+        FilterRelation.NORTH_OF,
+        FilterRelation.NORTHEAST_OF,
+        FilterRelation.EAST_OF,
+        FilterRelation.SOUTHEAST_OF,
+        FilterRelation.SOUTH_OF,
+        FilterRelation.SOUTHWEST_OF,
+        FilterRelation.WEST_OF,
+        FilterRelation.NORTHWEST_OF,
+    }
+)
 #: Relations of ``filter_by_relation`` that need a named landmark (``landmark=``) as the other side.
-LANDMARK_ONLY_RELATIONS = frozenset({"fronts", "in_front_of", "behind"})
+LANDMARK_ONLY_RELATIONS = frozenset({FilterRelation.FRONTS, FilterRelation.IN_FRONT_OF, FilterRelation.BEHIND})
 #: Relations that compare a node with other objects only (no ``landmark=``).
-OBJECT_ONLY_RELATIONS = frozenset({"between", "same_row", "with"})
+OBJECT_ONLY_RELATIONS = frozenset({FilterRelation.BETWEEN, FilterRelation.SAME_ROW, FilterRelation.WITH})
 
 
 class FilterByRelation(OpParams):
@@ -223,26 +259,7 @@ class FilterByRelation(OpParams):
     to (the house whose driveway a car stands in). The memory service documents the geometry.
     """
 
-    relation: Literal[
-        "adjacent_to",
-        "between",
-        "same_row",
-        "north_of",
-        "northeast_of",
-        "east_of",
-        "southeast_of",
-        "south_of",
-        "southwest_of",
-        "west_of",
-        "northwest_of",
-        "across_from",
-        "near",
-        "inside",
-        "fronts",
-        "in_front_of",
-        "behind",
-        "with",
-    ]
+    relation: FilterRelation
     object_class: str | None = None
     color: Color | None = None
     other_class: str | None = None
@@ -262,10 +279,10 @@ class FilterByRelation(OpParams):
     @model_validator(mode="after")
     def _other_side(self) -> FilterByRelation:
         if self.landmark is not None and self.relation in OBJECT_ONLY_RELATIONS:
-            raise ValueError(f"relation {self.relation!r} compares objects: it takes no landmark")
+            raise ValueError(f"relation {self.relation.value!r} compares objects: it takes no landmark")
         if self.landmark is None and self.relation in LANDMARK_ONLY_RELATIONS:
-            raise ValueError(f"relation {self.relation!r} needs a landmark")
-        if self.relation == "inside" and self.landmark is None and self.object_class is None:
+            raise ValueError(f"relation {self.relation.value!r} needs a landmark")
+        if self.relation is FilterRelation.INSIDE and self.landmark is None and self.object_class is None:
             raise ValueError("relation 'inside' needs a landmark or an object_class")
         return self
 
@@ -284,6 +301,10 @@ class SelectOrdinal(OpParams):
     each side of it ("the 6th house from the corner with X"); ``along`` names the line the
     candidates stand along (the road they front), whose two sides are counted apart too.
     ``from_side`` is then ignored.
+
+    ``travel_side`` (with ``from_landmark`` and ``along``) is an egocentric hand: "the second house
+    on the left if you come from X" keeps only the count on that hand of a traveller who enters
+    ``along`` at its junction with ``from_landmark`` and drives along it away from that junction.
     """
 
     position: int | Literal["first", "middle", "last"]
@@ -292,6 +313,7 @@ class SelectOrdinal(OpParams):
     viewer: Annotated[str, Field(max_length=200)] | None = None
     from_landmark: Annotated[str, Field(min_length=1, max_length=200)] | None = None
     along: Annotated[str, Field(min_length=1, max_length=200)] | None = None
+    travel_side: Literal["left", "right"] | None = None
 
     @field_validator("position")
     @classmethod
@@ -306,6 +328,8 @@ class SelectOrdinal(OpParams):
             raise ValueError("along needs from_landmark (it splits a count from a landmark by side)")
         if self.from_landmark is not None and self.unit == "row":
             raise ValueError("rows are counted from a side, not from a landmark")
+        if self.travel_side is not None and self.along is None:
+            raise ValueError("travel_side needs along and from_landmark (the road travelled and where from)")
         return self
 
 
@@ -409,7 +433,7 @@ class QueryRequest(Message):
 class TraceStep(Message):
     schema_name = "trace_step"
 
-    method: str
+    method: OpMethod
     detail: Annotated[str, Field(max_length=500)] = ""
     count: int
     fallback: bool = False

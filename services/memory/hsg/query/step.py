@@ -4,17 +4,16 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
+from typing import ClassVar
 
 from services.memory.hsg.query.context import Context, Ids
-from shared.schemas.query import (
-    OpParams,
-)
+from shared.schemas.query import OpMethod, OpParams
 
 
 class Step(ABC):
     """One bound operation; relaxed variants come from :meth:`ladder`."""
 
-    method = ""
+    method: ClassVar[OpMethod]  # the operation it runs (the trace names it)
     backtrackable = False  # a filter: widening an upstream get_child_nodes may help it
 
     @abstractmethod

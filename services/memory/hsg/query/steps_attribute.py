@@ -11,6 +11,7 @@ from services.memory.hsg.query.context import Context, Ids
 from services.memory.hsg.query.step import Step, step_for
 from shared.schemas.query import (
     FilterByAttribute,
+    OpMethod,
     OpParams,
 )
 from shared.schemas.vocab import Color
@@ -24,7 +25,7 @@ class AttributeStep(Step):
     key: str
     value: str
     level: int = 0  # colour: 0 exact, 1 family, 2 family or unknown; size: 1 = neighbouring sizes
-    method = "filter_by_attribute"
+    method = OpMethod.FILTER_BY_ATTRIBUTE
     backtrackable = True
 
     def detail(self) -> str:

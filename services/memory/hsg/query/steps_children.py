@@ -19,6 +19,7 @@ from services.memory.hsg.rules import (
 )
 from shared.schemas.query import (
     GetChildNodes,
+    OpMethod,
     OpParams,
 )
 from shared.schemas.vocab import EdgeRelation
@@ -38,7 +39,7 @@ class ChildStep(Step):
     relations: tuple[EdgeRelation, ...]
     near: bool = False  # also every node within near_m (geometric)
     include_self: bool = False
-    method = "get_child_nodes"
+    method = OpMethod.GET_CHILD_NODES
 
     def detail(self) -> str:
         rels = ",".join(r.value for r in self.relations)

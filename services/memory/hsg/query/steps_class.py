@@ -9,6 +9,7 @@ from services.memory.hsg.query.context import Context, Ids
 from services.memory.hsg.query.step import Step, step_for
 from shared.schemas.query import (
     FilterByClass,
+    OpMethod,
     OpParams,
     resolve_class,
 )
@@ -28,7 +29,7 @@ CLASS_KIN: dict[ObjectClass, tuple[ObjectClass, ...]] = {
 class ClassStep(Step):
     label: str
     classes: frozenset[ObjectClass]
-    method = "filter_by_class"
+    method = OpMethod.FILTER_BY_CLASS
     backtrackable = True
 
     def detail(self) -> str:

@@ -10,6 +10,7 @@ from services.memory.hsg.query.context import Context, Ids
 from services.memory.hsg.query.step import Step, step_for
 from shared.schemas.query import (
     GetGeonodeByName,
+    OpMethod,
     OpParams,
 )
 
@@ -19,7 +20,7 @@ class NameStep(Step):
     name: str
     cutoff: float = STRICT_CUTOFF
     everything: bool = False  # the last rung: every landmark
-    method = "get_geonode_by_name"
+    method = OpMethod.GET_GEONODE_BY_NAME
 
     def detail(self) -> str:
         return repr(self.name)

@@ -16,6 +16,7 @@ from services.memory.hsg.rules import (
 from shared.geometry import distance
 from shared.schemas.query import (
     NearestTo,
+    OpMethod,
     OpParams,
 )
 
@@ -25,7 +26,7 @@ class NearestStep(Step):
     name: str
     other: str | None = None
     cutoff: float = STRICT_CUTOFF
-    method = "nearest_to"
+    method = OpMethod.NEAREST_TO
 
     def detail(self) -> str:
         return repr(self.name) + (f" & {self.other!r}" if self.other else "")

@@ -20,6 +20,7 @@ from services.memory.hsg.rules import (
 )
 from shared.schemas.memory import Layer
 from shared.schemas.query import (
+    OpMethod,
     OpParams,
     SelectOrdinal,
 )
@@ -46,7 +47,7 @@ class OrdinalStep(Step):
     params: SelectOrdinal
     clamp: bool = False
     spread: int = 0  # relaxed: also the positions this many either side
-    method = "select_ordinal"
+    method = OpMethod.SELECT_ORDINAL
 
     def detail(self) -> str:
         p = self.params

@@ -17,7 +17,6 @@ from services.memory.hsg.query.steps_attribute import second_reading
 from services.memory.hsg.query.steps_children import near_nodes
 from services.memory.hsg.rules import (
     ACROSS_ROAD_M,
-    DIRECTIONS,
     FRONT_REACH_M,
     WITH_M,
     crosses_road,
@@ -27,7 +26,10 @@ from services.memory.hsg.rules import (
     on_side,
 )
 from shared.schemas.query import (
+    DIRECTION_RELATIONS,
     FilterByRelation,
+    FilterRelation,
+    OpMethod,
     OpParams,
     resolve_class,
 )
@@ -66,26 +68,25 @@ class Description:
 
 
 EDGE_RELATIONS = {r.value: r for r in EdgeRelation}
-_DIRECTION_NAMES = frozenset(r.value for r in DIRECTIONS)
 CONE_COS = math.cos(math.radians(45.0))
 
 
 @dataclass
 class RelationStep(Step):
-    relation: str
+    relation: FilterRelation
     first: Description
     second: Description
     # 1: directions with their neighbours, adjacent_to → within NEXT_TO_M, other relations → near;
     # 2: adjacent_to → near, between → next to either. For a landmark: 1 is the looser reading.
     widen: int = 0
     landmark: str | None = None
-    method = "filter_by_relation"
+    method = OpMethod.FILTER_BY_RELATION
     backtrackable = True
 
     def detail(self) -> str:
         if self.landmark is not None:
             return f"{self.relation} {self.landmark!r}"
-        if self.relation == "between":
+        if self.relation is FilterRelation.BETWEEN:
             return f"between {self.first.text()} and {self.second.text()}"
         return f"{self.relation} {self.first.text()}"
 
@@ -100,18 +101,18 @@ class RelationStep(Step):
     # --- to other objects ---------------------------------------------------------------------
 
     def _holds(self, ctx: Context, x: Node) -> bool:
-        if self.relation == "between":
+        if self.relation is FilterRelation.BETWEEN:
             return self._between(ctx, x)
-        if self.relation == "with":
+        if self.relation is FilterRelation.WITH:
             return self._with(ctx, x)
-        if self.relation == "inside":
+        if self.relation is FilterRelation.INSIDE:
             holders = ctx.graph.related_to(x.id, EdgeRelation.CONTAINS)
             if any(self.first.matches(ctx.node(y)) for y in holders):
                 return True
             return self.widen >= 1 and any(self.first.matches(ctx.node(y)) for y in near_nodes(ctx, x, 0.0))
-        if self.relation == "adjacent_to" and self.widen == 1:
+        if self.relation is FilterRelation.ADJACENT_TO and self.widen == 1:
             return any(self.first.matches(ctx.node(y)) for y in near_nodes(ctx, x, NEXT_TO_M))
-        if self.relation == "near" or (self.widen >= 1 and self.relation not in _DIRECTION_NAMES):
+        if self.relation is FilterRelation.NEAR or (self.widen >= 1 and self.relation not in DIRECTION_RELATIONS):
             return any(self.first.matches(ctx.node(y)) for y in near_nodes(ctx, x, ctx.rules.near_m))
         rels = [EDGE_RELATIONS[self.relation]]
         if self.widen >= 1:
@@ -166,22 +167,22 @@ class RelationStep(Step):
             return False
         rel, loose = self.relation, self.widen >= 1
         gap = float(shapely.distance(lm.geom, x.geom))
-        if rel == "inside":
+        if rel is FilterRelation.INSIDE:
             inside = x.id in ctx.graph.edges.targets(lm.id, EdgeRelation.CONTAINS)
             return inside or (loose and gap <= ctx.rules.landmark_adjacent_m)
-        if rel in ("adjacent_to", "near"):
-            reach = ctx.rules.landmark_adjacent_m if rel == "adjacent_to" else ctx.rules.near_m
+        if rel in (FilterRelation.ADJACENT_TO, FilterRelation.NEAR):
+            reach = ctx.rules.landmark_adjacent_m if rel is FilterRelation.ADJACENT_TO else ctx.rules.near_m
             return gap <= reach * (2.0 if loose else 1.0)
-        if rel == "fronts":
+        if rel is FilterRelation.FRONTS:
             if gap > ctx.rules.landmark_adjacent_m:
                 return False
             return loose or ctx.fronts(x, lm)
-        if rel in ("in_front_of", "behind"):
+        if rel in (FilterRelation.IN_FRONT_OF, FilterRelation.BEHIND):
             front = facing(lm, ctx.frontage_road(lm))
             if front is None or loose:
                 return gap <= FRONT_REACH_M
-            return in_front(lm, x.centroid, front, behind=rel == "behind")
-        if rel == "across_from":
+            return in_front(lm, x.centroid, front, behind=rel is FilterRelation.BEHIND)
+        if rel is FilterRelation.ACROSS_FROM:
             roads = ctx.roads()
             if gap > ACROSS_ROAD_M or (roads is not None and roads.contains(shapely.Point(x.centroid))):
                 return False
@@ -198,10 +199,10 @@ class RelationStep(Step):
         step = self
         # The geometry loosens before a neighbour's colour does: "next to a white van" a little further
         # away, "between a red and a white car" with a third car in the way, are still those cars.
-        if self.relation == "adjacent_to":
+        if self.relation is FilterRelation.ADJACENT_TO:
             step = replace(step, widen=1)
             yield f"adjacent_to → within {NEXT_TO_M:g} m", step
-        elif self.relation == "between":
+        elif self.relation is FilterRelation.BETWEEN:
             step = replace(step, widen=1)
             yield "between → any neighbours on two sides", step
         coloured = [d for d in (self.first, self.second) if d.colour is not None]
@@ -210,18 +211,18 @@ class RelationStep(Step):
             yield "neighbour colours → their families", step
             step = replace(step, first=replace(step.first, colour_level=2), second=replace(step.second, colour_level=2))
             yield "neighbour colours dropped", step
-        if self.relation == "between":
+        if self.relation is FilterRelation.BETWEEN:
             step = replace(step, widen=2)
             yield "between → next to either", step
-        elif self.relation == "adjacent_to":
+        elif self.relation is FilterRelation.ADJACENT_TO:
             step = replace(step, widen=2)
             yield "adjacent_to → near", step
-        elif self.relation in ("with", "inside"):
+        elif self.relation in (FilterRelation.WITH, FilterRelation.INSIDE):
             step = replace(step, widen=1)
             yield f"{self.relation} → nearby", step
-        elif self.relation != "near":
+        elif self.relation is not FilterRelation.NEAR:
             step = replace(step, widen=1)
-            what = "with the neighbouring directions" if self.relation in _DIRECTION_NAMES else "near"
+            what = "with the neighbouring directions" if self.relation in DIRECTION_RELATIONS else "near"
             yield f"{self.relation} → {what}", step
 
 
