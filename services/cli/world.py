@@ -28,7 +28,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     g.add_argument("--blocks", type=int, default=4, help="number of blocks (maps), 1..64 (default 4)")
     g.add_argument("--size-m", type=float, default=400.0, help="block side in metres, 120..1000 (default 400)")
     g.add_argument("--mpp", type=float, default=0.2, help="orthophoto metres per pixel, 0.05..1 (default 0.2)")
-    g.add_argument("--sizes", type=Path, help="CityRefer bbox_size.csv (default: ../shared/realdata if present)")
+    g.add_argument("--sizes", type=Path, help="CityRefer bbox_size.csv (default: the table shipped with the generator)")
     g.add_argument("--builtin-sizes", action="store_true", help="use the built-in size distributions")
     add_combination_args(g)
     g.add_argument("--force", action="store_true", help="replace an existing output directory")

@@ -30,7 +30,7 @@ class SimulatorSettings(ServiceSettings):
     generate_family: Annotated[str, Field(pattern=r"^[a-z0-9_]{1,32}$")] = "grid"
     generate_style: Annotated[str, Field(pattern=r"^[a-z0-9_]{1,32}$")] = "classic"
     generate_voice: Annotated[str, Field(pattern=r"^[a-z0-9_]{1,32}$")] = "plain"
-    #: CityRefer box sizes for the generator (default: ``../shared/realdata`` when present, else built-in).
+    #: CityRefer box sizes for the generator (default: the table shipped in services/simulator/synth/data).
     sizes_csv: Path | None = None
     #: ``citynav_map_metadata.json`` for a real CityNav release without ``rgbd/<map>.json`` files.
     metadata_file: Path | None = None

@@ -170,5 +170,5 @@ def test_failure_counts_per_variant() -> None:
     counts = tables.failures(rows)
     assert counts["geonav"]["wrong_node"] == 2 and counts["geonav"]["controller"] == 0
     text = tables.failure_table(counts)
-    assert text.splitlines()[2].startswith("| geonav | 0 | 0 | 0 | 0 | 2 |")
+    assert text.splitlines()[2].startswith("| geonav | 0 | 0 | 0 | 0 | 0 | 0 | 0 | 2 |")
     assert tables.failure_table({}) == "(no unsuccessful GeoNav run)"
