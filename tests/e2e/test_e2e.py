@@ -8,6 +8,7 @@ import pytest
 
 from services.bench.campaign import Run, aggregate, dataset_episodes, submit_all, table, wait_all
 from shared.clients.orchestrator import OrchestratorClient
+from tests.regression.floor import check
 from shared.schemas import AgentKind, EpisodeRequest, EpisodeState
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
@@ -35,6 +36,9 @@ def test_twelve_episodes_finish_with_metrics(stack):
         assert r.view is not None and r.view.status is EpisodeState.FINISHED, (r.episode.id, r.view and r.view.error)
         m = r.view.metrics
         assert m is not None and m.steps >= 1 and m.distances and len(m.distances) == m.steps + 1
+    successes = sum(1 for r in runs if r.view and r.view.metrics and r.view.metrics.success)
+    print(f"e2e floor: {successes}/{len(runs)}")
+    check("e2e_twelve", len(runs), successes)
 
 
 def test_greedy_and_random_baselines_run(stack):
