@@ -8,8 +8,8 @@ import pytest
 
 from services.bench.campaign import Run, aggregate, dataset_episodes, submit_all, table, wait_all
 from shared.clients.orchestrator import OrchestratorClient
-from tests.regression.floor import check
 from shared.schemas import AgentKind, EpisodeRequest, EpisodeState
+from tests.regression.floor import check
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
