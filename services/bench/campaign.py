@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TextIO
 
-from services.bench.stats import mean_std
+from services.bench.stats import mean_std, wilson
 from shared.clients.orchestrator import OrchestratorClient
 from shared.errors import TooManyRequests
 from shared.schemas import Ablation, AgentKind, EpisodeRequest, EpisodeState, EpisodeView
@@ -130,6 +130,17 @@ class Cell:
     spl: list[float] = field(default_factory=list)
     n: int = 0
     failed: int = 0
+    #: per dataset episode, its success in each repeat (the sample behind the interval)
+    outcomes: dict[str, list[bool]] = field(default_factory=dict)
+
+    def sr_interval(self) -> tuple[float, float] | None:
+        """Wilson 95 % interval (in %) over the distinct episodes, each counted by its mean success over
+        repeats: repeats of one episode share its difficulty, so they are not independent samples."""
+        if not self.outcomes:
+            return None
+        k = sum(sum(v) / len(v) for v in self.outcomes.values())
+        lo, hi = wilson(round(k), len(self.outcomes))
+        return 100.0 * lo, 100.0 * hi
 
 
 def aggregate(runs: Sequence[Run], key: Callable[[Run], tuple[str, ...]]) -> dict[tuple[str, ...], Cell]:
@@ -147,6 +158,8 @@ def aggregate(runs: Sequence[Run], key: Callable[[Run], tuple[str, ...]]) -> dic
             if not done:
                 continue
             ms = [r.view.metrics for r in done if r.view and r.view.metrics]
+            for r, m in zip(done, ms, strict=True):
+                cell.outcomes.setdefault(r.episode.id, []).append(m.success)
             cell.ne.append(sum(m.ne for m in ms) / len(ms))
             cell.sr.append(100.0 * sum(m.success for m in ms) / len(ms))
             cell.osr.append(100.0 * sum(m.oracle_success for m in ms) / len(ms))
@@ -163,15 +176,17 @@ def fmt_ms(values: Sequence[float], digits: int = 1) -> str:
 
 
 def table(cells: dict[tuple[str, ...], Cell], headers: Sequence[str]) -> str:
-    """A Markdown table: key columns, then NE, SR, OSR, SPL (%), episodes."""
-    cols = [*headers, "NE (m)", "SR (%)", "OSR (%)", "SPL (%)", "episodes"]
+    """A Markdown table: key columns, then NE, SR (± the spread over repeats), its Wilson 95 % interval over
+    episodes, OSR, SPL (%), runs."""
+    cols = [*headers, "NE (m)", "SR (%)", "SR 95 % CI", "OSR (%)", "SPL (%)", "runs"]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for k in sorted(cells):
         c = cells[k]
         failed = f" ({c.failed} failed)" if c.failed else ""
-        lines.append(
-            "| " + " | ".join([*k, fmt_ms(c.ne), fmt_ms(c.sr), fmt_ms(c.osr), fmt_ms(c.spl), f"{c.n}{failed}"]) + " |"
-        )
+        ci = c.sr_interval()
+        ci_text = f"{ci[0]:.0f}–{ci[1]:.0f} (n={len(c.outcomes)})" if ci else "–"
+        row = [*k, fmt_ms(c.ne), fmt_ms(c.sr), ci_text, fmt_ms(c.osr), fmt_ms(c.spl), f"{c.n}{failed}"]
+        lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines)
 
 

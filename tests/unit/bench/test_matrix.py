@@ -49,3 +49,12 @@ def test_section_renders_the_results_file_and_marks_the_held_out_row(tmp_path: P
     assert "**held-out**" in text and HELD_OUT.label in text
     assert markdown(result).count("\n") == 3  # header, rule, two rows
     assert "Not run yet" in section(tmp_path / "nowhere")
+
+
+def test_bench_nav_table_shows_a_wilson_interval_over_distinct_episodes():
+    from services.bench.campaign import Cell, table
+
+    cell = Cell(sr=[50.0, 50.0], n=4, outcomes={"a": [True, True], "b": [False, False]})
+    text = table({("geonav", "test_unseen"): cell}, ["agent", "split"])
+    assert "SR 95 % CI" in text.splitlines()[0]
+    assert "(n=2)" in text  # two episodes, whatever the repeats
