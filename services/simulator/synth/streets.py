@@ -166,13 +166,13 @@ class StreetGraph:
         while s < cut:
             p = line.interpolate(s)
             if not inside.contains(p):
-                return _cut(line, s), "edge"
+                return cut_at(line, s), "edge"
             if end == "tee" and s > cut - clearance - 15.0:
                 break
             if near.distance(p) < clearance:
-                return _cut(line, max(0.0, s - 12.0)), "head"
+                return cut_at(line, max(0.0, s - 12.0)), "head"
             s += 4.0
-        return _cut(line, cut), end
+        return cut_at(line, cut), end
 
 
 def _points(geom: BaseGeometry) -> list[tuple[float, float]]:
@@ -186,7 +186,7 @@ def _points(geom: BaseGeometry) -> list[tuple[float, float]]:
     return out
 
 
-def _cut(line: LineString, s: float) -> list[tuple[float, float]]:
+def cut_at(line: LineString, s: float) -> list[tuple[float, float]]:
     """The line's points up to arc length ``s`` (and the point at ``s``)."""
     out: list[tuple[float, float]] = []
     for x, y in line.coords:
