@@ -76,6 +76,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     loc.add_argument("--json", dest="json_out", type=Path, default=None, help="write the summary and rows here")
     loc.set_defaults(handler=_localize)
 
+    lang = bsub.add_parser(
+        "language",
+        help="real CityNav descriptions: how often the op chain carries each labelled relation",
+        description="Parses the real descriptions of ../shared/realdata with the offline parser and scores the op "
+        "chains against the hand labels (tests/fixtures/realdata_relation_labels.json): per relation kind, carried "
+        "(right kind, right anchor) and present (right kind); target class, colours and landmarks.",
+    )
+    lang.add_argument("--texts", type=Path, default=None, help="the real descriptions (default ../shared/realdata)")
+    lang.add_argument("--labels", type=Path, default=None, help="the hand labels (default: the repository's fixture)")
+    lang.add_argument("--no-semantic", action="store_true", help="parse without MiniLM (unknown nouns stay unknown)")
+    lang.add_argument("--misses", default=None, metavar="KIND", help="list the ids and chains that miss KIND")
+    lang.add_argument("--json", dest="json_out", type=Path, default=None, help="write the summary and rows here")
+    lang.set_defaults(handler=_language)
+
     ld = bsub.add_parser(
         "load",
         help="N episodes at once through the API: completion, status-read p99, peak RSS, log errors",
@@ -160,6 +174,28 @@ def _load_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--blocks", type=int, default=4, help="blocks of the world (default 4)")
     p.add_argument("--quick", action="store_true", help="12 episodes of 15 steps (a check, not the figures)")
     p.add_argument("--json", dest="json_out", type=Path, default=None, help="write the result here")
+
+
+def _language(args: argparse.Namespace) -> int:
+    from services.bench import language
+    from services.bench.localize import default_parser
+
+    texts = args.texts or language.REAL_TEXTS
+    if not texts.exists():
+        print(f"geonav bench language: skipped, the real descriptions are not at {texts}")
+        return 0
+    result = language.run_language(texts, args.labels or language.LABELS, default_parser(not args.no_semantic))
+    print(result.markdown)
+    if args.misses:
+        for r in result.rows:
+            if any(x["kind"] == args.misses and not x["carried"] for x in r.relations):
+                print(f"{r.episode_id}: {r.chain}")
+    if args.json_out:
+        args.json_out.parent.mkdir(parents=True, exist_ok=True)
+        doc = {"summary": result.summary, "rows": [r.row() for r in result.rows]}
+        args.json_out.write_text(json.dumps(doc, indent=1))
+        print(f"wrote {len(result.rows)} rows to {args.json_out}", file=sys.stderr)
+    return 0
 
 
 def _load(args: argparse.Namespace) -> int:
