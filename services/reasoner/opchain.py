@@ -117,6 +117,8 @@ class Role(StrEnum):
     CORNER = "corner"  # one of the two roads of a corner or junction the target is near
     FROM = "from"  # what a count starts from
     NEAR = "near"
+    BETWEEN = "between"  # one of the two landmarks the target lies between
+    SEEN = "seen"  # named as what is seen from the target ("…, across is X"): a check, not the anchor
 
 
 @dataclass(frozen=True, slots=True)
@@ -278,7 +280,18 @@ def _landmark_filters(spec: ChainSpec) -> list[Operation]:
             ops.append(_landmark_filter(FilterRelation.ACROSS_FROM, r.name))
         if r.has(Role.NEXT_TO):
             ops.append(_landmark_filter(FilterRelation.ADJACENT_TO, r.name))
+        if r.has(Role.BETWEEN) and spec.role(spec.primary) is not None and between_pair(spec) is not None:
+            ops.append(_landmark_filter(FilterRelation.NEAR, r.name))
     return ops
+
+
+def between_pair(spec: ChainSpec) -> tuple[str, str] | None:
+    """The two landmarks of "between A and B" (the anchor first), when the text names both."""
+    named = [r.name for r in spec.roles if r.has(Role.BETWEEN)]
+    if len(named) < 2 or spec.primary not in named:
+        return None
+    other = next(n for n in named if n != spec.primary)
+    return spec.primary, other
 
 
 def _ordinal_op(spec: ChainSpec, o: Ordinal) -> Operation:
@@ -301,6 +314,9 @@ def _final(spec: ChainSpec) -> Operation:
         return _op(OpMethod.NEAREST_TO, "uav")
     counted_from = spec.ordinal.from_landmark if spec.ordinal is not None else None
     primary = spec.role(spec.primary)
+    pair = between_pair(spec)
+    if pair is not None:
+        return _op(OpMethod.NEAREST_TO, pair[0][:200], other=pair[1][:200])
     if primary is not None and (primary.has(Role.CORNER) or primary.has(Role.ON)):
         other = next(
             (r for r in spec.roles if r.name not in (spec.primary, counted_from) and r.has(Role.CORNER)),

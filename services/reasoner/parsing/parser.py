@@ -21,44 +21,23 @@ under a millisecond per hundred words. The steps:
 
 from __future__ import annotations
 
-import re
 from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from threading import Lock
 
-from services.reasoner.opchain import ChainSpec, LandmarkRole, Ordinal, Role, build_chain
-from services.reasoner.parsing.colors import ColorGroup, body_colors, groups, part_colors
+from services.reasoner.opchain import ChainSpec, LandmarkRole, Ordinal, Role, between_pair, build_chain
+from services.reasoner.parsing.colors import body_colors, groups, part_colors
+from services.reasoner.parsing.coverage import UnusedRelation, unused_relations
 from services.reasoner.parsing.landmarks import LandmarkGrounder, Mention, is_road_name
-from services.reasoner.parsing.lexicon import (
-    COLOR_FILLERS,
-    COLOR_JOINERS,
-    COLORS,
-    CONTEXT_STARTERS,
-    DARKER,
-    DETERMINERS,
-    INTRO_PATTERNS,
-    ISH,
-    LIGHTER,
-    NOUNS,
-    NUMBER_WORDS,
-    ORDINALS,
-    PARTS,
-    SHAPE_WORDS,
-    SIZE_WORDS,
-    lemma,
-)
-from services.reasoner.parsing.objects import (
-    LEFT_BOUNDARY,
-    ObjMention,
-    count_of,
-    find_objects,
-    phrase_colors,
-    premodifier_start,
-)
+from services.reasoner.parsing.lexicon import DETERMINERS
+from services.reasoner.parsing.objects import ObjMention, find_objects, premodifier_start
 from services.reasoner.parsing.ordinals import Counts, find_counts
+from services.reasoner.parsing.phrases import Rewrite, canonical_tokens
 from services.reasoner.parsing.relations import cue_before, relation_tags, side_before
 from services.reasoner.parsing.roles import landmark_roles
+from services.reasoner.parsing.structure import counts_with_frames, egocentric_sides, reattach
+from services.reasoner.parsing.target import TargetReader, sentence_of
 from services.reasoner.parsing.text import normalize, sentences, tokenize
 from services.reasoner.parsing.typos import repair_tokens
 from services.reasoner.semantic import SemanticClassifier
@@ -94,6 +73,10 @@ class ParseDetail:
     ordinal: Ordinal | None
     normalized: str
     spec: ChainSpec | None = None  # everything the chain was built from (landmark roles, counts, …)
+    #: Relations the parse found that the chain does not carry, each with the reason.
+    unused: tuple[UnusedRelation, ...] = ()
+    #: Phrases read by meaning ("on the other side of the street from" → "across from").
+    rewrites: tuple[Rewrite, ...] = ()
 
     @property
     def op_chain(self) -> list[Operation]:
@@ -131,18 +114,17 @@ class InstructionParser:
         # Typos of cue words are repaired before grounding ("the corenr of" is no "Couriers"); words of
         # the landmark names never are.
         tokens = repair_tokens(tokenize(norm), grounder.name_words)
-        words = [t.text for t in tokens]
         mentions = grounder.all_mentions(tokens, norm)
+        # Relation phrases are read by meaning and put in one wording; landmark names stay as written.
+        protected = {i for m in mentions for i in range(m.start, m.end)}
+        tokens, rewrites = canonical_tokens(tokens, protected)
+        if rewrites:
+            mentions = grounder.all_mentions(tokens, norm)
+        words = [t.text for t in tokens]
         objs = find_objects(words, mentions)
         sents = sentences(tokens) or [(0, 0)]
-        return _Analysis(words, objs, mentions, sents, roads, self.semantic).run(norm)
-
-
-def _sentence_of(sents: Sequence[tuple[int, int]], i: int) -> tuple[int, int]:
-    for a, b in sents:
-        if a <= i < b:
-            return a, b
-    return (0, len(sents) and sents[-1][1])
+        detail = _Analysis(words, objs, mentions, sents, roads, self.semantic).run(norm)
+        return replace(detail, rewrites=tuple(rewrites))
 
 
 class _Analysis:
@@ -162,231 +144,10 @@ class _Analysis:
         self.mentions = mentions
         self.sents = sents
         self.roads = roads
-        self.semantic = semantic
-        self.heads = {o.head for o in objs}
-        self.members: set[int] = set()
-        self._target_cache: ObjMention | None = None
-
-    # --- the target -------------------------------------------------------------------------
-
-    def find_target(self) -> ObjMention | None:
-        for a, b in self.sents:
-            t = self._target_in(a, b)
-            if t is not None:
-                return t
-        return None
-
-    def _target_in(self, a: int, b: int) -> ObjMention | None:
-        w = self.words
-        in_s = [o for o in self.objs if a <= o.start < b]
-        k = _after_intro(w, a, b)
-        if k is not None:
-            o = self._np_at(in_s, k, b)
-            if o is not None:
-                return o
-        start = k if k is not None else a
-        if start < b and w[start] in CONTEXT_STARTERS:
-            o = self._after_anaphor(in_s, start, b)
-            if o is not None:
-                return o
-        o = self._np_at(in_s, start, b)
-        if o is not None:
-            return o
-        o = self._headless(start, b)
-        if o is not None:
-            return o
-        return in_s[0] if in_s else None
-
-    def _np_at(self, in_s: Sequence[ObjMention], k: int, b: int) -> ObjMention | None:
-        """The first mention at or after ``k`` if only noun-phrase words lie in between."""
-        for o in in_s:
-            if o.start < k:
-                continue
-            between = self.words[k : o.start]
-            if len(between) <= 10 and not any(x in LEFT_BOUNDARY for x in between):
-                return o
-            return None
-        return None
-
-    def _after_anaphor(self, in_s: Sequence[ObjMention], a: int, b: int) -> ObjMention | None:
-        """ "With X in the corner, it is the black car" / "On Regina Drive ... this gray car"."""
-        w = self.words
-        for j in range(a, b):
-            nxt = w[j + 1] if j + 1 < b else ""
-            if w[j] in ("it", "these", "this", "they") and nxt in ("is", "are"):
-                o = self._np_at(in_s, j + 2, b)
-                if o is not None:
-                    return o
-            elif w[j] == "this":
-                o = self._np_at(in_s, j + 1, b)
-                if o is not None:
-                    return o
-        for j in range(a, b):
-            if w[j] == ",":
-                o = self._np_at(in_s, j + 1, b)
-                if o is not None:
-                    return o
-        return None
-
-    def _headless(self, a: int, b: int) -> ObjMention | None:
-        """A leading phrase without a known noun: "The black and silver that parked ..." (a car),
-        or an unknown head noun that MiniLM can class ("The bungalow with ...")."""
-        w = self.words
-        j = a
-        while j < b and w[j] not in LEFT_BOUNDARY and j - a < 10:
-            j += 1
-        span = w[a:j]
-        if not span:
-            return None
-        has_colour = bool(groups(span))
-        after = w[j + 1] if j + 1 < b else ""
-        if has_colour and j < b and w[j] in ("that", "which") and after in ("parked", "is", "was", "sits"):
-            return ObjMention(ObjectClass.CAR, j, j, "car", False)
-        last = span[-1]
-        if self.semantic is not None and _unknown_word(last):
-            cls = self.semantic.classify(last)
-            if cls is not None:
-                return ObjMention(cls, j - 1, j - 1, last, last.endswith("s"))
-        return None
-
-    # --- colours of the target ----------------------------------------------------------------
-
-    def target_groups(self, t: ObjMention) -> list[ColorGroup]:
-        a, b = _sentence_of(self.sents, t.start)
-        found = phrase_colors(self.words, t, a, b, self.heads - {t.head})
-        if found and all(g.part == "unattached" for g in found):
-            found = []
-        found += self._predicates(t)
-        found += self._owned_parts(t, found)
-        if count_of(self.words, t, a) > 1 or t.plural:
-            found += self._members(t)
-        return found
-
-    def _owned_parts(self, t: ObjMention, already: list[ColorGroup]) -> list[ColorGroup]:
-        """Part colours said of the target away from its phrase: "It has a red roof.", "the house
-        on Selly Street that has a brown roof", "..., the 4th house from Tudor Lane, with a grey roof"."""
-        w = self.words
-        seen = {(g.start, g.end) for g in already}
-        out: list[ColorGroup] = []
-        for a, b in self.sents:
-            for g in groups(w, a, b):
-                # A wall said of the target away from its phrase is often a garden wall: not its colour.
-                if g.part in (None, "unattached", "wall") or (g.start, g.end) in seen:
-                    continue
-                owner = self._owner(a, g.start)
-                if owner is not None and owner.head == t.head:
-                    out.append(g)
-        return out
-
-    def _owner(self, a: int, i: int) -> ObjMention | None:
-        """Whose part a colour group at ``i`` describes: the object of the sentence's "it has ...", or
-        the nearest object mentioned before it (landmarks are not objects), unless it sits in the
-        pre-modifiers of another mention (a car's "black roof" in "a blue car with a black roof")."""
-        w = self.words
-        if w[a : a + 2] in (["it", "has"], ["it", "is"], ["its", "roof"]) or w[a : a + 3] == ["it", "also", "has"]:
-            return self._target_cache
-        before = [o for o in self.objs if a <= o.head < i]
-        if not before:
-            return None
-        owner = before[-1]
-        between = w[owner.head + 1 : i]
-        if any(x in (".", ";") for x in between):
-            return None
-        return owner
-
-    def _predicates(self, t: ObjMention) -> list[ColorGroup]:
-        """ "It is white", "The other building is brown", "One of the buildings is reddish"."""
-        w = self.words
-        out: list[ColorGroup] = []
-        family = _family(t.cls)
-        for a, b in self.sents:
-            for j in range(a, b):
-                if w[j] not in ("is", "are"):
-                    continue
-                if not self._subject_is_target(a, j, t, family):
-                    continue
-                k = j + 1
-                while k < b and w[k] in ("a", "an", "mostly", "all", "mainly", "painted", "entirely"):
-                    k += 1
-                for g in groups(w, k, min(b, k + 8)):
-                    if g.start != k:
-                        break
-                    nxt = w[g.end] if g.end < b else ""
-                    if g.part is None and (not nxt or lemma(nxt) not in NOUNS or NOUNS[lemma(nxt)] in family):
-                        out.append(g)
-                    break
-        return out
-
-    def _subject_is_target(self, a: int, j: int, t: ObjMention, family: frozenset[ObjectClass]) -> bool:
-        w = self.words
-        start = a
-        for k in range(j - 1, a - 1, -1):
-            if w[k] in (",", "and"):
-                start = k + 1
-                break
-        subj = w[start:j]
-        if subj == ["it"]:
-            return True
-        if not subj or len(subj) > 4:
-            return False
-        base = lemma(subj[-1])
-        if base not in NOUNS or NOUNS[base] not in family:
-            return False
-        rest = subj[:-1]
-        return all(x in DETERMINERS or x in ("other", "one", "of", "target") for x in rest)
-
-    def _members(self, t: ObjMention) -> list[ColorGroup]:
-        """Colours of the members a plural target lists ("two houses, one white house ...", "and a
-        red building"); "next to another car" is a neighbour, not a member."""
-        w = self.words
-        family = _family(t.cls)
-        out: list[ColorGroup] = []
-        for o in self.objs:
-            if o.start <= t.head or o.cls not in family:
-                continue
-            e = o.start - 1
-            while e >= 0 and o.start - e <= 8 and w[e] not in _ENUMERATORS:
-                e -= 1
-            if e < 0 or o.start - e > 8 or w[e] not in _ENUMERATORS:
-                continue
-            if w[e] in ("a", "an") and (e == 0 or w[e - 1] != "and"):
-                continue
-            lead = e - 1 if w[e] in ("a", "an", "other") else e
-            while lead > 0 and w[lead - 1] in ("the", "and"):
-                lead -= 1
-            joined = w[e] in ("a", "an") and w[e - 1] == "and"
-            if lead > 0 and w[lead - 1] not in (",", ".") and not joined:
-                continue
-            if any(x in LEFT_BOUNDARY for x in w[e + 1 : o.start]):
-                continue
-            self.members.add(o.head)
-            out.extend(g for g in groups(w, e + 1, o.start) if g.part is None or g.part == "wall")
-        return out
-
-    # --- attributes -------------------------------------------------------------------------
-
-    def attributes(self, t: ObjMention, roof: Sequence[Color]) -> dict[str, str]:
-        w = self.words
-        a, _ = _sentence_of(self.sents, t.start)
-        p = premodifier_start(w, t, a, self.heads - {t.head})
-        mods = w[p : t.start]
-        out: dict[str, str] = {}
-        if roof:
-            out["roof"] = ",".join(c.value for c in roof)
-        for m in mods:
-            if m in SIZE_WORDS and "size" not in out:
-                out["size"] = SIZE_WORDS[m]
-            if m in SHAPE_WORDS and "shape" not in out:
-                out["shape"] = SHAPE_WORDS[m]
-        text = " ".join(mods)
-        if re.search(r"\bl ?- ?shaped\b", text):
-            out["shape"] = "l_shaped"
-        if t.lemma != t.cls.value and t.lemma in NOUNS:
-            out["kind"] = t.lemma
-        n = count_of(w, t, a)
-        if n > 1:
-            out["count"] = str(n)
-        return out
+        self.reader = TargetReader(words, objs, sents, semantic)
+        self.heads = self.reader.heads
+        self.members = self.reader.members
+        self.frame_reasons: list[str] = []
 
     # --- surroundings, relations, landmarks ----------------------------------------------------
 
@@ -399,7 +160,7 @@ class _Analysis:
         for o in self.objs:
             if (t is not None and o.head == t.head) or o.head in self.members:
                 continue
-            a, _ = _sentence_of(self.sents, o.start)
+            a, _ = sentence_of(self.sents, o.start)
             if a != last_sentence:
                 last_rel, last_sentence = None, a
             p = premodifier_start(w, o, a, self.heads - {o.head})
@@ -429,7 +190,7 @@ class _Analysis:
         found = relation_tags(masked)
         for m in self.mentions:
             if self.roads.get(m.name):
-                a, _ = _sentence_of(self.sents, m.start)
+                a, _ = sentence_of(self.sents, m.start)
                 if cue_before(self.words, m.start, a) is Relation.ON_ROAD and Relation.ON_ROAD not in found:
                     found.append(Relation.ON_ROAD)
         return found[:32]
@@ -464,12 +225,15 @@ class _Analysis:
         if primary is None:
             return None, None
         m = next(m for m in self.mentions if m.name == primary)
-        a, _ = _sentence_of(self.sents, m.start)
+        a, _ = sentence_of(self.sents, m.start)
         return cue_before(self.words, m.start, a), side_before(self.words, m.start, a)
 
-    def roles(self) -> dict[str, LandmarkRole]:
-        sentence = {m.start: _sentence_of(self.sents, m.start) for m in self.mentions}
-        return {r.name: r for r in landmark_roles(self.words, self.mentions, sentence, self.roads)}
+    def roles(self, t: ObjMention | None) -> dict[str, LandmarkRole]:
+        sentence = {m.start: sentence_of(self.sents, m.start) for m in self.mentions}
+        found = {r.name: r for r in landmark_roles(self.words, self.mentions, sentence, self.roads)}
+        found = reattach(self.words, self.mentions, self.objs, t, found, lambda i: sentence_of(self.sents, i))
+        starts = {m.start: m.name for m in self.mentions}
+        return egocentric_sides(self.words, self.sents, starts.get, found)
 
     def counts(self, primary: str | None, roles: dict[str, LandmarkRole]) -> Counts:
         starts = {m.start: m.name for m in self.mentions}
@@ -477,7 +241,14 @@ class _Analysis:
             (r.name for r in roles.values() if r.name != primary and r.has(Role.CORNER)),
             None,
         )
-        return find_counts(self.words, starts.get, origin)
+        masked = list(self.words)  # "Hollybush Lane" is no lane of a car park
+        for m in self.mentions:
+            masked[m.start : m.end] = ["_"] * (m.end - m.start)
+        counts, reasons = counts_with_frames(
+            masked, self.sents, starts.get, find_counts(masked, starts.get, origin), origin
+        )
+        self.frame_reasons = reasons
+        return counts
 
     def driveway(self, t: ObjMention | None) -> bool:
         """A vehicle "in a driveway" / "in front of a house" (not on the road, not in a lot)."""
@@ -488,7 +259,7 @@ class _Analysis:
         return any(
             o.cls is ObjectClass.BUILDING
             and o.head != t.head
-            and cue_before(self.words, o.start, _sentence_of(self.sents, o.start)[0]) is Relation.IN_FRONT_OF
+            and cue_before(self.words, o.start, sentence_of(self.sents, o.start)[0]) is Relation.IN_FRONT_OF
             for o in self.objs
         )
 
@@ -503,12 +274,12 @@ class _Analysis:
         if t is None or t.cls is not ObjectClass.BUILDING:
             return ()
         w = self.words
-        target_sentence = _sentence_of(self.sents, t.start)
+        target_sentence = sentence_of(self.sents, t.start)
         out: list[tuple[ObjectClass, Color | None]] = []
         for o in self.objs:
             if o.head == t.head or o.cls not in VEHICLE_CLASSES:
                 continue
-            a, b = _sentence_of(self.sents, o.start)
+            a, b = sentence_of(self.sents, o.start)
             said = w[a:b]
             if "driveway" not in said and "driveways" not in said and not _in_front_of_it(said):
                 continue
@@ -524,7 +295,7 @@ class _Analysis:
         """A vehicle "in a parking lot" that names no landmark for the lot."""
         if t is None or t.cls not in VEHICLE_CLASSES:
             return False
-        a, b = _sentence_of(self.sents, t.start)
+        a, b = sentence_of(self.sents, t.start)
         return any(
             o.cls is ObjectClass.PARKING_LOT
             and a <= o.start < b
@@ -535,15 +306,16 @@ class _Analysis:
     # --- all together ---------------------------------------------------------------------------
 
     def run(self, norm: str) -> ParseDetail:
-        t = self.find_target()
-        self._target_cache = t
-        found = self.target_groups(t) if t is not None else []
+        r = self.reader
+        t = r.find_target()
+        r._target_cache = t
+        found = r.target_groups(t) if t is not None else []
         colours = body_colors(found)[:8]
         roof = part_colors(found, "roof")[:8]
         cls = t.cls if t is not None else ObjectClass.OTHER
-        attrs = self.attributes(t, roof) if t is not None else {}
+        attrs = r.attributes(t, roof) if t is not None else {}
         names = self.landmark_order()
-        roles = self.roles()
+        roles = self.roles(t)
         primary = self.primary(names, roles)
         rel, side = self.primary_cues(primary)
         surroundings = self.surroundings(t)
@@ -572,13 +344,15 @@ class _Analysis:
             in_a_lot=self.lot_surrounding(t),
             has=self.has(t),
         )
+        tags = self.relations()
+        chain = build_chain(spec)
         parsed = ParsedInstruction(
             target=TargetSpec(object_class=cls, colors=colours, attributes=attrs),
             landmarks=names,
             primary_landmark=primary,
             surroundings=surroundings,
-            relations=self.relations(),
-            op_chain=build_chain(spec),
+            relations=tags,
+            op_chain=chain,
         )
         return ParseDetail(
             parsed=parsed,
@@ -590,6 +364,15 @@ class _Analysis:
             ordinal=counts.objects or counts.row,
             normalized=norm,
             spec=spec,
+            unused=tuple(
+                unused_relations(
+                    tags,
+                    chain,
+                    self.frame_reasons,
+                    anchored=primary is not None,
+                    also=frozenset({"between"}) if between_pair(spec) is not None else frozenset(),
+                )
+            ),
         )
 
 
@@ -604,13 +387,17 @@ def _role_score(role: LandmarkRole | None, before: Sequence[str], road: bool) ->
     if role is None:
         return 0.0
     score = 0.0
-    relational = role.roles & {Role.ACROSS, Role.NEXT_TO, Role.IN_FRONT, Role.BEHIND} or role.has(Role.SIDE)
+    relational = role.roles & {Role.ACROSS, Role.NEXT_TO, Role.IN_FRONT, Role.BEHIND, Role.BETWEEN} or role.has(
+        Role.SIDE
+    )
     if relational and not road:
         score += 1.0
     if role.has(Role.CORNER) and before[-1:] == ["with"]:
         score -= 1.0
     if role.has(Role.FROM) and role.has(Role.CORNER) and not role.has(Role.ON):
         score -= 2.0
+    if role.has(Role.SEEN):
+        score -= 4.0  # "…, across is X": X is seen from the target, a check rather than the anchor
     return score
 
 
@@ -620,38 +407,3 @@ def _before_skipping_dets(words: Sequence[str], index: int, n: int) -> list[str]
     while j > 0 and words[j - 1] in DETERMINERS:
         j -= 1
     return list(words[max(0, j - n) : j])
-
-
-def _after_intro(words: Sequence[str], a: int, b: int) -> int | None:
-    for pattern in INTRO_PATTERNS:
-        n = len(pattern)
-        if a + n <= b and tuple(words[a : a + n]) == pattern:
-            return a + n
-    return None
-
-
-def _family(cls: ObjectClass) -> frozenset[ObjectClass]:
-    return VEHICLE_CLASSES if cls in VEHICLE_CLASSES else frozenset({cls})
-
-
-_ENUMERATORS = frozenset({"one", "another", "other", "a", "an"})
-
-_KNOWN = (
-    set(NOUNS)
-    | set(PARTS)
-    | set(COLORS)
-    | set(ISH)
-    | LIGHTER
-    | DARKER
-    | COLOR_FILLERS
-    | COLOR_JOINERS
-    | DETERMINERS
-    | set(NUMBER_WORDS)
-    | set(ORDINALS)
-    | set(SIZE_WORDS)
-    | set(SHAPE_WORDS)
-)
-
-
-def _unknown_word(word: str) -> bool:
-    return word.isalpha() and len(word) >= 3 and word not in _KNOWN and lemma(word) not in NOUNS

@@ -20,7 +20,7 @@ _TAG_PATTERNS: tuple[tuple[Relation, str], ...] = (
         r"|\bside by side\b|\bby (?:the|a|an|its)\b",
     ),
     (Relation.IN_FRONT_OF, r"\bin front\b|\bfront of\b|\bfacing\b|\bfaces\b"),
-    (Relation.BEHIND, r"\bbehind\b|\bat the back\b|\bin the back\b|\bback side\b|\bat the rear\b|\bbackyard\b"),
+    (Relation.BEHIND, r"\bbehind\b|\bat the back\b|\bin the back of\b|\bback side\b|\bat the rear\b"),
     (Relation.ACROSS_FROM, r"\bacross\b|\bopposite\b"),
     (Relation.CORNER, r"\bcorner\b|\bintersection\b|\bjunction\b|\bwhere [a-z ]{3,60} meet\b"),
     (Relation.NORTH_OF, r"\bnorth(?:ern|ernmost|east|west)?\b|\babove\b|\bnorth ?- ?(?:east|west)\b"),

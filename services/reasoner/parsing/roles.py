@@ -48,6 +48,8 @@ _PHRASES: tuple[tuple[tuple[str, ...], Role], ...] = tuple(
             (("rear", "of"), Role.BEHIND),
             (("near",), Role.NEAR),
             (("close", "to"), Role.NEAR),
+            (("between",), Role.BETWEEN),
+            (("in", "between"), Role.BETWEEN),
             (("on",), Role.ON),
             (("along",), Role.ON),
             (("onto",), Role.ON),
@@ -122,6 +124,16 @@ def _side_after(words: Sequence[str], end: int, stop: int) -> str | None:
     return None
 
 
+#: "…, across is X" / "behind is X": X is what is seen from the target, named after a copula; the
+#: target's role towards it is the converse of the head ("behind is X": the target is in front of X).
+_SEEN_HEADS: dict[str, Role] = {"across": Role.ACROSS, "opposite": Role.ACROSS, "behind": Role.IN_FRONT}
+_COPULAS = frozenset({"is", "are", "lies", "stands", "sits"})
+
+
+def _seen_after_copula(words: Sequence[str], j: int, floor: int) -> bool:
+    return j - 2 >= floor and words[j - 1] in _COPULAS and words[j - 2] in _SEEN_HEADS
+
+
 def mention_roles(
     words: Sequence[str], m: Mention, floor: int, stop: int, road: bool = False
 ) -> tuple[set[Role], str | None]:
@@ -144,10 +156,15 @@ def mention_roles(
     role = _phrase_role(words, j, floor)
     if role is not None and side is None:
         roles.add(role)
+    if road and j - 1 >= floor and words[j - 1] == "into":
+        roles.add(Role.ON)  # "as you turn into X": the road the count runs along
     if _lot_before(words, j, floor) or _lot_after(words, m.end, stop):
         roles.add(Role.IN)
     if j - 1 >= floor and words[j - 1] == "from":
         roles.add(Role.FROM)
+    if _seen_after_copula(words, j, floor):
+        roles |= {_SEEN_HEADS[words[j - 2]], Role.SEEN}
+        roles.discard(Role.BEHIND)
     after = _side_after(words, m.end, stop)
     if after is not None:
         roles.add(Role.SIDE)
@@ -172,9 +189,12 @@ def landmark_roles(
     for m in mentions:
         a, b = sentence_of[m.start]
         roles, side = mention_roles(words, m, a, b, bool(roads and roads.get(m.name)))
-        corner_pair = prev is not None and Role.CORNER in prev[1] and prev[0].end == m.start - 1
-        if corner_pair and words[m.start - 1] == "and":
+        k = _skip_dets(words, m.start, a)
+        joined = prev is not None and prev[0].end == k - 1 and words[k - 1] == "and"
+        if joined and prev is not None and Role.CORNER in prev[1]:
             roles.add(Role.CORNER)
+        if joined and prev is not None and Role.BETWEEN in prev[1]:
+            roles.add(Role.BETWEEN)  # "between A and (the) B": both are the pair
         if Role.CORNER in roles and _counted_from_corner(words, m.start, a):
             roles.add(Role.FROM)
         have = out.get(m.name)

@@ -1,0 +1,295 @@
+"""Counts that need a frame of reference: egocentric sides, extremes, counts from an end or a house.
+
+* **Egocentric frames.** "the second house on the left if you come from X", "the fourth building on
+  the left from X heading down Y", "the first house on the right on Y when you turn from X": a
+  traveller enters the road Y at its junction with X and counts the houses on one hand. That is a
+  count from X along Y, kept on the traveller's ``left``/``right`` (:class:`Ordinal.travel_side`),
+  which the memory service resolves against Y's direction away from X.
+* **Extremes.** "the bottom-most house", "the farthest building to the right", "the second bottom
+  house", "the upmost building": the first (or n-th) from that side of the candidates.
+* **From the other end.** "the second to last house", "the last but one", "the penultimate car":
+  the n-th counted from the opposite side.
+* **From a house.** "3 houses to the right of the house at the intersection with X", "2 doors down
+  from the house facing X": the house at X is the first from X, so the target is the (n+1)-th.
+
+What none of these can say — a count "from the edge of the map", "from the end of the road", "towards
+X" (the count's origin is the far end) — is returned as a reason, so the parse can report it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from services.reasoner.opchain import Ordinal
+from services.reasoner.parsing.lexicon import NUMBER_WORDS, ORDINALS
+
+MOTION = frozenset(
+    {
+        "come",
+        "comes",
+        "coming",
+        "turn",
+        "turns",
+        "turning",
+        "turned",
+        "drive",
+        "driving",
+        "head",
+        "heading",
+        "go",
+        "going",
+        "enter",
+        "entering",
+        "walk",
+        "walking",
+        "travel",
+        "travelling",
+        "traveling",
+        "take",
+        "taking",
+        "approach",
+        "approaching",
+        "move",
+        "moving",
+        "fly",
+        "flying",
+        "proceed",
+        "proceeding",
+        "continue",
+        "continuing",
+        "starting",
+        "start",
+        "arrive",
+        "arriving",
+        "pull",
+        "pulling",
+    }
+)
+INTO = frozenset({"onto", "into", "down", "along", "up", "on", "to"})
+HANDS = frozenset({"left", "right"})
+_EXTREME_SIDES: dict[str, str] = {
+    "top": "top",
+    "upper": "top",
+    "up": "top",
+    "bottom": "bottom",
+    "lower": "bottom",
+    "left": "left",
+    "right": "right",
+    "north": "north",
+    "south": "south",
+    "east": "east",
+    "west": "west",
+    "northern": "north",
+    "southern": "south",
+    "eastern": "east",
+    "western": "west",
+}
+_OPPOSITE = {
+    "left": "right",
+    "right": "left",
+    "top": "bottom",
+    "bottom": "top",
+    "north": "south",
+    "south": "north",
+    "east": "west",
+    "west": "east",
+}
+_FROM_HOUSE = frozenset({"houses", "buildings", "homes", "doors", "properties", "plots", "cars"})
+_UNCOUNTABLE_ORIGINS = frozenset({"edge", "end", "beginning", "start", "border", "map"})
+
+LandmarkAt = Callable[[int], str | None]
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """A count read with its frame, or why a count found could not be given one."""
+
+    ordinal: Ordinal | None
+    reason: str | None = None
+
+
+def _position_at(words: Sequence[str], i: int) -> int | str | None:
+    w = words[i]
+    if w == "last":
+        return "last"
+    return ORDINALS.get(w)
+
+
+def _hand_after(words: Sequence[str], i: int, stop: int, reach: int = 12) -> str | None:
+    """ "on the left", "on your right", "to your left", "left-hand side" after index ``i``."""
+    for k in range(i, min(stop, i + reach)):
+        if words[k] in HANDS and k > 0 and words[k - 1] in ("the", "your", "its", "one", "s"):
+            return words[k]
+        if words[k] in HANDS and k + 1 < len(words) and words[k + 1] in ("hand", "-"):
+            return words[k]
+    return None
+
+
+def _origin(words: Sequence[str], a: int, b: int, landmark_at: LandmarkAt) -> tuple[str | None, str | None, bool]:
+    """(the road a traveller comes from, the road they go along, heading *towards* the first)."""
+    origin: str | None = None
+    along: str | None = None
+    towards = False
+    for k in range(a, b):
+        w = words[k]
+        if w in ("from", "towards", "toward") and k + 1 < b:
+            name = landmark_at(_skip_det(words, k + 1, b))
+            if name is None:
+                continue
+            window = words[max(a, k - 5) : k]
+            moving = any(x in MOTION for x in window) or any(x in ("if", "when", "as", "once") for x in window)
+            after = words[k + 2 : k + 8]
+            moving = moving or any(x in MOTION for x in after)
+            if moving and origin is None:
+                origin, towards = name, w != "from"
+        elif w in INTO and k + 1 < b:
+            name = landmark_at(_skip_det(words, k + 1, b))
+            if name is not None and along is None and name != origin:
+                along = name
+    return origin, along, towards
+
+
+def _skip_det(words: Sequence[str], k: int, b: int) -> int:
+    while k < b and words[k] in ("the", "a", "an"):
+        k += 1
+    return k
+
+
+def travel_frame(words: Sequence[str], sents: Sequence[tuple[int, int]], landmark_at: LandmarkAt) -> Frame | None:
+    """An egocentric count: position, the hand it is on, where the traveller comes from."""
+    for a, b in _paragraph(sents):
+        for i in range(a, b):
+            pos = _position_at(words, i)
+            if pos is None:
+                continue
+            hand = _hand_after(words, i, b) or _hand_before(words, a, i)
+            origin, along, towards = _origin(words, a, b, landmark_at)
+            if origin is None:
+                if hand is not None:
+                    return Frame(None, f"'{words[i]} … on the {hand}': no road the count starts from")
+                continue
+            if towards:
+                return Frame(None, f"count heading towards {origin}: it starts at the road's far end")
+            return Frame(Ordinal(pos, from_landmark=origin, travel_side=hand, along=along))
+    return None
+
+
+def _hand_before(words: Sequence[str], a: int, i: int) -> str | None:
+    for k in range(max(a, i - 6), i):
+        if words[k] in HANDS and k > 0 and words[k - 1] in ("the", "your"):
+            return words[k]
+    return None
+
+
+def _paragraph(sents: Sequence[tuple[int, int]]) -> list[tuple[int, int]]:
+    """A frame may span two sentences ("… if you come from X. It is on your left."): both at once."""
+    if len(sents) <= 1:
+        return list(sents)
+    return [(sents[0][0], sents[min(1, len(sents) - 1)][1]), *sents[1:]]
+
+
+def extreme(words: Sequence[str]) -> Ordinal | None:
+    """ "bottom-most", "top most", "farthest to the right", "second bottom", "second to last"."""
+    n = len(words)
+    for i, w in enumerate(words):
+        nxt = words[i + 1] if i + 1 < n else ""
+        nxt2 = words[i + 2] if i + 2 < n else ""
+        glued = w.removesuffix("most")
+        if w.endswith("most") and glued in _EXTREME_SIDES and glued:
+            return Ordinal(_count_before(words, i), _EXTREME_SIDES[glued])
+        if w in _EXTREME_SIDES and (nxt == "most" or (nxt == "-" and nxt2 == "most")):
+            return Ordinal(_count_before(words, i), _EXTREME_SIDES[w])
+        if w in ("farthest", "furthest", "extreme", "very") and nxt in ("to", "on"):
+            k = _skip_det(words, i + 2, n)
+            if k < n and words[k] in _EXTREME_SIDES:
+                return Ordinal(_count_before(words, i), _EXTREME_SIDES[words[k]])
+        if w in ORDINALS and nxt in ("top", "bottom") and ORDINALS[w] > 1 and nxt2 not in ("of", "row"):
+            return Ordinal(ORDINALS[w], _EXTREME_SIDES[nxt])
+        if w in ORDINALS and nxt in ("to", "from") and nxt2 == "last":
+            return Ordinal(ORDINALS[w], "right")  # counted from the other end than "from the left"
+        if w == "last" and nxt == "but" and nxt2 in ("one", "two"):
+            return Ordinal(1 + NUMBER_WORDS[nxt2], "right")
+        if w == "penultimate":
+            return Ordinal(2, "right")
+    return None
+
+
+def _count_before(words: Sequence[str], i: int) -> int:
+    """ "the second bottom-most": 2; "the bottom-most": 1."""
+    if i > 0 and words[i - 1] in ORDINALS:
+        return ORDINALS[words[i - 1]]
+    return 1
+
+
+def from_house(words: Sequence[str], landmark_at: LandmarkAt) -> Ordinal | None:
+    """ "3 houses to the right of the house at the intersection with X" → the 4th from X."""
+    n = len(words)
+    for i, w in enumerate(words[:-1]):
+        count = int(w) if w.isdigit() and 0 < int(w) < 40 else NUMBER_WORDS.get(w)
+        if count is None or words[i + 1] not in _FROM_HOUSE:
+            continue
+        window = words[i + 2 : i + 16]
+        if not any(x in ("of", "from", "past", "after") for x in window[:6]):
+            continue
+        for k in range(i + 2, min(n, i + 18)):
+            name = landmark_at(k)
+            if name is not None:
+                return Ordinal(count + 1, from_landmark=name)
+    return None
+
+
+def uncountable(words: Sequence[str]) -> str | None:
+    """A count from something the chain cannot name: "second from the edge of the map"."""
+    for i, w in enumerate(words):
+        if w != "from" or i == 0:
+            continue
+        k = _skip_det(words, i + 1, len(words))
+        if k < len(words) and words[k] in _UNCOUNTABLE_ORIGINS:
+            before = words[max(0, i - 6) : i]
+            if any(x in ORDINALS or x == "last" for x in before):
+                return f"count from the {words[k]}: no landmark names where it starts"
+    return None
+
+
+def flip(side: str) -> str:
+    return _OPPOSITE.get(side, side)
+
+
+_COMPASS = ("north", "east", "south", "west")  # clockwise
+_HEADING_VERBS = frozenset({"heading", "going", "driving", "travelling", "traveling", "moving", "facing", "walking"})
+
+
+def heading(words: Sequence[str], a: int, b: int) -> str | None:
+    """The compass heading of a traveller: "heading west", "from its east end" (→ west)."""
+    for k in range(a, b - 1):
+        w, nxt = words[k], words[k + 1]
+        if w in _HEADING_VERBS and nxt in _COMPASS:
+            return nxt
+        end = k + 3 < b and words[k + 3] in ("end", "side")
+        if w == "from" and end and words[k + 1] in ("its", "the") and words[k + 2] in _COMPASS:
+            return _COMPASS[(_COMPASS.index(words[k + 2]) + 2) % 4]
+    return None
+
+
+def hand_to_compass(hand: str, head: str) -> str:
+    """The compass side on a traveller's hand: heading west, the left hand is south."""
+    turn = -1 if hand == "left" else 1
+    return _COMPASS[(_COMPASS.index(head) + turn) % 4]
+
+
+def hand_sides(
+    words: Sequence[str], sents: Sequence[tuple[int, int]], landmark_at: LandmarkAt
+) -> list[tuple[str, str]]:
+    """(road, compass side) for each sentence that puts the target on a hand with a heading:
+    "on your left as you come along X from its east end" → (X, south)."""
+    out: list[tuple[str, str]] = []
+    for a, b in _paragraph(sents):
+        hand = _hand_after(words, a, b, reach=b - a)
+        head = heading(words, a, b)
+        if hand is None or head is None:
+            continue
+        _, along, _ = _origin(words, a, b, landmark_at)
+        if along is not None:
+            out.append((along, hand_to_compass(hand, head)))
+    return out

@@ -1,0 +1,195 @@
+"""Relation phrases by meaning: many wordings of one relation → the one wording the parser reads.
+
+A relation phrase is built from a *head* that carries the meaning and a few structural slots
+around it; the table below is written per head, not per sentence the describers use:
+
+* a **contrastive side** — "(on|at|to) the other/far/opposite side of (the street) (from|to)" — is
+  *across from*; so is "over/across the way/road/street from";
+* a **rear** head — "at the back of", "to the rear of", "in the back garden of", "round the back of",
+  "behind the back yards of" — is *behind*;
+* an **outside / out front** head — "just outside", "right out front of" — is *in front of*;
+* a **flanking** head — "flanked by", "sandwiched between", "bookended by", "with … on either
+  side" — is *between*;
+* a **contact** head — "alongside", "abutting", "neighbouring", "joined to", "to the side of" — is
+  *next to*; a **proximity** head — "not far from", "in the vicinity of", "a short walk from" — is
+  *near*;
+* **British and American nouns**: "the drive" is a driveway, "a forecourt" a parking lot,
+  "whose roof is black" / "with a roof that is black" is "with a black roof".
+
+:func:`canonical_tokens` rewrites the tokens of such a phrase into the canonical wording
+("across from", "behind", "in front of", "between", "next to", "near", "driveway") that the
+cue tables of :mod:`.relations` and :mod:`.roles` read, so each downstream step sees one form.
+Words of a landmark mention are never rewritten. Each rewrite is recorded as a :class:`Rewrite`
+(the parse reports which phrase it read as which relation).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
+
+from services.reasoner.parsing.lexicon import COLORS, DETERMINERS, ISH, PARTS
+from services.reasoner.parsing.text import Token
+
+#: Nouns of a carriageway (the thing whose "other side" is across).
+ROAD_NOUNS = frozenset({"street", "road", "lane", "avenue", "carriageway", "way", "highway", "roadway", "drive"})
+CONTRAST = frozenset({"other", "far", "opposite", "facing", "across"})
+REAR = frozenset({"back", "rear", "backside"})
+REAR_AREAS = frozenset({"garden", "gardens", "yard", "yards", "side", "end", "part"})
+FLANK = frozenset({"flanked", "bookended", "bracketed", "sandwiched", "wedged", "squeezed", "nestled"})
+CONTACT = frozenset(
+    {"alongside", "abutting", "neighbouring", "neighboring", "bordering", "flush", "touching", "joined", "joining"}
+)
+_SLOT_DETS = DETERMINERS | {"your"}
+
+Slot = tuple[frozenset[str], bool]  # (alternatives, optional)
+
+
+def _p(spec: str) -> tuple[Slot, ...]:
+    """ "(a|b) c? d" → slots; a word set may be named by ``@NAME`` (see :data:`_SETS`)."""
+    out: list[Slot] = []
+    for raw in spec.split():
+        optional = raw.endswith("?")
+        item = raw.rstrip("?")
+        words = _SETS[item[1:]] if item.startswith("@") else frozenset(item.strip("()").split("|"))
+        out.append((words, optional))
+    return tuple(out)
+
+
+_SETS: dict[str, frozenset[str]] = {
+    "DET": _SLOT_DETS,
+    "ROAD": ROAD_NOUNS,
+    "CONTRAST": CONTRAST,
+    "REAR": REAR,
+    "REAR_AREA": REAR_AREAS,
+    "FLANK": FLANK,
+    "CONTACT": CONTACT,
+    "INTENS": frozenset({"just", "right", "directly", "immediately", "straight", "slightly"}),
+}
+
+#: (pattern, canonical words). Longest match wins; a ``from``/``to``/``of`` left off the pattern
+#: stays in the text, so "on the other side of the street from X" → "across from X".
+CONSTRUCTIONS: tuple[tuple[tuple[Slot, ...], tuple[str, ...]], ...] = (
+    # across: a contrastive side of a carriageway, or over the road
+    (_p("(on|at|to|from)? @DET? @CONTRAST (side|sides|end) of @DET? @ROAD (from|to)"), ("across", "from")),
+    (_p("(on|at|to)? @DET? @CONTRAST (side|sides) of @DET? @ROAD"), ("across", "the", "street")),
+    (_p("(on|at|to)? @DET? @CONTRAST (side|sides) (from|to)"), ("across", "from")),
+    (_p("(on|at|to)? @DET? @CONTRAST (side|sides) of"), ("across", "from")),
+    (_p("(over|across) @DET? @ROAD (from|to)"), ("across", "from")),
+    (_p("(opposite|facing) (to)"), ("opposite",)),
+    # behind: a rear head
+    (_p("behind @DET? @REAR? (garden|gardens|yard|yards|backyard|backyards) of"), ("behind",)),
+    (_p("(at|to|in|on|round|around)? @DET @REAR @REAR_AREA? of"), ("behind",)),
+    (_p("(in|at) @DET (backyard|backyards|backgarden) of"), ("behind",)),
+    # in front: outside / out front
+    (_p("@INTENS? outside (of)?"), ("in", "front", "of")),
+    (_p("@INTENS? out front of"), ("in", "front", "of")),
+    (_p("@INTENS? (in|at) @DET front of"), ("in", "front", "of")),
+    # between: flanking heads
+    (_p("@FLANK (in)? (between|by|on|at)? (both|either)? (sides|side)? (by)?"), ("between",)),
+    (_p("(in|at) @DET middle of"), ("between",)),
+    # next to: contact heads
+    (_p("@INTENS? @CONTACT (on)? (to|with|onto)?"), ("next", "to")),
+    (_p("(to|at|on) @DET side of"), ("next", "to")),
+    (_p("side by side with"), ("next", "to")),
+    # near: proximity heads
+    (_p("(not|nt) (far|too) (far)? (from|away)"), ("near",)),
+    (_p("(a|an) (short|little) (walk|way|distance) (from|away)"), ("near",)),
+    (_p("in @DET (vicinity|neighbourhood|neighborhood|area) of"), ("near",)),
+    (_p("close by"), ("near",)),
+    # nouns: the drive, the forecourt, a lorry park
+    (_p("@DET (drive|drives|drive-way|driveways|drive)"), ("the", "driveway")),
+    (_p("drive way"), ("driveway",)),
+    (_p("@DET (forecourt|forecourts)"), ("the", "parking", "lot")),
+)
+#: "the middle of" reads as between only before an object pair; elsewhere (the road) it is left alone.
+_MIDDLE = ("between",)
+
+
+@dataclass(frozen=True, slots=True)
+class Rewrite:
+    """One phrase read by meaning: its words in the text and the canonical words it became."""
+
+    start: int  # token index in the text as written
+    end: int
+    text: str
+    canonical: str
+
+
+def _match(words: Sequence[str], i: int, slots: Sequence[Slot], protected: Collection[int]) -> int:
+    """End index of a match of ``slots`` at ``i`` (−1 if none); protected tokens never match."""
+    j = i
+    for alts, optional in slots:
+        if j < len(words) and j not in protected and words[j] in alts:
+            j += 1
+        elif not optional:
+            return -1
+    return j if j > i else -1
+
+
+def _colour_run(words: Sequence[str], i: int) -> int:
+    j = i
+    while j < len(words) and (words[j] in COLORS or words[j] in ISH or words[j] in ("and", "light", "dark", "-")):
+        j += 1
+    while j > i and words[j - 1] in ("and", "-"):
+        j -= 1
+    return j
+
+
+def _part_clause(words: Sequence[str], i: int) -> tuple[int, tuple[str, ...]] | None:
+    """ "whose roof is black", "with a roof that is black", "the roof of which is black" →
+    "with a black roof" (end index, canonical words)."""
+    w = words
+    n = len(w)
+    if w[i] == "whose" and i + 2 < n and w[i + 1] in PARTS:
+        part, k = w[i + 1], i + 2
+    elif w[i] == "with" and i + 4 < n and w[i + 1] in ("a", "an", "its") and w[i + 2] in PARTS:
+        part, k = w[i + 2], i + 3
+        if w[k] not in ("that", "which"):
+            return None
+        k += 1
+    else:
+        return None
+    if k >= n or w[k] not in ("is", "are", "was", "looks", "appears"):
+        return None
+    k += 1
+    while k < n and w[k] in ("painted", "coloured", "colored", "all", "mostly", "entirely", "a"):
+        k += 1
+    end = _colour_run(w, k)
+    if end == k:
+        return None
+    return end, ("with", "a", *w[k:end], part)
+
+
+def canonical_tokens(tokens: Sequence[Token], protected: Collection[int] = ()) -> tuple[list[Token], list[Rewrite]]:
+    """The tokens with every relation phrase in its canonical wording, and the rewrites made."""
+    words = [t.text for t in tokens]
+    out: list[Token] = []
+    rewrites: list[Rewrite] = []
+    i = 0
+    while i < len(words):
+        best_end: int = -1
+        best: tuple[str, ...] = ()
+        if i not in protected:
+            clause = _part_clause(words, i)
+            if clause is not None and not any(k in protected for k in range(i, clause[0])):
+                best_end, best = clause
+            for slots, canonical in CONSTRUCTIONS:
+                end = _match(words, i, slots, protected)
+                if end > best_end and not (canonical == _MIDDLE and not _before_pair(words, end)):
+                    best_end, best = end, canonical
+        if best_end < 0 or list(best) == words[i:best_end]:
+            out.append(tokens[i])
+            i += 1
+            continue
+        a, b = tokens[i].start, tokens[best_end - 1].end
+        out.extend(Token(word, a, b) for word in best)
+        rewrites.append(Rewrite(i, best_end, " ".join(words[i:best_end]), " ".join(best)))
+        i = best_end
+    return out, rewrites
+
+
+def _before_pair(words: Sequence[str], end: int) -> bool:
+    """ "in the middle of two cars" / "of a red and a white car": a pair follows (not "of the road")."""
+    window = words[end : end + 8]
+    return "and" in window or (bool(window) and window[0] in ("two", "both", "the", "a") and "cars" in window)
