@@ -34,6 +34,7 @@ from services.reasoner.parsing.lexicon import DETERMINERS
 from services.reasoner.parsing.objects import ObjMention, find_objects, premodifier_start
 from services.reasoner.parsing.ordinals import Counts, find_counts
 from services.reasoner.parsing.phrases import Rewrite, canonical_tokens
+from services.reasoner.parsing.prototypes import read_unknown_phrases, shared_prototypes
 from services.reasoner.parsing.relations import cue_before, relation_tags, side_before
 from services.reasoner.parsing.roles import landmark_roles
 from services.reasoner.parsing.structure import counts_with_frames, egocentric_sides, reattach
@@ -77,6 +78,8 @@ class ParseDetail:
     unused: tuple[UnusedRelation, ...] = ()
     #: Phrases read by meaning ("on the other side of the street from" → "across from").
     rewrites: tuple[Rewrite, ...] = ()
+    #: Relation-like phrases before a landmark that no relation was sure enough for ("unknown relation").
+    unknown_phrases: tuple[str, ...] = ()
 
     @property
     def op_chain(self) -> list[Operation]:
@@ -120,11 +123,17 @@ class InstructionParser:
         tokens, rewrites = canonical_tokens(tokens, protected)
         if rewrites:
             mentions = grounder.all_mentions(tokens, norm)
+        unknown: list[str] = []
+        if self.semantic is not None and mentions:  # phrases no relation head covers: MiniLM, with a margin
+            tokens, more, unknown = read_unknown_phrases(tokens, [m.start for m in mentions], shared_prototypes())
+            if more:
+                rewrites += more
+                mentions = grounder.all_mentions(tokens, norm)
         words = [t.text for t in tokens]
         objs = find_objects(words, mentions)
         sents = sentences(tokens) or [(0, 0)]
         detail = _Analysis(words, objs, mentions, sents, roads, self.semantic).run(norm)
-        return replace(detail, rewrites=tuple(rewrites))
+        return replace(detail, rewrites=tuple(rewrites), unknown_phrases=tuple(unknown))
 
 
 class _Analysis:
