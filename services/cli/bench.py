@@ -90,6 +90,30 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     lang.add_argument("--json", dest="json_out", type=Path, default=None, help="write the summary and rows here")
     lang.set_defaults(handler=_language)
 
+    para = bsub.add_parser(
+        "paraphrase",
+        help="Localize on ground truth with each constraint's phrase rewritten by hand (per rewrite family)",
+        description="For the episodes of a synthetic world whose description says a constraint kind with the "
+        "phrase a rewrite of tests/fixtures/paraphrases.json matches: Localize success on the ground-truth scene "
+        "graph as written and rewritten, per kind and rewrite family.",
+    )
+    psrc = para.add_mutually_exclusive_group(required=True)
+    psrc.add_argument("--world", type=Path, help="a dataset directory in the CityNav layout")
+    psrc.add_argument("--seed", type=int, help="a synthetic world with this seed (generated when absent)")
+    para.add_argument("--blocks", type=int, default=4, help="blocks of a generated world (default 4)")
+    add_combination_args(para)
+    para.add_argument(
+        "--split",
+        default="all",
+        choices=("train", "val_seen", "val_unseen", "test_unseen", "all"),
+        help="episodes to rewrite (default all)",
+    )
+    para.add_argument("--limit", type=int, default=None, help="at most N episodes per rewrite")
+    para.add_argument("--paraphrases", type=Path, default=None, help="the rewrites (default: the repository's)")
+    para.add_argument("--no-semantic", action="store_true", help="parse without MiniLM (unknown nouns stay unknown)")
+    para.add_argument("--json", dest="json_out", type=Path, default=None, help="write the summary and rows here")
+    para.set_defaults(handler=_paraphrase)
+
     ld = bsub.add_parser(
         "load",
         help="N episodes at once through the API: completion, status-read p99, peak RSS, log errors",
@@ -190,6 +214,57 @@ def _language(args: argparse.Namespace) -> int:
         for r in result.rows:
             if any(x["kind"] == args.misses and not x["carried"] for x in r.relations):
                 print(f"{r.episode_id}: {r.chain}")
+    if args.json_out:
+        args.json_out.parent.mkdir(parents=True, exist_ok=True)
+        doc = {"summary": result.summary, "rows": [r.row() for r in result.rows]}
+        args.json_out.write_text(json.dumps(doc, indent=1))
+        print(f"wrote {len(result.rows)} rows to {args.json_out}", file=sys.stderr)
+    return 0
+
+
+def _paraphrase(args: argparse.Namespace) -> int:
+    from services.bench.paraphrase import (
+        PARAPHRASES,
+        ParaphrasePlan,
+        held_out_parts,
+        run_paraphrase,
+        world_held_out_parts,
+    )
+    from services.bench.worlds import ensure_world, world_dir
+    from shared.schemas.vocab import Split
+
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError("--seed must be ≥ 0")
+    if not 1 <= args.blocks <= 64:
+        raise ConfigError("--blocks must be between 1 and 64")
+    if args.limit is not None and args.limit < 1:
+        raise ConfigError("--limit must be ≥ 1")
+    world = args.world
+    if world is None:
+        combo = combination_of(args)
+        held = held_out_parts(combo.family, combo.style, combo.voice)
+        if held:
+            raise ConfigError(f"{', '.join(held)} is held out: the paraphrase suite never scores it")
+        world = ensure_world(
+            world_dir(args.seed, args.blocks, combo),
+            args.seed,
+            args.blocks,
+            combo,
+            lambda m: print(f"geonav bench paraphrase: {m}", file=sys.stderr),
+        )
+    elif not (world / "cityrefer").is_dir():
+        raise ConfigError(f"{world} is not a dataset directory (no cityrefer/)")
+    elif world_held_out_parts(world):
+        raise ConfigError(f"{world} is a held-out world ({', '.join(world_held_out_parts(world))}): not scored")
+    plan = ParaphrasePlan(
+        world=world,
+        split=None if args.split == "all" else Split(args.split),
+        limit=args.limit,
+        semantic=not args.no_semantic,
+        paraphrases=args.paraphrases or PARAPHRASES,
+    )
+    result = run_paraphrase(plan)
+    print(result.markdown)
     if args.json_out:
         args.json_out.parent.mkdir(parents=True, exist_ok=True)
         doc = {"summary": result.summary, "rows": [r.row() for r in result.rows]}
