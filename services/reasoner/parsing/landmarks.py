@@ -24,7 +24,8 @@ import numpy as np
 from rapidfuzz import process
 from rapidfuzz.distance import OSA, Indel, JaroWinkler, Levenshtein
 
-from services.reasoner.parsing.lexicon import COMMON_WORDS, COMPOUNDS, GENERIC_NAME_WORDS, NOUNS, ROAD_SUFFIXES, lemma
+from services.reasoner.parsing.lexicon import COMPOUNDS, NOUNS, lemma
+from services.reasoner.parsing.name_words import COMMON_WORDS, GENERIC_NAME_WORDS, ROAD_SUFFIXES
 from services.reasoner.parsing.text import Token, compact, name_words, normalize, tokenize
 
 WORD_MIN = 0.85
