@@ -61,6 +61,7 @@ class EstateBuilder(BlockBuilder):
         self.edge_occ = Occupancy(scene.bounds)  # the block edge alone
         self.main_full: list[tuple[float, float]] = []
         self.main_dir = (1.0, 0.0)
+        self.keep_out: BaseGeometry | None = None  # where no street may run (a retail park, a stadium)
 
     # --- the main road and the streets parallel to it ----------------------------------------
 
@@ -100,8 +101,28 @@ class EstateBuilder(BlockBuilder):
                 break
             if len(clipped) >= 2 and LineString(clipped).length > 70.0:
                 clipped = _longest(LineString(pts).intersection(inner))
-                out.append(self.graph.add(Road.polyline(self.names.road(False), clipped, self.u(7.0, 8.5))))
+                out.extend(self._streets_outside(clipped))
             d += self.u(*PITCH_M)
+        return out
+
+    def _streets_outside(self, pts: list[tuple[float, float]]) -> list[Road]:
+        """The street along ``pts``, or its pieces clear of ``keep_out`` (closes where it is cut)."""
+        width = self.u(7.0, 8.5)
+        if self.keep_out is None:
+            return [self.graph.add(Road.polyline(self.names.road(False), pts, width))]
+        rest = LineString(pts).difference(self.keep_out)
+        out: list[Road] = []
+        for piece in getattr(rest, "geoms", [rest]):
+            if not isinstance(piece, LineString) or piece.length < 70.0:
+                continue
+            coords = [(float(x), float(y)) for x, y in piece.coords]
+            if LineString([coords[0], coords[0]]).distance(self.keep_out) < 1.0:
+                coords.reverse()  # the cut end last, where the turning head goes
+            road = Road.polyline(self.names.road(False), coords, width)
+            if LineString([coords[-1], coords[-1]]).distance(self.keep_out) < 1.0:
+                road.name = road.name.rsplit(" ", 1)[0] + " Close"
+                road.head = self.u(8.5, 10.0)
+            out.append(self.graph.add(road))
         return out
 
     def _connectors(self, main: Road, side: float, parallels: list[Road], s_lo: float, s_hi: float) -> None:
@@ -147,6 +168,8 @@ class EstateBuilder(BlockBuilder):
         if skip is not None and LineString(pts).distance(skip) > 1.0:
             return None
         new = LineString(pts)
+        if self.keep_out is not None and new.intersects(self.keep_out):
+            return None
         for r in self.graph.roads:
             if r.kind != "street":
                 continue

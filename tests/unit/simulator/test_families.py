@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections import Counter
 
+import cv2
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -21,10 +23,11 @@ from services.simulator.synth.checker import (
     holds,
     house_rank_from_corner,
 )
+from services.simulator.synth.describe import Describer
 from services.simulator.synth.family import FAMILIES
-from services.simulator.synth.generate import block_bounds
+from services.simulator.synth.generate import QUOTAS, _candidates, _tree_cover, block_bounds
 from services.simulator.synth.names import NamePool
-from services.simulator.synth.scene import Scene, centreline_string, to_ground_truth
+from services.simulator.synth.scene import Scene, centreline_string, parse_centreline, to_ground_truth
 from services.simulator.synth.sizes import load_sizes
 from services.simulator.synth.streets import bezier
 from services.simulator.world import GroundTruthObject
@@ -45,6 +48,89 @@ def digest(scene: Scene) -> str:
     for o in scene.objects + scene.decor:
         h.update(repr((o.object_class, o.name, o.polygon, sorted(o.attributes.items()))).encode())
     return h.hexdigest()
+
+
+#: Buildings (houses, garages, sheds, shops, stores…) a 400 m block has at least.
+MIN_BUILDINGS = {"suburban": 250, "mixed": 120}
+#: The largest patch of leftover ground, as a share of the block (0.06: 9,600 m², a small field).
+MAX_EMPTY_PATCH = {"suburban": 0.06, "mixed": 0.08}
+
+
+def empty_ground(scene: Scene) -> tuple[float, float]:
+    """(share of the block nothing covers, share of its largest connected uncovered patch), at 1 px/m.
+
+    Streets with their pavements, plots, gardens, lots, yards, parks and fields count as covered;
+    trees do not (a tree on a field of nothing is still a field of nothing).
+    """
+    b = scene.bounds
+    mask = np.zeros((round(b.height), round(b.width)), np.uint8)
+
+    def fill(poly: list[tuple[float, float]]) -> None:
+        pts = np.array([[(x - b.x_min) * 8.0, (b.y_max - y) * 8.0] for x, y in poly])
+        cv2.fillPoly(mask, [np.round(pts).astype(np.int32)], 255, shift=3)
+
+    for r in scene.roads:
+        fill(list(r.footprint(2.0).exterior.coords))
+    for o in scene.objects + scene.decor:
+        if o.object_class is not ObjectClass.TREE_VEGETATION:
+            fill(o.polygon)
+    free = (mask == 0).astype(np.uint8)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)
+    largest = int(stats[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0
+    return float(free.mean()), largest / free.size
+
+
+def described(scene: Scene, seed: int) -> Counter[ObjectClass]:
+    """Targets the generator's describer can describe, per class, up to the block quota (as build_block)."""
+    _tree_cover(scene)
+    objects = scene.ground_truth()
+    describer = Describer(GroundTruth(objects), scene.bounds, np.random.default_rng([seed, 0, 2]))
+    out: Counter[ObjectClass] = Counter()
+    for cls, cands in _candidates(objects).items():
+        for o in cands:
+            if out[cls] >= QUOTAS[cls]:
+                break
+            if describer.describe(o, 1):
+                out[cls] += 1
+    return out
+
+
+@pytest.mark.parametrize("seed", [3, 5])
+@pytest.mark.parametrize("family", FAMILY_NAMES)
+def test_block_is_dense(family: str, seed: int) -> None:
+    """A 400 m block is built up like a real one: many buildings, no fields of leftover grass."""
+    scene = build(family, seed)
+    buildings = [o for o in scene.objects if o.object_class is ObjectClass.BUILDING]
+    assert len(buildings) >= MIN_BUILDINGS[family]
+    share, largest = empty_ground(scene)
+    assert share < 0.3, share
+    assert largest < MAX_EMPTY_PATCH[family], largest
+
+
+@pytest.mark.parametrize("seed", [3, 5])
+@pytest.mark.parametrize("family", FAMILY_NAMES)
+def test_every_quota_class_described(family: str, seed: int) -> None:
+    scene = build(family, seed)
+    got = described(scene, seed)
+    assert {cls: got[cls] for cls in QUOTAS} == QUOTAS
+
+
+@pytest.mark.parametrize("seed", [3, 5, 6])
+def test_retail_park_and_stadium_share_one_side(seed: int) -> None:
+    """Stores, their car parks and the stadium all stand on one side of the bus-lane main road."""
+    scene = build("mixed", seed)
+    main = next(o for o in scene.objects if o.object_class is ObjectClass.ROAD and o.attributes.get("bus_lane"))
+    line = LineString(parse_centreline(str(main.attributes["centreline"])))
+    retail = [
+        o for o in scene.objects if o.attributes.get("kind") == "landmark" and o.attributes.get("road") == main.name
+    ]
+    stadium = [o for o in retail if o.name.endswith("Stadium")]
+    stores = [o for o in retail if o.category is LandmarkCategory.POI]
+    assert stadium and len(stores) >= 4
+    sides = {math.copysign(1.0, centreline_offset(line, *o.position)[1]) for o in retail}
+    assert len(sides) == 1
+    shared = [o for o in scene.objects if o.object_class is ObjectClass.PARKING_LOT and int(o.attributes["rows"]) >= 5]
+    assert len(shared) >= 2  # two big shared car parks (or one and the stadium's)
 
 
 @pytest.mark.parametrize("family", FAMILY_NAMES)
@@ -133,8 +219,8 @@ def test_relations_on_a_curved_road() -> None:
     gt = GroundTruth(objs)
     ranks = [house_rank_from_corner(gt.by_id[10 + k], "Bend Road", "Cross Street", gt) for k in range(4)]
     assert ranks == [1, 2, 3, 4]
-    side = Constraint(kind=Kind.ROAD_SIDE, road="Bend Road", direction="south")
-    assert [o.id for o in objs if o.object_class is ObjectClass.BUILDING and holds(side, o, gt)] == [10, 11]
+    south = Constraint(kind=Kind.ROAD_SIDE, road="Bend Road", direction="south")
+    assert [o.id for o in objs if o.object_class is ObjectClass.BUILDING and holds(south, o, gt)] == [10, 11]
     east = Constraint(kind=Kind.ROAD_SIDE, road="Bend Road", direction="east")
     assert holds(east, gt.by_id[13], gt) and not holds(east, gt.by_id[10], gt)
     # A road with no line (not in the map, or a roundabout disc) gives False, never an error.
