@@ -438,6 +438,10 @@ class TraceStep(Message):
     count: int
     fallback: bool = False
     note: Annotated[str, Field(max_length=500)] = ""
+    #: this step's likelihood (0..1] for the answer and the runner-up, by node id (scored queries)
+    evidence: Annotated[dict[Annotated[str, Field(max_length=64)], float], Field(max_length=4)] = Field(
+        default_factory=dict
+    )
 
 
 class QueryResult(Message):
@@ -453,6 +457,11 @@ class QueryResult(Message):
     candidates: list[str] = Field(default_factory=list)
     relaxed: bool = False
     trials: int = 0
-    confidence: float = 0.0
+    confidence: float = 0.0  # the chosen node's detection confidence
+    #: how sure the query is of its answer, in [0, 1]: how well it fits the chain (the product of
+    #: the steps' evidence) times its margin over the runner-up (0 for a tie); 0 when not found
+    match_confidence: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    match_score: float = 0.0  # the answer's log score (the sum of the steps' log evidence)
+    runner_up: str | None = None
     trace: list[TraceStep] = Field(default_factory=list)
     trace_text: str = ""

@@ -294,6 +294,7 @@ class SceneGraph:
             phrase=s.phrase,
             prebuilt=s.geom,
         )
+        node.color_mass = _mass({}, {}, s)
         node.set_votes(_vote({}, s))
         self._seq += 1
         self.objects[node.id] = node
@@ -307,6 +308,7 @@ class SceneGraph:
         node.first = min(node.first, step)
         node.last = max(node.last, step)
         node.conf = 1.0 - (1.0 - node.conf) * (1.0 - s.score)
+        node.color_mass = _mass(node.color_mass, node.color_votes, s)
         node.set_votes(_vote(node.color_votes, s))
         if s.embedding is not None and (node.emb_sum is None or node.emb_sum.shape == s.embedding.shape):
             node.emb_sum = s.embedding.copy() if node.emb_sum is None else node.emb_sum + s.embedding
@@ -555,6 +557,20 @@ def _vote(votes: dict[str, float], s: Sighting) -> dict[str, float]:
     return out
 
 
+def _mass(mass: dict[str, float], votes: dict[str, float], s: Sighting) -> dict[str, float]:
+    """Colour observations as probability mass: a sighting's distribution when it carried one, else
+    one unit on its colour; stays empty (the votes say it all) until a distribution arrives."""
+    if not s.color_dist and not mass:
+        return mass
+    out = dict(mass) if mass else {k: float(round(v)) for k, v in votes.items()}
+    if s.color_dist:
+        for c, p in s.color_dist:
+            out[c.value] = out.get(c.value, 0.0) + p
+    elif s.color is not None:
+        out[s.color.value] = out.get(s.color.value, 0.0) + 1.0
+    return out
+
+
 def _object_type(node: Node) -> str:
     if isinstance(node, LandmarkNode):
         return node.category.value
@@ -564,6 +580,13 @@ def _object_type(node: Node) -> str:
 
 
 def _dump_object(n: ObjectNode) -> dict[str, Any]:
+    out = _dump_object_fields(n)
+    if n.color_mass:  # only sightings with a colour distribution make one (older snapshots lack it)
+        out["mass"] = dict(sorted(n.color_mass.items()))
+    return out
+
+
+def _dump_object_fields(n: ObjectNode) -> dict[str, Any]:
     return {
         "id": n.id,
         "seq": n.seq,
@@ -614,6 +637,7 @@ def _load_object(raw: dict[str, Any]) -> ObjectNode:
         phrase=str(raw["phrase"]),
     )
     node.set_votes({Color(k).value: float(v) for k, v in raw["votes"].items()})
+    node.color_mass = {Color(k).value: float(v) for k, v in raw.get("mass", {}).items()}
     return node
 
 

@@ -54,6 +54,8 @@ class Sighting:
     embedding: NDArray[np.float64] | None
     score: float
     phrase: str
+    #: the detector's likeliest colours with their probabilities (empty when it sent none)
+    color_dist: tuple[tuple[Color, float], ...] = ()
 
     @classmethod
     def of(cls, det: Detection, index: int) -> Sighting:
@@ -86,7 +88,18 @@ class Sighting:
             embedding=emb,
             score=float(det.score),
             phrase=det.phrase,
+            color_dist=color_distribution(det),
         )
+
+
+def color_distribution(det: Detection) -> tuple[tuple[Color, float], ...]:
+    """The detection's top-k colour distribution, as (colour, probability) pairs.
+
+    ``Detection.color_distribution`` is optional (older producers do not send it), so it is read
+    by name: a detection without one gives ``()``.
+    """
+    entries = getattr(det, "color_distribution", None) or ()
+    return tuple((e.color, float(e.p)) for e in entries)
 
 
 def semantic_similarity(s: Sighting, node: ObjectNode, cfg: MergeConfig) -> float:

@@ -210,6 +210,8 @@ class ObjectNode(Node):
     width: float = 0.0
     heading: float = 0.0
     color_votes: dict[str, float] = field(default_factory=dict)
+    #: summed colour distributions of the sightings (empty until one carried a distribution)
+    color_mass: dict[str, float] = field(default_factory=dict)
     emb_sum: NDArray[np.float64] | None = None
     conf: float = 0.0
     first: int = -1

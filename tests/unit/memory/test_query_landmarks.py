@@ -115,7 +115,10 @@ def test_a_colour_check_after_a_count_widens_the_count_first(g):
     chain += [ordinal(position=4, from_landmark="Calthorpe Place", along="Portland Lane"), colour("brown")]
     r = run(g, chain)
     assert r.node_id == house(g, 2)
-    assert r.trace[-1].note == "widened step 5 select_ordinal (position 4 → one either side)"
+    # Scored: the count's own step carries the widening (one either side); the colour then holds.
+    count, check = r.trace[-2], r.trace[-1]
+    assert count.fallback and count.note == "position 4 → one either side"
+    assert count.evidence[house(g, 2)] == 0.5 and not check.fallback
 
 
 # --- rows, corners, across, in front, sides ---------------------------------------------------------

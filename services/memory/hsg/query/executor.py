@@ -7,6 +7,8 @@ from dataclasses import dataclass
 from services.memory.hsg.graph import BLOCK_ID, SceneGraph
 from services.memory.hsg.nodes import LandmarkNode, Node, ObjectNode
 from services.memory.hsg.query.context import Context, Ids
+from services.memory.hsg.query.evidence import confidence
+from services.memory.hsg.query.scored import ScoredRun, runner_up
 from services.memory.hsg.query.step import STEPS, Step
 from services.memory.hsg.query.steps_children import ChildStep
 from services.memory.hsg.query.steps_class import ClassStep
@@ -39,10 +41,16 @@ class QueryExecutor:
         self.rules = rules or graph.rules
 
     def run(self, req: QueryRequest) -> QueryResult:
-        """Execute; raises :class:`shared.schemas.query.ChainError` only for a chain that does not bind."""
+        """Execute; raises :class:`shared.schemas.query.ChainError` only for a chain that does not bind.
+
+        With ``relax`` the steps weigh the candidates (:mod:`.scored`); without, each step keeps or
+        drops them and the first that keeps none ends the query.
+        """
         steps = [STEPS[type(op.params)](op.params) for op in bind_chain(req.chain)]
         ctx = Context(self.graph, self.rules, req.uav_position)
         start = [lm.id for lm in self.graph.landmark_nodes()] + list(self.graph.objects)  # already in order
+        if req.relax:
+            return self._scored(ctx, steps, start, req.max_trials)
         inputs: list[Ids] = []
         cur = start
         trace: list[TraceStep] = []
@@ -72,6 +80,30 @@ class QueryExecutor:
                 failure = "no candidates left to relax"
                 break
         return self._result(ctx, cur, trace, trials, failure)
+
+    def _scored(self, ctx: Context, steps: list[Step], start: Ids, max_trials: int) -> QueryResult:
+        out = ScoredRun(ctx, steps, max_trials).run(start)
+        cands = [i for i in out.front if i != BLOCK_ID]
+        if not cands:
+            return self._result(ctx, [], out.trace, out.trials, out.failure)
+        chosen = choose(ctx, cands).id
+        second = runner_up(ctx, out.score, chosen)
+        trials = 0
+        for t, ev in zip(out.trace, out.evidence, strict=False):
+            mine = ev.get(chosen)
+            t.evidence = {k: round(ev[k].weight if k in ev else 1.0, 4) for k in (chosen, second) if k is not None}
+            t.fallback = mine is not None and mine.weight < 1.0
+            t.note = mine.note[:500] if t.fallback and mine is not None else ""
+            trials += t.fallback
+        result = self._result(ctx, cands, out.trace, trials, out.failure)
+        best = out.score[chosen]
+        return result.model_copy(
+            update={
+                "match_confidence": confidence(best, None if second is None else out.score[second]),
+                "match_score": best,
+                "runner_up": second,
+            }
+        )
 
     def _fallback(self, ctx: Context, steps: list[Step], inputs: list[Ids], i: int) -> _Outcome:
         step, cur = steps[i], inputs[i]

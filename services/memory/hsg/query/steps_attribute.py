@@ -8,7 +8,8 @@ from dataclasses import dataclass, replace
 from services.memory.hsg.colors import family
 from services.memory.hsg.nodes import Node, ObjectNode
 from services.memory.hsg.query.context import Context, Ids
-from services.memory.hsg.query.step import Step, step_for
+from services.memory.hsg.query.evidence import FAMILY, MISREAD, UNREAD, colour_likelihood
+from services.memory.hsg.query.step import Evidence, Step, step_for
 from shared.schemas.query import (
     FilterByAttribute,
     OpMethod,
@@ -50,6 +51,28 @@ class AttributeStep(Step):
         if c is None:  # only an object can be of a colour nobody read
             return self.level >= 2 and isinstance(node, ObjectNode)
         return c is want or second_reading(node, want) or (self.level >= 1 and c in family(want))
+
+    def evidence(self, ctx: Context, rejected: Ids) -> dict[str, Evidence]:
+        """Colour: the likelihood of the wanted colour given the node's colour observations."""
+        if self.key != "color":
+            return super().evidence(ctx, rejected)
+        want = Color(self.value)
+        out: dict[str, Evidence] = {}
+        for i in rejected:
+            n = ctx.node(i)
+            w = colour_likelihood(n, want)
+            if not isinstance(n, ObjectNode) and n.color is None:
+                note = "constraint dropped"
+            elif w == FAMILY:
+                note = f"colour {self.value} → its family"
+            elif w == UNREAD:
+                note = f"colour {self.value} → family or unknown"
+            elif w <= MISREAD:
+                note = f"colour {self.value} doubted (seen {n.color.value if n.color else 'no colour'})"
+            else:
+                note = f"colour {self.value} in part of the readings ({w:.2f})"
+            out[i] = Evidence(w, note)
+        return out
 
     def _by_size(self, ctx: Context, cur: Ids) -> Ids:
         word = SIZE_WORDS.get(self.value.strip().lower())

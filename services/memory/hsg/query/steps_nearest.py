@@ -32,33 +32,43 @@ class NearestStep(Step):
         return repr(self.name) + (f" & {self.other!r}" if self.other else "")
 
     def run(self, ctx: Context, cur: Ids) -> Ids:
-        if not cur:
+        d = self.distances(ctx, cur)
+        if not d:
             return []
+        ranked = sorted(cur, key=d.__getitem__)
+        return [next((i for i in ranked if not ctx.is_sighting(i)), ranked[0])]  # a landmark's sighting last
+
+    def distances(self, ctx: Context, cur: Ids) -> dict[str, tuple[float, float, tuple[int, int]]]:
+        """Each candidate's (distance to the reference, to its centre, order) — empty when the named
+        landmark (or the UAV's position) is unknown."""
+        where = self._reference(ctx) if cur else None
+        if where is None:
+            return {}
+        ref, centre = where
+        out = {}
+        for i in cur:
+            n = ctx.node(i)
+            out[i] = float(ref.distance(shapely.Point(n.centroid))), distance(n.centroid, centre), n.order_key
+        return out
+
+    def _reference(self, ctx: Context) -> tuple[shapely.Geometry, tuple[float, float]] | None:
         if is_uav(self.name):
             if ctx.uav is None:
-                return []
-            ref: shapely.Geometry = shapely.Point(ctx.uav)
-            centre = (ctx.uav.x, ctx.uav.y)
-        else:
-            lms = match_landmarks(self.name, ctx.graph.landmark_nodes(), self.cutoff)
-            if not lms:
-                return []
-            ref = shapely.union_all([lm.geom for lm in lms])
-            centre = lms[0].centroid
-            if self.other is not None:
-                others = match_landmarks(self.other, ctx.graph.landmark_nodes(), self.cutoff)
-                if not others:
-                    return []
-                ref = meeting_point(ref, shapely.union_all([lm.geom for lm in others]))
-                c = ref.centroid
-                centre = (c.x, c.y)
-
-        def key(i: str) -> tuple[float, float, tuple[int, int]]:
-            n = ctx.node(i)
-            return float(ref.distance(shapely.Point(n.centroid))), distance(n.centroid, centre), n.order_key
-
-        ranked = sorted(cur, key=key)
-        return [next((i for i in ranked if not ctx.is_sighting(i)), ranked[0])]  # a landmark's sighting last
+                return None
+            return shapely.Point(ctx.uav), (ctx.uav.x, ctx.uav.y)
+        lms = match_landmarks(self.name, ctx.graph.landmark_nodes(), self.cutoff)
+        if not lms:
+            return None
+        ref: shapely.Geometry = shapely.union_all([lm.geom for lm in lms])
+        centre = lms[0].centroid
+        if self.other is not None:
+            others = match_landmarks(self.other, ctx.graph.landmark_nodes(), self.cutoff)
+            if not others:
+                return None
+            ref = meeting_point(ref, shapely.union_all([lm.geom for lm in others]))
+            c = ref.centroid
+            centre = (c.x, c.y)
+        return ref, centre
 
     def ladder(self, ctx: Context) -> Iterator[tuple[str, Step]]:
         if not is_uav(self.name):

@@ -12,7 +12,8 @@ import shapely
 from services.memory.hsg.colors import family
 from services.memory.hsg.nodes import LandmarkNode, Node, ObjectNode
 from services.memory.hsg.query.context import Context, Ids, owner_of
-from services.memory.hsg.query.step import Step, step_for
+from services.memory.hsg.query.evidence import HALF, SIDE_SCALE_M, logistic, side_margin
+from services.memory.hsg.query.step import Evidence, Step, step_for
 from services.memory.hsg.query.steps_attribute import second_reading
 from services.memory.hsg.query.steps_children import near_nodes
 from services.memory.hsg.rules import (
@@ -97,6 +98,24 @@ class RelationStep(Step):
                 return []
             return [i for i in cur if any(self._holds_landmark(ctx, ctx.node(i), lm) for lm in lms)]
         return [i for i in cur if self._holds(ctx, ctx.node(i))]
+
+    def evidence(self, ctx: Context, rejected: Ids) -> dict[str, Evidence]:
+        """The ladder's rungs; a compass side of a landmark also by its margin (a logistic of metres)."""
+        out = super().evidence(ctx, rejected)
+        if self.landmark is None or self.relation not in DIRECTION_RELATIONS:
+            return out
+        lms = ctx.landmarks(self.landmark)
+        direction = self.relation.removesuffix("_of")
+        for i in rejected:
+            x = ctx.node(i)
+            margins = [side_margin(lm, x.centroid, direction) for lm in lms if lm.id != x.id]
+            if not margins:
+                continue
+            m = max(margins)
+            w = HALF * logistic(m / SIDE_SCALE_M)
+            if w > out[i].weight:
+                out[i] = Evidence(w, f"{self.relation} {self.landmark!r} by margin {m:+.1f} m")
+        return out
 
     # --- to other objects ---------------------------------------------------------------------
 
