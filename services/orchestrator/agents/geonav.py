@@ -261,7 +261,9 @@ class GeoNavAgent(Agent):
         self._take(decision)
 
     async def _confident_candidate(self, decision: Decision) -> bool:
-        """The paper's "confident candidate" switch: the full chain matches with no relaxation."""
+        """The paper's "confident candidate" switch: the memory's scored answer is an object it is
+        sure of (``match_confidence``: it meets the chain and stands clear of the runner-up);
+        otherwise Search keeps looking while its budget lasts."""
         ctx = self.ctx
         assert self.parsed is not None
         counts = any(op.method is OpMethod.SELECT_ORDINAL for op in self.parsed.op_chain)
@@ -270,11 +272,16 @@ class GeoNavAgent(Agent):
             return False
         result = await ctx.backends.query(
             ctx.episode_id,
-            QueryRequest(chain=self.parsed.op_chain, relax=False, uav_position=(ctx.pose.x, ctx.pose.y)),
+            QueryRequest(chain=self.parsed.op_chain, relax=True, uav_position=(ctx.pose.x, ctx.pose.y)),
         )
         if not (result.found and result.node_layer == "object"):
             return False
-        self._advance(f"confident candidate: {result.node_id} matches every constraint ({decision.coverage:.0%} seen)")
+        if result.match_confidence < ctx.settings.search_stop_confidence:
+            return False
+        self._advance(
+            f"confident candidate: {result.node_id} (confidence {result.match_confidence:.2f}, "
+            f"runner-up {result.runner_up}; {decision.coverage:.0%} seen)"
+        )
         return True
 
     # --- Localize -------------------------------------------------------------------------------
