@@ -1,7 +1,8 @@
 """Reasoner service app factory.
 
 The reasoner is built when the app is (not in the lifespan), so tests can drive it through
-``httpx.ASGITransport`` without a bus; the lifespan only closes the LLM link.
+``httpx.ASGITransport`` without a bus; the lifespan starts the default backend (the hf backend's
+model loads and warms up in the background, ``/health`` 503 until it is warm) and closes it.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ def create_app(
 
     @asynccontextmanager
     async def lifecycle(_app: FastAPI) -> AsyncIterator[None]:
+        await reasoner.start()  # a bad hf model directory fails the start with one line
         try:
             yield
         finally:
@@ -47,4 +49,5 @@ def create_app(
         registry=registry,
     )
     app.state.reasoner = reasoner
+    app.state.health.add("backend", reasoner.readiness)
     return app

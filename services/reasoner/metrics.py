@@ -32,6 +32,19 @@ class ReasonerMetrics:
             buckets=(0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 20),
         )
 
+        self.hf_batch = Histogram(
+            "reasoner_hf_batch_size",
+            "Requests per generate() of the hf backend",
+            registry=registry,
+            buckets=(1, 2, 4, 8, 16, 32, 64),
+        )
+        self.hf_generate = Histogram(
+            "reasoner_hf_generate_seconds",
+            "Wall time of one (batched) generate() of the hf backend",
+            registry=registry,
+            buckets=(0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 20, 60),
+        )
+
     def tokens(self, usage: TokenUsage) -> None:
         if usage.prompt_tokens:
             self.llm_tokens.labels("prompt").inc(usage.prompt_tokens)

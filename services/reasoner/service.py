@@ -9,6 +9,7 @@ import httpx
 from prometheus_client import CollectorRegistry
 
 from services.reasoner.backends import BACKENDS, BackendDeps, ReasonerBackend
+from services.reasoner.backends.hf import HfBackend
 from services.reasoner.backends.llm import LlmBackend
 from services.reasoner.episodes import EpisodeStore
 from services.reasoner.metrics import ReasonerMetrics
@@ -86,6 +87,7 @@ class Reasoner:
             "default": self.settings.backend,
             "backends": BACKENDS.names(),
             "llm": llm.status(),
+            **({"hf": hf.status()} if isinstance(hf := self._backends.get("hf"), HfBackend) else {}),
             "semantic_classes": {
                 "enabled": semantic is not None,
                 "loaded": bool(semantic and semantic.loaded),
@@ -93,6 +95,14 @@ class Reasoner:
             },
             "prompt_version": self.settings.prompt_version,
         }
+
+    async def start(self) -> None:
+        """Start the default backend (the hf backend checks its model and starts loading it)."""
+        await self.backend(None).start()
+
+    def readiness(self) -> str | None:
+        """The default backend's reason for not being ready (``/health``), None when ready."""
+        return self.backend(None).readiness()
 
     async def aclose(self) -> None:
         for b in self._backends.values():

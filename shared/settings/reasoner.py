@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, SecretStr
 from pydantic_settings import SettingsConfigDict
@@ -17,7 +17,7 @@ class ReasonerSettings(ServiceSettings):
     model_config = SettingsConfigDict(env_prefix="GEONAV_REASONER_", extra="forbid", env_nested_delimiter="__")
 
     port: Annotated[int, Field(ge=0, le=65535)] = 8104
-    backend: str = "offline"  # the default when a request names none: offline | llm
+    backend: str = "offline"  # the default when a request names none: offline | llm | hf
     max_body_bytes: Annotated[int, Field(ge=1024, le=100_000_000)] = 24_000_000  # SCM PNG + camera JPEG
 
     # --- LLM backend (OpenAI-compatible chat completions: OpenAI, vLLM, Ollama) ---------------
@@ -39,6 +39,19 @@ class ReasonerSettings(ServiceSettings):
     prompt_version: Annotated[str, Field(pattern=r"^v[0-9]+$")] = "v1"
     breaker_failures: Annotated[int, Field(ge=1, le=100)] = 5
     breaker_reset_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 30.0
+
+    # --- hf backend (a local multimodal chat model through transformers, schema-constrained) ----
+    hf_model_dir: str | None = None  # a from_pretrained directory (processor + image-text-to-text model)
+    hf_dtype: Literal["auto", "bfloat16", "float16", "float32"] = "auto"  # auto: bf16/fp16 on CUDA, fp32 on CPU
+    hf_device: Annotated[str, Field(pattern=r"^(auto|cpu|cuda(:[0-9]+)?)$")] = "auto"  # cuda*: required
+    hf_max_new_tokens: Annotated[int, Field(ge=8, le=8192)] = 512  # a reply that needs more falls back
+    hf_max_batch: Annotated[int, Field(ge=1, le=64)] = 8  # concurrent episodes' requests in one generate
+    hf_batch_wait_ms: Annotated[float, Field(ge=0.0, le=1000.0)] = 10.0  # how long a batch waits to fill
+    hf_constrained: bool = True  # decode under the reply's JSON schema (xgrammar)
+    hf_max_text_chars: Annotated[int, Field(ge=8, le=2000)] = 300  # longest free-text field the grammar allows
+    hf_max_items: Annotated[int, Field(ge=1, le=32)] = 8  # longest list the grammar allows (actions: ≤ 10)
+    hf_warmup: bool = True  # one generation at start; /health is 503 until it is done
+    hf_threads: Annotated[int, Field(ge=0, le=256)] = 0  # torch CPU threads (0: torch's default)
 
     # --- parser ---------------------------------------------------------------------------
     semantic_classes: bool = True  # MiniLM for unknown head nouns (lazy, optional)

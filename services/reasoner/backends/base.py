@@ -53,6 +53,10 @@ class ReasonerBackend(ABC):
     @abstractmethod
     async def opchain(self, req: OpChainRequest) -> OpChainReply: ...
 
+    async def start(self) -> None:
+        """Called once at start-up for the default backend (load and warm up; raise ConfigError if unusable)."""
+        return None
+
     async def aclose(self) -> None:
         return None
 
