@@ -305,6 +305,9 @@ class EstateBuilder(BlockBuilder):
                 if s + run > end:
                     continue
                 f = frame_along(road, s + run / 2.0, side, run, want, back=0.3)
+                front = f.polygon(0.0, run, 0.0, MIN_PLOT_DEPTH_M)
+                if not (self.plots_occ.free(front) and self.streets_occ.free(front)):
+                    continue  # a junction or a neighbour in the way: no need to measure
                 depth = self._depth_at(f, want * self.u(0.95, 1.05))
                 if depth < MIN_PLOT_DEPTH_M:
                     continue

@@ -50,10 +50,19 @@ class Occupancy:
         return [(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)]
 
     def add(self, geom: BaseGeometry) -> None:
-        idx = len(self._shapes)
-        self._shapes.append(geom)
-        for k in self._keys(geom):
-            self._cells[k].append(idx)
+        keys = self._keys(geom)
+        if len(keys) <= 4:
+            idx = len(self._shapes)
+            self._shapes.append(geom)
+            for k in keys:
+                self._cells[k].append(idx)
+            return
+        # A long shape (a street) is kept cut into its cells: each query then clips small pieces.
+        cells = np.array([box(i * CELL_M, j * CELL_M, (i + 1) * CELL_M, (j + 1) * CELL_M) for i, j in keys])
+        for k, piece in zip(keys, shapely.intersection(cells, geom), strict=True):
+            if not piece.is_empty:
+                self._cells[k].append(len(self._shapes))
+                self._shapes.append(piece)
 
     def near(self, geom: BaseGeometry) -> list[BaseGeometry]:
         """Shapes whose cells ``geom`` touches (and the block edge), in the order they were added."""
@@ -76,14 +85,11 @@ class Occupancy:
         """How far (in v, from the frame's front) the strip ``u0..u1`` reaches before it meets anything."""
         strip = f.polygon(u0, u1, v0, v_max)
         nx, ny = f.normal
-        best = v_max
-        for g in self.hits(strip):
-            part = strip.intersection(g)
-            if part.is_empty:
-                continue
-            xy = shapely.get_coordinates(part)
-            if len(xy) == 0:
-                continue
-            v = (xy[:, 0] - f.ox) * nx + (xy[:, 1] - f.oy) * ny
-            best = min(best, float(v.min()))
-        return max(best, v0)
+        hits = self.hits(strip)
+        if not hits:
+            return v_max
+        xy = shapely.get_coordinates(shapely.intersection(np.array(hits, dtype=object), strip))
+        if len(xy) == 0:
+            return v_max
+        v = (xy[:, 0] - f.ox) * nx + (xy[:, 1] - f.oy) * ny
+        return max(min(v_max, float(v.min())), v0)
