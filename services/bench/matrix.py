@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import statistics
 import sys
 import time
@@ -90,7 +91,7 @@ def run_matrix(plan: MatrixPlan, args: argparse.Namespace) -> dict[str, Any]:
                 split=plan.split,
                 agents=list(plan.agents),
             )
-            result = run_nav(nav, args)
+            result = run_nav(nav, _stack_args(args, plan.out / "data"))
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(".partial")
             tmp.write_text("".join(json.dumps(r) + "\n" for r in result.rows))
@@ -106,6 +107,16 @@ def run_matrix(plan: MatrixPlan, args: argparse.Namespace) -> dict[str, Any]:
         "cells": cells,
         "wall_s": round(time.monotonic() - started, 1),
     }
+
+
+def _stack_args(args: argparse.Namespace, data_dir: Path) -> argparse.Namespace:
+    """The stack flags with free ports resolved (as the reports do) and a data dir removed afterwards."""
+    from services.bench.stackrun import free_block
+
+    base = args.base_port or free_block(6)
+    endpoint = args.endpoint or f"tcp/127.0.0.1:{base + 5}"
+    shutil.rmtree(data_dir, ignore_errors=True)  # SQLite stores of the last combination (~70 KB per step)
+    return argparse.Namespace(**{**vars(args), "base_port": base, "endpoint": endpoint, "data_dir": data_dir})
 
 
 def summarise(c: Combination, role: str, rows: Sequence[dict[str, Any]], agents: Sequence[str]) -> dict[str, Any]:
