@@ -7,11 +7,16 @@
 # GPU workers (NVIDIA container toolkit; model directories under ${MODELS_DIR:-./models}):
 #   docker compose -f deploy/compose.yaml --profile gpu up -d --scale perception-worker=0 --scale perception-worker-gpu=2
 #
+# The reasoner's LLM through vLLM (the gpu profile's `vllm` service; weights in ${MODELS_DIR}/reasoner,
+# a from_pretrained directory of an image-text-to-text chat model; nothing is downloaded):
+#   GEONAV_REASONER_BACKEND=llm GEONAV_REASONER_LLM_BASE_URL=http://vllm:8000/v1 \
+#   GEONAV_REASONER_LLM_MODEL=geonav-reasoner docker compose -f deploy/compose.yaml --profile gpu up -d
+#
 # Settings are environment variables only (deploy/README.md lists every one). Every service binds
 # 0.0.0.0 inside its container and reaches the router at tcp/router:7447; only the orchestrator's
 # API (and the router, for linking other hosts) is published, on 127.0.0.1 unless you say otherwise.
 # Interpolated variables that are not GEONAV settings: IMAGE, GPU_IMAGE, API_PUBLISH, ROUTER_PUBLISH,
-# MODELS_DIR.
+# MODELS_DIR, VLLM_IMAGE.
 
 name: geonav
 
@@ -200,6 +205,40 @@ services:
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8110/health', timeout=2)"]
       <<: *healthy
       start_period: 600s  # loading two models onto the GPU
+
+  # The reasoner's model served by vLLM's OpenAI-compatible API (`--profile gpu`); the reasoner's `llm`
+  # backend talks to it when GEONAV_REASONER_LLM_BASE_URL=http://vllm:8000/v1 (see the top).
+  vllm:
+    image: ${VLLM_IMAGE:-vllm/vllm-openai:v0.11.0}
+    profiles: ["gpu"]
+    init: true
+    restart: unless-stopped
+    stop_grace_period: 30s
+    ipc: host  # PyTorch shares tensors between vLLM's processes through /dev/shm
+    command:
+      - --model=/models/reasoner
+      - --served-model-name=geonav-reasoner
+      - --host=0.0.0.0
+      - --port=8000
+      - --max-model-len=16384
+      - --limit-mm-per-prompt={"image":2}
+      - --generation-config=vllm  # the request's sampling settings, not the checkpoint's defaults
+    environment:
+      HF_HUB_OFFLINE: "1"  # weights come from the mounted directory only
+      TRANSFORMERS_OFFLINE: "1"
+    volumes:
+      - ${MODELS_DIR:-./models}/reasoner:/models/reasoner:ro
+    deploy:
+      resources:
+        reservations:
+          devices:
+            - driver: nvidia
+              count: 1
+              capabilities: [gpu]
+    healthcheck:
+      test: ["CMD", "python3", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=2)"]
+      <<: *healthy
+      start_period: 900s  # loading the weights and capturing CUDA graphs
 
 volumes:
   data: {}   # the data directory: the simulator's world (generated on first start) and other files

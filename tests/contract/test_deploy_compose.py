@@ -8,6 +8,7 @@ checked. The healthcheck commands themselves are run against a local HTTP server
 from __future__ import annotations
 
 import http.server
+import json
 import os
 import re
 import socket
@@ -28,6 +29,7 @@ from tests.support.deploy import load_settings_table
 REPO = Path(__file__).resolve().parents[2]
 COMPOSE = REPO / "deploy" / "compose.yaml"
 GPU_WORKER = "perception-worker-gpu"
+VLLM = "vllm"  # an inference engine, not a geonav process: its own tests below
 VAR = re.compile(
     r"\$\$|\$\{(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:(?P<op>:?[-?])(?P<arg>[^}]*))?\}|\$(?P<bare>[A-Za-z_]\w*)"
 )
@@ -89,7 +91,8 @@ def compose() -> dict[str, Any]:
 
 
 def services(doc: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    return dict(doc["services"])
+    """The geonav processes (the vLLM engine is left out)."""
+    return {k: v for k, v in doc["services"].items() if k != VLLM}
 
 
 def served(svc: dict[str, Any]) -> str:
@@ -176,7 +179,8 @@ def test_start_order_waits_for_health(compose):
 
 def probe_target(svc: dict[str, Any]) -> tuple[str, int]:
     code = svc["healthcheck"]["test"]
-    assert code[:3] == ["CMD", "python", "-c"], code  # the slim image has no curl
+    assert code[:2] == ["CMD", "python"] or code[:2] == ["CMD", "python3"], code  # the slim image has no curl
+    assert code[2] == "-c", code
     m = re.search(r"http://127\.0\.0\.1:(\d+)(/\w+)", code[3]) or re.search(r"\('127\.0\.0\.1', (\d+)\)", code[3])
     assert m is not None, code[3]
     return (m.group(2) if m.lastindex == 2 else "tcp"), int(m.group(1))
@@ -298,3 +302,27 @@ def test_the_host_b_override_makes_the_router_dial_host_a(monkeypatch):
             monkeypatch.delenv(var)
     monkeypatch.setenv("GEONAV_ROUTER_CONNECT", str(env["GEONAV_ROUTER_CONNECT"]))
     assert table.settings_class("RouterSettings")().connect == ["tcp/host-a.example.org:7447"]
+
+
+def test_the_gpu_profile_serves_the_reasoner_model_through_vllm(compose):
+    vllm = compose["services"][VLLM]
+    assert vllm["profiles"] == ["gpu"]
+    assert vllm["image"].startswith("vllm/vllm-openai:v") and "latest" not in vllm["image"]
+    (device,) = vllm["deploy"]["resources"]["reservations"]["devices"]
+    assert device["driver"] == "nvidia" and "gpu" in device["capabilities"] and device["count"] >= 1
+    args = dict(a.removeprefix("--").split("=", 1) for a in vllm["command"])
+    env = environment(vllm)
+    assert env["HF_HUB_OFFLINE"] == "1" and env["TRANSFORMERS_OFFLINE"] == "1"  # no download at start
+    m = mounts(vllm)
+    assert m[args["model"]][1] is True, "the weights are mounted read-only"
+    assert json.loads(args["limit-mm-per-prompt"])["image"] >= 2  # the SCM PNG and the camera JPEG
+    path, port = probe_target(vllm)
+    assert path == "/health" and port == int(args["port"])
+    assert vllm["healthcheck"]["start_period"].endswith("s")
+    # the reasoner reaches it by settings only: backend, base URL and model pass through from the shell
+    reasoner = environment(compose["services"]["reasoner"])
+    for var in ("GEONAV_REASONER_BACKEND", "GEONAV_REASONER_LLM_BASE_URL", "GEONAV_REASONER_LLM_MODEL"):
+        assert var in reasoner
+    header = COMPOSE.read_text()
+    assert f"GEONAV_REASONER_LLM_BASE_URL=http://{VLLM}:{args['port']}/v1" in header
+    assert f"GEONAV_REASONER_LLM_MODEL={args['served-model-name']}" in header

@@ -28,6 +28,7 @@ REPO = Path(__file__).resolve().parents[2]
 K8S = REPO / "deploy" / "k8s"
 VARIANTS = {"gpu": K8S, "cpu": K8S / "overlays" / "cpu"}
 KUBERNETES_VERSION = "1.33.0"  # schemas shipped by kubernetes-validate 1.37 (offline)
+VLLM = "vllm"  # the inference engine (GPU variant): not a geonav process, checked by its own tests
 SUPPORTED_KUSTOMIZE_KEYS = {"apiVersion", "kind", "namespace", "resources", "images", "patches"}
 
 Obj = dict[str, Any]
@@ -130,7 +131,8 @@ def manifests(request: pytest.FixtureRequest) -> tuple[str, list[Obj]]:
 
 
 def deployments(objs: list[Obj]) -> dict[str, Obj]:
-    return {o["metadata"]["name"]: o for o in objs if o["kind"] == "Deployment"}
+    """The geonav processes' Deployments (the vLLM engine is left out)."""
+    return {o["metadata"]["name"]: o for o in objs if o["kind"] == "Deployment" and o["metadata"]["name"] != VLLM}
 
 
 def by_kind(objs: list[Obj], kind: str) -> dict[str, Obj]:
@@ -237,7 +239,8 @@ def test_the_router_listens_where_its_probe_and_service_look(manifests):
 
 def test_services_select_their_pods_and_urls_resolve(manifests):
     _, objs = manifests
-    deps, services = deployments(objs), by_kind(objs, "Service")
+    deps = deployments(objs)
+    services = {n: s for n, s in by_kind(objs, "Service").items() if n != VLLM}
     assert set(services) == {"router", *HTTP_SERVICES}
     ports = {}
     for name, s in services.items():
@@ -372,3 +375,44 @@ def test_the_router_configmap_is_deploy_zenoh_router_json5(manifests):
     path = Path(container_env(c)["GEONAV_ROUTER_CONFIG_FILE"])
     (mount,) = [m for m in c["volumeMounts"] if m["name"] == "config"]
     assert path.parent == Path(mount["mountPath"]) and path.name in cm["data"]
+
+
+def test_the_gpu_variant_serves_the_reasoner_model_through_vllm(manifests):
+    variant, objs = manifests
+    reasoner_env = container_env(pod_containers(deployments(objs)["reasoner"])[0])
+    engines = [o for o in objs if o["metadata"]["name"] == VLLM]
+    if variant == "cpu":
+        assert not engines and reasoner_env["GEONAV_REASONER_BACKEND"] == "offline"
+        return
+    d = by_kind(objs, "Deployment")[VLLM]
+    spec = pod_spec(d)
+    assert spec is not None
+    (c,) = spec["containers"]
+    assert c["image"].startswith("vllm/vllm-openai:v") and "latest" not in c["image"]
+    args = dict(a.removeprefix("--").split("=", 1) for a in c["args"])
+    env = container_env(c)
+    assert env["HF_HUB_OFFLINE"] == "1" and env["TRANSFORMERS_OFFLINE"] == "1"  # no download at start
+    assert c["resources"]["requests"]["nvidia.com/gpu"] == c["resources"]["limits"]["nvidia.com/gpu"] == 1
+    assert {"cpu", "memory"} <= set(c["resources"]["requests"]) and {"cpu", "memory"} <= set(c["resources"]["limits"])
+    port = int(args["port"])
+    for probe in ("startupProbe", "readinessProbe", "livenessProbe"):
+        get = c[probe]["httpGet"]
+        assert get["path"] == "/health" and named_port(c, get["port"]) == port, probe
+    # the weights: a read-only mount of a claim that exists
+    mounts = {m["mountPath"]: m for m in c["volumeMounts"]}
+    weights = mounts[args["model"]]
+    assert weights.get("readOnly") is True
+    (vol,) = [v for v in spec["volumes"] if v["name"] == weights["name"]]
+    assert vol["persistentVolumeClaim"]["claimName"] in by_kind(objs, "PersistentVolumeClaim")
+    assert "/dev/shm" in mounts and "/tmp" in mounts and env["HOME"].startswith("/tmp")
+    assert spec["securityContext"]["runAsNonRoot"] is True and c["securityContext"]["allowPrivilegeEscalation"] is False
+    assert d["spec"]["strategy"]["type"] == "Recreate"
+    assert json.loads(args["limit-mm-per-prompt"])["image"] >= 2  # the SCM PNG and the camera JPEG
+    # its Service, and the reasoner's llm backend pointed at it by settings
+    svc = by_kind(objs, "Service")[VLLM]
+    assert svc["spec"]["selector"].items() <= d["spec"]["template"]["metadata"]["labels"].items()
+    (p,) = svc["spec"]["ports"]
+    assert named_port(c, p["targetPort"]) == port == p["port"]
+    assert reasoner_env["GEONAV_REASONER_BACKEND"] == "llm"
+    assert reasoner_env["GEONAV_REASONER_LLM_BASE_URL"] == f"http://{VLLM}:{p['port']}/v1"
+    assert reasoner_env["GEONAV_REASONER_LLM_MODEL"] == args["served-model-name"]
