@@ -26,7 +26,6 @@ from services.reasoner.app import create_app
 from shared.settings import ReasonerSettings
 from tests.unit.reasoner.helpers import BOUNDS, LANDMARKS
 
-
 REPO = Path(__file__).resolve().parents[2]
 TEXT = "The white car parked north of the One Stop building"
 
