@@ -66,3 +66,26 @@ def section(docs_dir: Path) -> str:
             markdown(result),
         ]
     )
+
+
+def headline(result: dict[str, Any]) -> str:
+    """The held-out combination's test_unseen SR with its interval, beside the tuned reference row."""
+    held = next((c for c in result["cells"] if c["role"] == "held-out"), None)
+    tuned = next((c for c in result["cells"] if c["role"] == "tuned"), None)
+    lines = [
+        f"Headline (`geonav bench matrix`, seed {result['seed']}, {result['blocks']} blocks per world, whole "
+        f"`{result['split']}` split, Wilson 95 % intervals):",
+        "",
+        "| world | role | episodes | GeoNav SR % [95 % CI] | greedy SR % | random SR % | GeoNav SPL % |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for cell in (held, tuned):
+        if cell is None:
+            continue
+        ag = cell["agents"]
+        g = ag.get("geonav", {})
+        lines.append(
+            f"| {cell['combination']} | {cell['role']} | {g.get('n', 0)} | {_sr(g)} | "
+            f"{_num(ag.get('greedy', {}).get('sr'))} | {_num(ag.get('random', {}).get('sr'))} | {_num(g.get('spl'))} |"
+        )
+    return "\n".join(lines)

@@ -83,7 +83,8 @@ def write(out: Path, results: dict[str, Any], *, quick: bool) -> Path:
             nav_result["episodes_file"] = str(episodes_path)
     else:
         rows = _load_rows(out, nav_result)
-    meta = {"quick": quick, **document.machine_meta()}
+    # A re-render (nothing run) keeps the machine and date the numbers were measured on.
+    meta = saved["meta"] if not results and saved.get("meta") else {"quick": quick, **document.machine_meta()}
     payload = {"meta": meta, "perf": perf_result, "nav": nav_result}
     (out / RESULTS).parent.mkdir(parents=True, exist_ok=True)
     (out / RESULTS).write_text(json.dumps(payload, indent=1, sort_keys=True, default=str) + "\n")
@@ -98,6 +99,11 @@ def write(out: Path, results: dict[str, Any], *, quick: bool) -> Path:
     path = out / "benchmarks.md"
     path.write_text(text)
     print(f"wrote {path}", file=sys.stderr)
+    if not quick and out.resolve() == Path("docs").resolve():
+        from services.bench import readme
+
+        if readme.update(out):
+            print(f"updated the headline block of {readme.README}", file=sys.stderr)
     return path
 
 

@@ -148,6 +148,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     _report_stack_flags(mx)
     mx.set_defaults(handler=_matrix)
 
+    rd = bsub.add_parser(
+        "readme",
+        help="re-render docs/benchmarks.md and README's headline block from the results files (no benchmark run)",
+    )
+    rd.add_argument("--docs", type=Path, default=Path("docs"), help="docs directory (default docs)")
+    rd.set_defaults(handler=_readme)
+
     for name, helptext in (
         ("perf", "the speed report (latency breakdown, transport, HSG scaling, throughput, memory)"),
         ("report", "the navigation report (the paper's tables on our worlds)"),
@@ -397,6 +404,17 @@ def _matrix(args: argparse.Namespace) -> int:
         (args.docs / RESULTS).parent.mkdir(parents=True, exist_ok=True)
         (args.docs / RESULTS).write_text(json.dumps(result, indent=1) + "\n")
         report.write(args.docs, {}, quick=False)
+    return 0
+
+
+def _readme(args: argparse.Namespace) -> int:
+    from services.bench import readme, report
+
+    if not (args.docs / report.RESULTS).exists():
+        raise ConfigError(f"{args.docs / report.RESULTS} does not exist (run make bench first)")
+    report.write(args.docs, {}, quick=False)
+    if not readme.update(args.docs):
+        raise ConfigError(f"{readme.README} has no headline markers")
     return 0
 
 
