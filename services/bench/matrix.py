@@ -69,10 +69,18 @@ class MatrixPlan:
     agents: Sequence[str] = AGENTS
     split: str = "test_unseen"
     out: Path = Path(".geonav/bench/matrix")
+    #: Episodes per difficulty for rows other than the headline ones (None: the whole split everywhere).
+    per_difficulty: int | None = None
+
+    def sample_of(self, c: Combination, role: str) -> int | None:
+        """The headline rows (held-out, and the tuned reference ``grid/classic/plain``) always take the
+        whole split; the others may be capped to fit a time budget (the table says which)."""
+        return None if role == "held-out" or c == Combination() else self.per_difficulty
 
 
-def _rows_path(plan: MatrixPlan, c: Combination) -> Path:
-    return plan.out / f"seed{plan.seed}-b{plan.blocks}" / f"{c.family}-{c.style}-{c.voice}.jsonl"
+def _rows_path(plan: MatrixPlan, c: Combination, per_difficulty: int | None) -> Path:
+    cap = f"-n{per_difficulty}" if per_difficulty is not None else ""
+    return plan.out / f"seed{plan.seed}-b{plan.blocks}" / f"{c.family}-{c.style}-{c.voice}{cap}.jsonl"
 
 
 def run_matrix(plan: MatrixPlan, args: argparse.Namespace) -> dict[str, Any]:
@@ -80,7 +88,8 @@ def run_matrix(plan: MatrixPlan, args: argparse.Namespace) -> dict[str, Any]:
     cells = []
     roles = {c: role_of(c, plan.seed, plan.split) for c in plan.combos}  # refuses before any work
     for i, c in enumerate(plan.combos, 1):
-        path = _rows_path(plan, c)
+        cap = plan.sample_of(c, roles[c])
+        path = _rows_path(plan, c, cap)
         if not path.exists():
             print(f"matrix {i}/{len(plan.combos)}: {c.label} ({roles[c]})", file=sys.stderr, flush=True)
             nav = NavPlan(
@@ -89,6 +98,7 @@ def run_matrix(plan: MatrixPlan, args: argparse.Namespace) -> dict[str, Any]:
                 blocks=plan.blocks,
                 combo=c,
                 split=plan.split,
+                per_difficulty=cap,
                 agents=list(plan.agents),
             )
             result = run_nav(nav, _stack_args(args, plan.out / "data"))
@@ -97,7 +107,9 @@ def run_matrix(plan: MatrixPlan, args: argparse.Namespace) -> dict[str, Any]:
             tmp.write_text("".join(json.dumps(r) + "\n" for r in result.rows))
             tmp.replace(path)
         rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-        cells.append(summarise(c, roles[c], rows, plan.agents))
+        cell = summarise(c, roles[c], rows, plan.agents)
+        cell["sample"] = "whole split" if cap is None else f"{cap} per difficulty"
+        cells.append(cell)
     return {
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "seed": plan.seed,

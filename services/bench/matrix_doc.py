@@ -9,7 +9,7 @@ from typing import Any
 
 def markdown(result: dict[str, Any]) -> str:
     agents = list(result["cells"][0]["agents"]) if result["cells"] else []
-    head = ["combination (family/style/voice)", "role", "episodes"]
+    head = ["combination (family/style/voice)", "role", "episodes (sample)"]
     head += [f"{a} SR % [95 % CI]" for a in agents] + ["GeoNav SPL %", "GeoNav NE median (m)", "GeoNav failures"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for cell in result["cells"]:
@@ -20,7 +20,9 @@ def markdown(result: dict[str, Any]) -> str:
         role = f"**{cell['role']}**" if cell["role"] == "held-out" else cell["role"]
         n = g.get("n") or max((a["n"] for a in ag.values()), default=0)
         lines.append(
-            f"| {cell['combination']} | {role} | {n} | " + " | ".join(srs) + f" | {_num(g.get('spl'))} | "
+            f"| {cell['combination']} | {role} | {n} ({cell.get('sample', 'whole split')}) | "
+            + " | ".join(srs)
+            + f" | {_num(g.get('spl'))} | "
             f"{_num(g.get('ne_median_m'))} | {fails} |"
         )
     return "\n".join(lines)

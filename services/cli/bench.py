@@ -140,6 +140,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--combos", default="default", help="'default' or comma list of family/style/voice, e.g. grid/summer/plain"
     )
     mx.add_argument("--agents", default="geonav,greedy,random", help="comma list of agents")
+    mx.add_argument(
+        "--per-difficulty",
+        type=int,
+        default=None,
+        help="cap rows other than the headline ones to N episodes per difficulty (default: whole split)",
+    )
     mx.add_argument("--out", type=Path, default=Path(".geonav/bench/matrix"), help="per-combination rows")
     mx.add_argument("--json", dest="json_out", type=Path, default=None, help="write the summary here")
     mx.add_argument(
@@ -391,7 +397,16 @@ def _matrix(args: argparse.Namespace) -> int:
             if len(parts) != 3:
                 raise ConfigError(f"--combos item {item!r} is not family/style/voice")
             combos.append(Combination(*parts).validated())
-    plan = MatrixPlan(seed=args.seed, blocks=args.blocks, combos=combos, agents=_csv(args.agents), out=args.out)
+    if args.per_difficulty is not None and args.per_difficulty < 1:
+        raise ConfigError("--per-difficulty must be ≥ 1")
+    plan = MatrixPlan(
+        seed=args.seed,
+        blocks=args.blocks,
+        combos=combos,
+        agents=_csv(args.agents),
+        out=args.out,
+        per_difficulty=args.per_difficulty,
+    )
     result = run_matrix(plan, args)
     result["command"] = "geonav bench matrix " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "geonav bench matrix"
     print(markdown(result))

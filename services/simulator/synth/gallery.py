@@ -66,7 +66,7 @@ def gallery_sheet(
     styles: Sequence[str],
     altitudes: Sequence[float] = (50.0, 100.0),
     tile_px: int = 320,
-    size_m: float = 240.0,
+    size_m: float = 360.0,
     mpp: float = 0.2,
 ) -> NDArray[np.uint8]:
     """An RGB sheet: a row per family, a column per style × altitude, each tile labelled."""
