@@ -6,6 +6,7 @@ configs, saved and loaded through the worker's own loading code. Printed: model 
 ``--boxes`` boxes per frame), and the end-to-end worker throughput (job parse, pre-processing,
 both models, masks → world polygons, batch serialisation) in fp16. Without CUDA it says so and
 exits 0. ``--cpu-smoke`` runs the same code with tiny configs on the CPU (a check of the script).
+Then (not with ``--cpu-smoke``) the reasoner's hf backend: ``services.reasoner.tools.hf_gpu_bench``.
 
     .venv/bin/python -m services.perception.tools.gpu_bench [--quick] [--json PATH]
 """
@@ -214,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if not args.cpu_smoke and not torch.cuda.is_available():
         _say("gpu-bench: no CUDA device here (torch sees none); run it on a GPU machine. Nothing measured.")
-        return 0
+        return _reasoner(args)
     device = "cpu" if args.cpu_smoke else "cuda"
     batches = (1, 2) if args.cpu_smoke else BATCHES
     started = time.perf_counter()
@@ -249,7 +250,17 @@ def main(argv: list[str] | None = None) -> int:
     _say(f"gpu-bench done in {report['wall_s']} s", flush=True)
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
-    return 0
+    return 0 if args.cpu_smoke else _reasoner(args)
+
+
+def _reasoner(args: argparse.Namespace) -> int:
+    """The reasoner's hf backend on the same machine (services.reasoner.tools.hf_gpu_bench)."""
+    from services.reasoner.tools import hf_gpu_bench
+
+    argv = ["--quick"] if args.quick else []
+    if args.json:
+        argv += ["--json", str(args.json.with_name(f"{args.json.stem}-reasoner.json"))]
+    return hf_gpu_bench.main(argv)
 
 
 if __name__ == "__main__":
