@@ -88,4 +88,8 @@ def _text(parsed: Any) -> str:
         rel = s.relation.value if s.relation else "-"
         lines.append(f"surrounding: {s.object_class.value} ({', '.join(c.value for c in s.colors) or '-'}) {rel}")
     lines.append(f"op chain:    {chain_text(list(parsed.op_chain))}")
+    for u in parsed.unused:  # found in the text, not carried by the chain
+        said = f' "{u.phrase}"' if u.phrase else ""
+        of = f" of {u.anchor}" if u.anchor else ""
+        lines.append(f"unused:      {u.kind.value}{said}{of}: {u.reason}")
     return "\n".join(lines) + "\n" + json.dumps([op.json_dict() for op in parsed.op_chain])

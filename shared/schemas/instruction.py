@@ -38,8 +38,20 @@ class Surrounding(Message):
     relation: Relation | None = None
 
 
+class UnusedRelation(Message):
+    """A relation the parse found that the op chain cannot express, and why (never dropped silently)."""
+
+    schema_name = "unused_relation"
+
+    kind: Relation
+    phrase: Annotated[str, Field(max_length=200)] | None = None  # the words that said it, as normalised
+    anchor: Annotated[str, Field(max_length=200)] | None = None  # the landmark it was said of, when one was
+    reason: Annotated[str, Field(min_length=1, max_length=200)]
+
+
 class ParsedInstruction(Message):
-    """Exactly the six fields of the reasoner issue §1."""
+    """The six fields of the reasoner issue §1, plus the relations the chain cannot carry ("Understanding
+    that generalises", item 2: reported in the parse result, never silently dropped)."""
 
     schema_name = "parsed_instruction"
 
@@ -49,6 +61,7 @@ class ParsedInstruction(Message):
     surroundings: Annotated[list[Surrounding], Field(max_length=16)] = Field(default_factory=list)
     relations: Annotated[list[Relation], Field(max_length=32)] = Field(default_factory=list)
     op_chain: OpChain
+    unused: Annotated[list[UnusedRelation], Field(max_length=32)] = Field(default_factory=list)
 
 
 class ParseRequest(Message):

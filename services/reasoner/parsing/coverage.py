@@ -8,9 +8,10 @@ the road, an ordinal by ``select_ordinal``, a side by a directional filter or a 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from shared.schemas.instruction import UnusedRelation as UnusedReport
 from shared.schemas.query import Operation, OpMethod
 from shared.schemas.vocab import Relation
 
@@ -21,6 +22,17 @@ class UnusedRelation:
 
     relation: Relation
     reason: str
+    phrase: str | None = None  # the words that said it
+    anchor: str | None = None  # the landmark it was said of
+
+    def report(self) -> UnusedReport:
+        """As the parse result carries it (:attr:`ParsedInstruction.unused`)."""
+        return UnusedReport(
+            kind=self.relation,
+            phrase=self.phrase[:200] if self.phrase else None,
+            anchor=self.anchor[:200] if self.anchor else None,
+            reason=self.reason[:200] or "not carried by the chain",
+        )
 
 
 def _values(op: Operation) -> set[str]:
@@ -88,9 +100,12 @@ def unused_relations(
     reasons: Sequence[str] = (),
     anchored: bool = False,
     also: frozenset[str] = frozenset(),
+    phrases: Mapping[Relation, str] | None = None,
+    anchors: Mapping[Relation, str] | None = None,
 ) -> list[UnusedRelation]:
     """The tags the chain does not carry; ``reasons`` (from the count frames) explain ordinals first;
-    ``also``: relations the chain carries in a form :func:`_relations` cannot see (a between pair)."""
+    ``also``: relations the chain carries in a form :func:`_relations` cannot see (a between pair);
+    ``phrases`` / ``anchors``: the words that said each tag and the landmark it was said of."""
     tested = _relations(chain) | also
     out: list[UnusedRelation] = []
     for tag in dict.fromkeys(tags):
@@ -104,5 +119,6 @@ def unused_relations(
         why = _WHY.get(tag, "no landmark or neighbour the chain can test it against")
         if tag is Relation.ORDINAL and reasons:
             why = "; ".join(reasons)
-        out.append(UnusedRelation(tag, why[:200]))
+        phrase = (phrases or {}).get(tag)
+        out.append(UnusedRelation(tag, why[:200], phrase, (anchors or {}).get(tag)))
     return out

@@ -22,7 +22,7 @@ under a millisecond per hundred words. The steps:
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from threading import Lock
 
@@ -35,8 +35,8 @@ from services.reasoner.parsing.objects import ObjMention, find_objects, premodif
 from services.reasoner.parsing.ordinals import Counts, find_counts
 from services.reasoner.parsing.phrases import Rewrite, canonical_tokens
 from services.reasoner.parsing.prototypes import read_unknown_phrases, shared_prototypes
-from services.reasoner.parsing.relations import cue_before, relation_tags, side_before
-from services.reasoner.parsing.roles import landmark_roles
+from services.reasoner.parsing.relations import cue_before, relation_phrases, relation_tags, side_before
+from services.reasoner.parsing.roles import ROLE_RELATIONS, landmark_roles
 from services.reasoner.parsing.structure import counts_with_frames, egocentric_sides, reattach
 from services.reasoner.parsing.target import TargetReader, sentence_of
 from services.reasoner.parsing.text import normalize, sentences, tokenize
@@ -204,6 +204,12 @@ class _Analysis:
                     found.append(Relation.ON_ROAD)
         return found[:32]
 
+    def tag_phrases(self) -> dict[Relation, str]:
+        masked = list(self.words)
+        for m in self.mentions:
+            masked[m.start : m.end] = ["_"] * (m.end - m.start)
+        return relation_phrases(masked)
+
     def landmark_order(self) -> list[str]:
         return list(dict.fromkeys(m.name for m in self.mentions))
 
@@ -355,6 +361,15 @@ class _Analysis:
         )
         tags = self.relations()
         chain = build_chain(spec)
+        unused = unused_relations(
+            tags,
+            chain,
+            self.frame_reasons,
+            anchored=primary is not None,
+            also=frozenset({"between"}) if between_pair(spec) is not None else frozenset(),
+            phrases=self.tag_phrases(),
+            anchors=_anchors(roles.values()),
+        )
         parsed = ParsedInstruction(
             target=TargetSpec(object_class=cls, colors=colours, attributes=attrs),
             landmarks=names,
@@ -362,6 +377,7 @@ class _Analysis:
             surroundings=surroundings,
             relations=tags,
             op_chain=chain,
+            unused=[u.report() for u in unused[:32]],
         )
         return ParseDetail(
             parsed=parsed,
@@ -373,16 +389,19 @@ class _Analysis:
             ordinal=counts.objects or counts.row,
             normalized=norm,
             spec=spec,
-            unused=tuple(
-                unused_relations(
-                    tags,
-                    chain,
-                    self.frame_reasons,
-                    anchored=primary is not None,
-                    also=frozenset({"between"}) if between_pair(spec) is not None else frozenset(),
-                )
-            ),
+            unused=tuple(unused),
         )
+
+
+def _anchors(roles: Iterable[LandmarkRole]) -> dict[Relation, str]:
+    """Each relation tag → the first landmark the text says it of (by the landmark's roles)."""
+    out: dict[Relation, str] = {}
+    for r in sorted(roles, key=lambda r: r.first):
+        for role in r.roles:
+            rel = ROLE_RELATIONS.get(role)
+            if rel is not None:
+                out.setdefault(rel, r.name)
+    return out
 
 
 def _in_front_of_it(words: Sequence[str]) -> bool:

@@ -58,13 +58,18 @@ _COMPILED = tuple((rel, re.compile(p)) for rel, p in _TAG_PATTERNS)
 
 def relation_tags(words: Sequence[str]) -> list[Relation]:
     """Relation tags in order of first appearance."""
+    return list(relation_phrases(words))
+
+
+def relation_phrases(words: Sequence[str]) -> dict[Relation, str]:
+    """Each relation tag (in order of first appearance) → the words of its first mention."""
     text = " ".join(words)
-    hits: list[tuple[int, Relation]] = []
+    hits: list[tuple[int, Relation, str]] = []
     for rel, pattern in _COMPILED:
         m = pattern.search(text)
         if m:
-            hits.append((m.start(), rel))
-    return [rel for _, rel in sorted(hits, key=lambda h: h[0])]
+            hits.append((m.start(), rel, m.group(0)))
+    return {rel: phrase for _, rel, phrase in sorted(hits, key=lambda h: h[0])}
 
 
 #: Phrases just before a mention and the relation they give it (longest first).

@@ -285,9 +285,19 @@ def test_no_landmark_chain_ends_nearest_to_the_uav(parser):
     assert d.op_chain[-1].method is OpMethod.NEAREST_TO and d.op_chain[-1].args == ["uav"]
 
 
-def test_exactly_six_fields(parser):
+def test_exactly_seven_fields(parser):
+    """The six fields of the reasoner issue §1, and ``unused``: the issue's "Understanding that
+    generalises" item 2 wants a relation the chain cannot express reported in the parse result."""
     dumped = parser.parse("the red car near One Stop", NAMES).parsed.json_dict()
-    assert set(dumped) == {"target", "landmarks", "primary_landmark", "surroundings", "relations", "op_chain"}
+    assert set(dumped) == {
+        "target",
+        "landmarks",
+        "primary_landmark",
+        "surroundings",
+        "relations",
+        "op_chain",
+        "unused",
+    }
     assert set(dumped["target"]) == {"class", "colors", "attributes"}
 
 
