@@ -1,4 +1,5 @@
-"""``select_ordinal``: counts from a side, rows of a lot, counts from a landmark along a road."""
+"""``select_ordinal``: counts from a side, rows of a lot, counts from a landmark along a road (on
+both sides of it, or on the hand of someone travelling along it from the landmark)."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from services.memory.hsg.row_count import RowMember, count_row
 from services.memory.hsg.rules import (
     principal_axes,
 )
+from services.memory.hsg.spine import junction_span, place, spine
 from shared.schemas.memory import Layer
 from shared.schemas.query import (
     OpMethod,
@@ -53,6 +55,7 @@ class OrdinalStep(Step):
         p = self.params
         if p.from_landmark is not None:
             text = f"{p.position} from {p.from_landmark!r}" + (f" along {p.along!r}" if p.along else "")
+            text += f" on the {p.travel_side}" if p.travel_side else ""
         else:
             text = f"{p.position} from {p.from_side}" + (" (rows)" if p.unit == "row" else "")
             text += f" seen from {p.viewer}" if p.viewer else ""
@@ -88,6 +91,8 @@ class OrdinalStep(Step):
             return []
         ref = shapely.union_all([lm.geom for lm in lms])
         line = ctx.landmarks(p.along) if p.along else []
+        if p.travel_side is not None:
+            return self._on_hand(ctx, cur, ref, line[0]) if line else []
         axis = _axis_of(line[0]) if line else _spread_axis(ctx, cur)
         normal = np.array([-axis[1], axis[0]])
         mid = np.asarray(line[0].centroid) if line else None
@@ -104,6 +109,35 @@ class OrdinalStep(Step):
             length = float(proj.max() - proj.min()) if len(proj) else 0.0
             member = RowMember(i, d, across, n.area, length, n.order_key)
             groups.setdefault((side_of_ref, side_of_line), []).append(member)
+        out: list[str] = []
+        for members in groups.values():
+            plots = all(ctx.node(m.id).object_class is ObjectClass.BUILDING for m in members)
+            out += [m.id for m in self._pick_counted(count_row(members, plots=plots))]
+        return ctx.ordered(out)
+
+    def _on_hand(self, ctx: Context, cur: Ids, ref: shapely.Geometry, road: LandmarkNode) -> Ids:
+        """The count on the traveller's hand: along ``road`` from its junction with ``ref``, away from it.
+
+        The direction of travel at a candidate is the road's centre line where the candidate's foot
+        is, pointing away from the junction (either way from a crossing: a count is made on each
+        side of it); left is 90° anticlockwise of it. Positions count from where the centre line
+        leaves ``ref`` (the corner), along the line, so a curved road is counted as it is driven.
+        """
+        line = spine(road.geom)
+        lo, hi = junction_span(line, ref)
+        groups: dict[int, list[RowMember]] = {}
+        for i in cur:
+            n = ctx.node(i)
+            at = place(line, n.centroid)
+            ahead = 1 if at.s >= hi or (at.s > lo and at.s - lo >= hi - at.s) else -1
+            hand = at.offset * ahead  # > 0: on the left going away from the junction
+            if (hand > 0) != (self.params.travel_side == "left") or hand == 0:
+                continue
+            along = max(at.s - hi, 0.0) if ahead > 0 else max(lo - at.s, 0.0)
+            axis = np.asarray(at.tangent)
+            proj = n.outline @ axis
+            length = float(proj.max() - proj.min()) if len(proj) else 0.0
+            groups.setdefault(ahead, []).append(RowMember(i, along, abs(at.offset), n.area, length, n.order_key))
         out: list[str] = []
         for members in groups.values():
             plots = all(ctx.node(m.id).object_class is ObjectClass.BUILDING for m in members)
