@@ -182,6 +182,15 @@ class SceneGraph:
         for key, _, _, _, d in self.grid.within(x, y, r):
             yield self.objects[key], d
 
+    def objects_reaching(self, x: float, y: float, reach: float) -> list[ObjectNode]:
+        """Objects whose outline may come within ``reach`` of (x, y): those whose centroid is within
+        ``reach`` plus their own radius (ordinary ones by grid, the few large ones directly), so a
+        road seen as an object does not widen every search to the whole map."""
+        large = self._large
+        out = [o for o, _ in self.objects_within(x, y, reach + self._small_max_radius) if o.id not in large]
+        out += [o for o in large.values() if math.hypot(o.centroid[0] - x, o.centroid[1] - y) <= reach + o.radius]
+        return out
+
     def landmarks_within(self, geom: shapely.Geometry, r: float) -> list[LandmarkNode]:
         idx = self._lm_tree.query(geom, predicate="dwithin", distance=r)
         return [self._lm_list[i] for i in sorted(idx.tolist())]

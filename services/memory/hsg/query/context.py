@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 
 from services.memory.hsg.graph import SceneGraph
 from services.memory.hsg.names import RELAXED_CUTOFF, STRICT_CUTOFF, match_landmarks
@@ -15,6 +16,7 @@ from services.memory.hsg.nodes import LandmarkNode, Node, ObjectNode
 from services.memory.hsg.rules import (
     WITH_M,
     Frontage,
+    facing,
     frontage,
     in_row,
     unblocked,
@@ -34,6 +36,8 @@ class _GraphCache:
     rules: RelationParams
     radius: dict[ObjectClass, float] = field(default_factory=dict)
     frontages: dict[str, dict[str, Frontage]] = field(default_factory=dict)
+    near: dict[tuple[str, float], frozenset[str]] = field(default_factory=dict)  # near_nodes(id, r)
+    facades: dict[str, NDArray[np.float64] | None] = field(default_factory=dict)  # facade(landmark id)
 
 
 _CACHES: weakref.WeakKeyDictionary[SceneGraph, _GraphCache] = weakref.WeakKeyDictionary()
@@ -138,6 +142,14 @@ class Context:
             return front.geom
         return self.roads()
 
+    def facade(self, lm: LandmarkNode) -> NDArray[np.float64] | None:
+        """The unit normal of the landmark's facade that faces its frontage road (cached per landmark:
+        every candidate in front of it asks the same)."""
+        cache = graph_cache(self.graph, self.rules).facades
+        if lm.id not in cache:
+            cache[lm.id] = facing(lm, self.frontage_road(lm))
+        return cache[lm.id]
+
     def max_radius(self, cls: ObjectClass) -> float:
         """The largest radius of an object of this class (search reaches per class: a road seen as
         an object is hundreds of metres long, a house is not)."""
@@ -149,8 +161,16 @@ class Context:
     def buildings_near(self, geom: shapely.Geometry, r: float) -> list[Node]:
         """Building objects and landmarks within ``r`` metres of ``geom`` (what can stand in between)."""
         c = geom.centroid
-        reach = r + float(shapely.minimum_bounding_radius(geom)) + self.max_radius(ObjectClass.BUILDING)
-        near = [o for o, _ in self.graph.objects_within(c.x, c.y, reach) if o.object_class is ObjectClass.BUILDING]
+        bound = float(shapely.minimum_bounding_radius(geom))
+        reach = r + bound + self.max_radius(ObjectClass.BUILDING)
+        # every building within r of geom has its centroid within r + 2·bound + its radius of c (the
+        # centroid and the outline lie in the bounding circle); the reach above is kept as it was
+        near = [
+            o
+            for o in self.graph.objects_reaching(c.x, c.y, r + 2.0 * bound)
+            if o.object_class is ObjectClass.BUILDING
+            and (o.centroid[0] - c.x) ** 2 + (o.centroid[1] - c.y) ** 2 <= reach * reach
+        ]
         out: list[Node] = []
         if near:
             gaps = shapely.distance(geom, np.array([o.geom for o in near], dtype=object))

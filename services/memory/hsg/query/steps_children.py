@@ -9,7 +9,7 @@ import numpy as np
 import shapely
 
 from services.memory.hsg.nodes import LandmarkNode, Node
-from services.memory.hsg.query.context import Context, Ids
+from services.memory.hsg.query.context import Context, Ids, graph_cache
 from services.memory.hsg.query.step import Step, step_for
 from services.memory.hsg.rules import (
     ACROSS_ROAD_M,
@@ -86,18 +86,24 @@ def _children(p: OpParams) -> Step:
     return ChildStep(tuple(p.relation_type), include_self=p.include_self)
 
 
-def near_nodes(ctx: Context, node: Node, r: float) -> set[str]:
-    """Objects and landmarks within ``r`` metres of a node's outline (excluding the node)."""
+def near_nodes(ctx: Context, node: Node, r: float) -> frozenset[str]:
+    """Objects and landmarks within ``r`` metres of a node's outline (excluding the node); cached for
+    the graph's version (a relation's relaxed readings ask for the same node's neighbours again)."""
+    cache = graph_cache(ctx.graph, ctx.rules).near
+    key = (node.id, r)
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
     g = ctx.graph
-    reach = node.radius + r + g.max_object_radius
-    cands = [o for o, _ in g.objects_within(node.centroid[0], node.centroid[1], reach) if o.id != node.id]
+    cands = [o for o in g.objects_reaching(node.centroid[0], node.centroid[1], node.radius + r) if o.id != node.id]
     out: set[str] = set()
     if cands:
         geoms = np.array([o.geom for o in cands], dtype=object)
         d = shapely.distance(node.geom, geoms)
         out |= {o.id for o, di in zip(cands, d.tolist(), strict=True) if di <= r}
     out |= {lm.id for lm in g.landmarks_within(node.geom, r) if lm.id != node.id}
-    return out
+    cache[key] = frozen = frozenset(out)
+    return frozen
 
 
 def across_road(ctx: Context, lm: Node) -> set[str]:

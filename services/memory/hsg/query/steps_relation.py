@@ -21,7 +21,6 @@ from services.memory.hsg.rules import (
     FRONT_REACH_M,
     WITH_M,
     crosses_road,
-    facing,
     in_front,
     neighbour_directions,
     on_side,
@@ -197,7 +196,7 @@ class RelationStep(Step):
                 return False
             return loose or ctx.fronts(x, lm)
         if rel in (FilterRelation.IN_FRONT_OF, FilterRelation.BEHIND):
-            front = facing(lm, ctx.frontage_road(lm))
+            front = ctx.facade(lm)
             if front is None or loose:
                 return gap <= FRONT_REACH_M
             return in_front(lm, x.centroid, front, behind=rel is FilterRelation.BEHIND)
