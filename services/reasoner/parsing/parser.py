@@ -246,7 +246,15 @@ class _Analysis:
     def roles(self, t: ObjMention | None) -> dict[str, LandmarkRole]:
         sentence = {m.start: sentence_of(self.sents, m.start) for m in self.mentions}
         found = {r.name: r for r in landmark_roles(self.words, self.mentions, sentence, self.roads)}
-        found = reattach(self.words, self.mentions, self.objs, t, found, lambda i: sentence_of(self.sents, i))
+        found = reattach(
+            self.words,
+            self.mentions,
+            self.objs,
+            t,
+            found,
+            lambda i: sentence_of(self.sents, i),
+            lambda name: self.roads.get(name, False),
+        )
         starts = {m.start: m.name for m in self.mentions}
         return egocentric_sides(self.words, self.sents, starts.get, found)
 

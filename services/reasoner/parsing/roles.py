@@ -78,6 +78,22 @@ ROLE_RELATIONS: dict[Role, Relation] = {
 }
 
 
+#: A noun phrase that names a road or a stretch of it, in front of the road's name: "along the road
+#: named X", "on the edge of X", "in the curve of X" say of X what the preposition says of the phrase.
+_ROAD_NOUNS = frozenset({"road", "street", "lane", "avenue", "drive", "way"})
+_NAMING = frozenset({"named", "called"})
+_ROAD_PARTS = frozenset({"edge", "curve", "bend", "stretch", "length", "part", "section", "middle", "verge"})
+
+
+def _through_road_phrase(words: Sequence[str], j: int, floor: int) -> int:
+    """Where the phrase the road's name heads starts (``j`` when none): "the road named" / "the edge of"."""
+    if j - 2 >= floor and words[j - 1] in _NAMING and words[j - 2] in _ROAD_NOUNS:
+        return _skip_dets(words, j - 2, floor)
+    if j - 2 >= floor and words[j - 1] == "of" and words[j - 2] in _ROAD_PARTS:
+        return _skip_dets(words, j - 2, floor)
+    return j
+
+
 def _skip_dets(words: Sequence[str], j: int, floor: int) -> int:
     while j > floor and words[j - 1] in _DETS:
         j -= 1
@@ -130,6 +146,41 @@ _SEEN_HEADS: dict[str, Role] = {"across": Role.ACROSS, "opposite": Role.ACROSS, 
 _COPULAS = frozenset({"is", "are", "lies", "stands", "sits"})
 
 
+#: "X is in front of it", "X runs beside the building": the landmark is the subject and the target
+#: the object, so the target's role is the converse (a road in front of or beside it is the road it
+#: is on; a building in front of it is one the target is behind); a side turns round.
+_SUBJECT_HEADS: tuple[tuple[tuple[str, ...], Role, Role], ...] = (  # phrase, role of a road, of a place
+    (("in", "front", "of"), Role.ON, Role.BEHIND),
+    (("behind",), Role.IN_FRONT, Role.IN_FRONT),
+    (("next", "to"), Role.ON, Role.NEXT_TO),
+    (("beside",), Role.ON, Role.NEXT_TO),
+    (("alongside",), Role.ON, Role.NEXT_TO),
+    (("adjacent", "to"), Role.ON, Role.NEXT_TO),
+    (("across", "from"), Role.ACROSS, Role.ACROSS),
+    (("opposite",), Role.ACROSS, Role.ACROSS),
+)
+_SUBJECT_VERBS = frozenset({"is", "are", "runs", "lies", "sits", "stands", "passes"})
+_OPPOSITE_SIDE = {"north": "south", "south": "north", "east": "west", "west": "east", "left": "east", "right": "west"}
+_OBJECTS = frozenset({"it", "this", "the", "its", "that"})
+
+
+def _subject_role(words: Sequence[str], end: int, stop: int, road: bool) -> tuple[Role | None, str | None]:
+    """The target's role towards a landmark named as the subject of "X is <relation> it"."""
+    k = end
+    if k >= stop or words[k] not in _SUBJECT_VERBS:
+        return None, None
+    k += 1
+    for phrase, of_road, of_place in _SUBJECT_HEADS:
+        n = len(phrase)
+        if tuple(words[k : k + n]) == phrase and k + n < stop and words[k + n] in _OBJECTS:
+            return (of_road if road else of_place), None
+    if words[k : k + 2] == ["to", "the"]:
+        k += 2
+    if k + 2 < stop and words[k] in _OPPOSITE_SIDE and words[k + 1] == "of" and words[k + 2] in _OBJECTS:
+        return Role.SIDE, _OPPOSITE_SIDE[words[k]]
+    return None, None
+
+
 def _seen_after_copula(words: Sequence[str], j: int, floor: int) -> bool:
     return j - 2 >= floor and words[j - 1] in _COPULAS and words[j - 2] in _SEEN_HEADS
 
@@ -154,6 +205,11 @@ def mention_roles(
         if road and k > floor and words[k - 1] == "on":
             roles.add(Role.ON)
     role = _phrase_role(words, j, floor)
+    if road and (role is None or role is Role.IN):
+        k = _through_road_phrase(words, j, floor)
+        role = (_phrase_role(words, k, floor) or role) if k != j else role
+        if role is Role.IN and k != j:
+            role = Role.ON  # "in the curve of X": on X
     if role is not None and side is None:
         roles.add(role)
     if road and j - 1 >= floor and words[j - 1] == "into":
@@ -165,6 +221,10 @@ def mention_roles(
     if _seen_after_copula(words, j, floor):
         roles |= {_SEEN_HEADS[words[j - 2]], Role.SEEN}
         roles.discard(Role.BEHIND)
+    subject, turned = _subject_role(words, m.end, stop, road) if not roles else (None, None)
+    if subject is not None:
+        roles.add(subject)
+        side = side or turned
     after = _side_after(words, m.end, stop)
     if after is not None:
         roles.add(Role.SIDE)

@@ -2,8 +2,9 @@
 
 * **Attachment.** A prepositional phrase attaches to the nearest head noun before it: in "behind the
   back yards of the houses on X" the houses are on X, not the target; the target is *behind* them, so
-  X is what the target is behind (not the road it fronts). Likewise "next to the shop on X", "across
-  from the houses along X".
+  X is what the target is behind (not the road it fronts). Likewise "across from the houses along X".
+  What is in front of or next to a head on a *road* stands along that road too ("a car parked in
+  front of a house on X" is on X's frontage), so a road keeps its "on" there.
 * **Counts.** :func:`counts_with_frames` adds what :mod:`.frames` reads (egocentric frames, extremes,
   counts from the other end or from a house, a first house at a corner) to the plain counts of
   :mod:`.ordinals`, and returns why a count it found could not be expressed.
@@ -31,6 +32,8 @@ _PASSED_ON: dict[Relation, Role] = {
     Relation.IN_FRONT_OF: Role.IN_FRONT,
 }
 _LOCATIVE = frozenset({"on", "along", "off"})
+#: Relations to a head that put the target on the head's road as well (its frontage).
+_ALONG_ITS_ROAD = frozenset({Relation.IN_FRONT_OF, Relation.NEXT_TO})
 _DETS = frozenset({"the", "a", "an", "its", "this", "that"})
 _CLAUSE_END = frozenset({".", ";", ",", "!", "?", "which", "that", "it", "who"})
 
@@ -42,6 +45,7 @@ def reattach(
     target: ObjMention | None,
     roles: Mapping[str, LandmarkRole],
     sentence_of: Callable[[int], tuple[int, int]],
+    is_road: Callable[[str], bool] = lambda _: False,
 ) -> dict[str, LandmarkRole]:
     """Roles with each "on X" moved to the head noun it attaches to (see the module docstring)."""
     out = dict(roles)
@@ -63,7 +67,7 @@ def reattach(
             continue
         cue = cue_before(words, premodifier_start(words, head, a, heads - {head.head}), a)
         passed = _PASSED_ON.get(cue) if cue is not None else None
-        if passed is None:
+        if passed is None or (cue in _ALONG_ITS_ROAD and is_road(m.name)):
             continue
         out[m.name] = replace(role, roles=(role.roles - {Role.ON}) | {passed})
     return out
