@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import Field
+from pydantic import AfterValidator, Field
 
 from shared.schemas.base import EpisodeId, Finite, Message, Point, Polygon, Pose
 from shared.schemas.observation import Envelope
@@ -13,6 +13,21 @@ from shared.schemas.vocab import Color, ObjectClass
 Score = Annotated[float, Field(ge=0.0, le=1.0)]
 PixelBox = Annotated[list[Finite], Field(min_length=4, max_length=4)]  # [x0, y0, x1, y1] image px
 PixelPolygon = Annotated[list[Annotated[list[Finite], Field(min_length=2, max_length=2)]], Field(max_length=4096)]
+
+
+#: Probabilities of a distribution may fall short of 1 (only the likeliest names are sent) and
+#: exceed it by rounding only.
+PROBABILITY_SUM_TOLERANCE = 1e-3
+
+
+def _distribution(probabilities: dict[Color, float]) -> dict[Color, float]:
+    if sum(probabilities.values()) > 1.0 + PROBABILITY_SUM_TOLERANCE:
+        raise ValueError("colour probabilities must sum to at most 1")
+    return probabilities
+
+
+#: Colour name → probability, likeliest first.
+ColorDistribution = Annotated[dict[Color, Score], Field(max_length=len(Color)), AfterValidator(_distribution)]
 
 
 class Detection(Message):
@@ -29,6 +44,8 @@ class Detection(Message):
     centroid: Point
     color: Color | None = None
     color_confidence: Score = 0.0
+    #: the likeliest colour names, most likely first (``color`` is the first); empty when not estimated
+    color_distribution: ColorDistribution = Field(default_factory=dict)
     embedding: Annotated[list[Finite], Field(max_length=1024)] = Field(default_factory=list)
     length_m: Annotated[float, Field(ge=0.0)] = 0.0  # long side of the min-area rectangle
     width_m: Annotated[float, Field(ge=0.0)] = 0.0
