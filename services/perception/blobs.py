@@ -58,10 +58,12 @@ def blob_from_mask(
     phrase: str = "",
     max_colour_pixels: int = 600,
     max_points: int = MAX_POLYGON_POINTS,
+    gains: NDArray[np.float64] | None = None,
 ) -> Blob | None:
     """Describe the mask; ``rgb`` is the image region under ``mask`` at the same scale.
 
-    ``gsd`` is metres per full-resolution pixel (the embedding's sizes are in metres).
+    ``gsd`` is metres per full-resolution pixel (the embedding's sizes are in metres); ``gains``
+    are the frame's grey-world gains (:func:`colors.grey_world_gains`), None to read colours as they are.
     """
     contour = _largest_contour(mask)
     if contour is None or len(contour) < 3:
@@ -77,18 +79,21 @@ def blob_from_mask(
     pixels = rgb[mask > 0]
     if len(pixels) > max_colour_pixels:  # a fixed stride keeps the result deterministic
         pixels = pixels[:: len(pixels) // max_colour_pixels + 1]
-    colour, confidence, lab = name_pixels(pixels)
+    naming = name_pixels(pixels, gains)
     long_px, short_px, _ = rect_size(contour_full)
     extent = area_px / max(long_px * short_px, 1e-6)
-    vector = embed(label, rgb_to_lab(pixels), lab, long_px * gsd, short_px * gsd, extent)
+    rep = naming.representative[0] if naming else np.zeros(3, np.float32)
+    samples = naming.samples[0] if naming else rgb_to_lab(pixels)
+    vector = embed(label, samples, rep, long_px * gsd, short_px * gsd, extent)
     return Blob(
         label=label,
         score=score,
         contour=contour_full,
         centroid=(float(centroid[0]), float(centroid[1])),
         area_px=area_px,
-        color=colour,
-        color_confidence=confidence,
+        color=naming.names[0] if naming else None,
+        color_confidence=float(naming.confidence[0]) if naming else 0.0,
+        color_top=naming.top[0] if naming else (),
         embedding=vector,
         phrase=phrase,
     )

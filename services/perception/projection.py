@@ -61,6 +61,7 @@ class Blob:
     area_px: float
     color: Color | None = None
     color_confidence: float = 0.0
+    color_top: tuple[tuple[Color, float], ...] = ()  # likeliest colour names with their probabilities
     embedding: tuple[float, ...] = ()
     phrase: str = ""
 
@@ -105,6 +106,7 @@ def to_detection(blob: Blob, geom: FrameGeometry, *, phrase: str | None = None) 
         centroid=Point2D(float(cx), float(cy)),
         color=blob.color,
         color_confidence=round(blob.color_confidence, 4),
+        color_distribution=dict(blob.color_top),
         embedding=list(blob.embedding),
         length_m=long_px * g,
         width_m=short_px * g,

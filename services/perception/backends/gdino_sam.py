@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from services.perception.backends.hf_models import check_model_dir, load_grounding_dino, load_sam
 from services.perception.blobs import blob_from_mask
+from services.perception.colors import grey_world_gains
 from services.perception.detector import DETECTORS, Detector, RGBImage
 from services.perception.phrases import phrase_class
 from services.perception.projection import FrameGeometry, to_detection
@@ -263,6 +264,7 @@ class GroundingDinoSam(Detector):
         prompt: TextPrompt,
     ) -> list[Detection]:
         geom = FrameGeometry.of(header)
+        gains = grey_world_gains(frame)
         out: list[Detection] = []
         for k in range(len(boxes.scores)):
             x0, y0, x1, y1 = (round(v) for v in boxes.xyxy[k])
@@ -290,6 +292,7 @@ class GroundingDinoSam(Detector):
                 offset=(int(c0), int(r0)),
                 simplify_px=1.0,
                 phrase=phrase,
+                gains=gains,
             )
             det = to_detection(blob, geom) if blob is not None else None
             if det is not None:

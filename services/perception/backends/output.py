@@ -3,8 +3,8 @@
 Every object arrives as an upright polygon on the canvas with its size, long axis and colour
 sample points. Points go canvas → frame pixels (the canvas affine) → world (one call of
 ``shared.geometry.image_to_world`` for every point of the frame); colours are sampled from the
-full-resolution frame and named in one batch (:func:`colors.name_samples`), embeddings likewise
-(:func:`features.embed_batch`).
+full-resolution frame, normalised by the frame's grey-world gains (:func:`colors.grey_world_gains`)
+and named in one batch (:func:`colors.name_samples`), embeddings likewise (:func:`features.embed_batch`).
 
 Detections are built with ``model_construct``: every field is computed here from finite arrays
 and clipped to its declared range, and validating a hundred objects a frame would cost more than
@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.perception.backends.canvas import Canvas
-from services.perception.colors import name_samples
+from services.perception.colors import grey_world_gains, name_samples
 from services.perception.features import embed_batch
 from services.perception.projection import FrameGeometry
 from shared.geometry import Point2D
@@ -91,12 +91,12 @@ def build_detections(
     light = np.array([o.light for o in objects])
     if np.any(light < 1.0):
         rgb = np.clip(rgb / light[:, None, None], 0, 255).astype(np.uint8)
-    names, conf, rep, lab = name_samples(rgb)
+    naming = name_samples(rgb, grey_world_gains(frame))
     labels = [o.label for o in objects]
     length_m = np.array([o.length_px for o in objects]) * g
     width_m = np.array([o.width_px for o in objects]) * g
     extent = np.array([o.extent for o in objects])
-    vectors = embed_batch(labels, lab, rep, length_m, width_m, extent)
+    vectors = embed_batch(labels, naming.samples, naming.representative, length_m, width_m, extent)
     cwx, cwy = wx[total : total + k], wy[total : total + k]
     awx, awy = wx[total + k :] - cwx, wy[total + k :] - cwy
     out: list[Detection] = []
@@ -118,8 +118,9 @@ def build_detections(
                 mask_px=np.round(poly_px, 2).tolist(),
                 world_polygon=list(map(Point2D, wx[a:b].tolist(), wy[a:b].tolist())),
                 centroid=Point2D(float(cwx[i]), float(cwy[i])),
-                color=names[i],
-                color_confidence=float(round(conf[i], 4)),
+                color=naming.names[i],
+                color_confidence=float(naming.confidence[i]),
+                color_distribution=dict(naming.top[i]),
                 embedding=vectors[i].tolist(),
                 length_m=float(max(length_m[i], width_m[i])),
                 width_m=float(min(length_m[i], width_m[i])),
