@@ -116,6 +116,7 @@ class Backends:
         self.memory = _client("memory", settings.memory_url, 30.0)
         self.reasoner = _client("reasoner", settings.reasoner_url, settings.reasoner_deadline_s)
         self.acks = AckWaiter(bus.subscribe(topics.applied_all(), maxsize=100_000, overflow=Overflow.DROP_OLDEST))
+        self._reasoner_default: str | None = None
 
     async def start(self) -> None:
         self.acks.start()
@@ -275,6 +276,22 @@ class Backends:
         return await self._retry(
             "parse the instruction", lambda: self.reasoner.call("POST", "/v1/parse", ParsedInstruction, json=body)
         )
+
+    async def reasoner_default_backend(self) -> str:
+        """The backend the reasoner answers with when a request names none (asked once, then cached):
+        an episode that names no backend must get the inputs that backend needs (SCM image, op chain)."""
+        if self._reasoner_default is None:
+            resp = await self._retry(
+                "ask the reasoner's backends", lambda: self.reasoner.request("GET", "/v1/backends")
+            )
+            try:
+                name = resp.json()["default"]
+            except (ValueError, KeyError, TypeError):
+                raise UpstreamError("the reasoner answered GET /v1/backends without a default backend") from None
+            if not isinstance(name, str) or not name:
+                raise UpstreamError("the reasoner answered GET /v1/backends with an invalid default backend")
+            self._reasoner_default = name
+        return self._reasoner_default
 
     async def plan(self, req: PlanRequest) -> Plan:
         body = req.json_dict()

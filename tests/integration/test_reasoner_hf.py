@@ -3,9 +3,8 @@
 The model is built in code (tests/support/tiny_vlm.py) into a tmp dir and named by
 ``GEONAV_REASONER_HF_MODEL_DIR``; the reasoner process loads it with ``from_pretrained``, warms up
 (the stack starts only once its ``/health`` is 200) and answers parse, plan, decisions and the op
-chain under the replies' JSON schemas. The episode names ``reasoner_backend="hf"`` as well: the
-orchestrator sends the SCM PNG and asks for the op chain only when an episode names a non-offline
-backend (it reads ``None`` as offline), so that is the multimodal path. With random weights the
+chain under the replies' JSON schemas. The episode names no backend: the orchestrator asks the
+reasoner for its default and takes the multimodal path (SCM PNG, op chain) for it. With random weights the
 answers are valid but arbitrary: the test checks the plumbing (answers from the model, the
 13-action space, the call budget, latency and tokens in ``/metrics``), not the navigation.
 """
@@ -61,7 +60,7 @@ def run_one(stack: StackHarness) -> tuple[Outcome, list[dict[str, object]]]:
             first = sorted(e["id"] for e in listing["items"])[0]
             [out] = await harness.run_episodes(
                 client,
-                [EpisodeRequest(dataset_episode=first, max_steps=MAX_STEPS, seed=5, reasoner_backend="hf")],
+                [EpisodeRequest(dataset_episode=first, max_steps=MAX_STEPS, seed=5)],
                 timeout=150,
             )
             return out, (await client.trace(out.episode_id))["entries"]

@@ -93,13 +93,9 @@ class Sighting:
 
 
 def color_distribution(det: Detection) -> tuple[tuple[Color, float], ...]:
-    """The detection's top-k colour distribution, as (colour, probability) pairs.
-
-    ``Detection.color_distribution`` is optional (older producers do not send it), so it is read
-    by name: a detection without one gives ``()``.
-    """
-    entries = getattr(det, "color_distribution", None) or ()
-    return tuple((e.color, float(e.p)) for e in entries)
+    """The detection's top-k colour distribution (``Detection.color_distribution``, colour → probability,
+    likeliest first) as (colour, probability) pairs; ``()`` when the producer sent none."""
+    return tuple((c, float(p)) for c, p in det.color_distribution.items())
 
 
 def semantic_similarity(s: Sighting, node: ObjectNode, cfg: MergeConfig) -> float:

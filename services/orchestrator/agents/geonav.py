@@ -68,12 +68,14 @@ class GeoNavAgent(Agent):
         self.localizing = False
         self.degraded = False  # the reasoner service is gone: deterministic fallback for the rest
         self.flown: list[Pose4D] = []  # the pose at each step, start included (sent as a stage's trail)
+        self._default_backend: str | None = None
 
     # --- set-up ---------------------------------------------------------------------------------
 
     @property
     def backend(self) -> str | None:
-        return self.ctx.request.reasoner_backend
+        """The episode's reasoner backend: the one it names, else the reasoner's default (set in begin)."""
+        return self.ctx.request.reasoner_backend or self._default_backend
 
     @property
     def uses_llm(self) -> bool:
@@ -81,6 +83,8 @@ class GeoNavAgent(Agent):
 
     async def begin(self) -> list[str]:
         ctx = self.ctx
+        if ctx.request.reasoner_backend is None:
+            self._default_backend = await ctx.backends.reasoner_default_backend()
         names = [lm.name for lm in ctx.priors.landmarks]
         self.parsed = await ctx.backends.parse(
             ParseRequest(instruction=ctx.info.instruction, landmarks=names, backend=self.backend)
