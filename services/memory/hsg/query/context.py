@@ -38,6 +38,8 @@ class _GraphCache:
     frontages: dict[str, dict[str, Frontage]] = field(default_factory=dict)
     near: dict[tuple[str, float], frozenset[str]] = field(default_factory=dict)  # near_nodes(id, r)
     facades: dict[str, NDArray[np.float64] | None] = field(default_factory=dict)  # facade(landmark id)
+    owners: dict[tuple[str, ObjectClass], Node | None] = field(default_factory=dict)  # owner_of(id, class)
+    fronting: dict[tuple[str, str], bool] = field(default_factory=dict)  # fronts(id, landmark id)
 
 
 _CACHES: weakref.WeakKeyDictionary[SceneGraph, _GraphCache] = weakref.WeakKeyDictionary()
@@ -99,7 +101,15 @@ class Context:
 
     def fronts(self, x: Node, lm: LandmarkNode) -> bool:
         """Does x front the landmark: a building of its front row, or a vehicle at such a building (in
-        its driveway) — a vehicle at no building fronts it when nothing stands in between."""
+        its driveway) — a vehicle at no building fronts it when nothing stands in between (cached
+        for the graph's version: the relaxed readings ask again)."""
+        cache = graph_cache(self.graph, self.rules).fronting
+        key = (x.id, lm.id)
+        if key not in cache:
+            cache[key] = self._fronts(x, lm)
+        return cache[key]
+
+    def _fronts(self, x: Node, lm: LandmarkNode) -> bool:
         reach = self.rules.landmark_adjacent_m
         if x.object_class is not ObjectClass.BUILDING:
             owner = owner_of(self, x, ObjectClass.BUILDING)
@@ -187,7 +197,16 @@ def same_place(a: Node, b: Node) -> bool:
 
 def owner_of(ctx: Context, y: Node, cls: ObjectClass) -> Node | None:
     """The node of class ``cls`` a vehicle belongs to: the first one straight ahead of or behind it
-    along its heading within WITH_M (a driveway leads to its house), else the nearest within WITH_M."""
+    along its heading within WITH_M (a driveway leads to its house), else the nearest within WITH_M;
+    cached for the graph's version."""
+    cache = graph_cache(ctx.graph, ctx.rules).owners
+    key = (y.id, cls)
+    if key not in cache:
+        cache[key] = _owner_of(ctx, y, cls)
+    return cache[key]
+
+
+def _owner_of(ctx: Context, y: Node, cls: ObjectClass) -> Node | None:
     if isinstance(y, ObjectNode) and y.length > 0:
         ux, uy = math.cos(y.heading), math.sin(y.heading)
         reach = WITH_M + y.length / 2
