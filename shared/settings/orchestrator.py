@@ -43,11 +43,13 @@ class OrchestratorSettings(ServiceSettings):
     #: ... but a count ("the 4th house from X") is only trustworthy once most of the row was seen
     strict_match_min_coverage_ordinal: Annotated[float, Field(ge=0.0, le=1.0)] = 0.85
     #: ... and only when the memory is this sure of its answer (QueryResult.match_confidence = fit ×
-    #: margin over the runner-up): 0.6 needs every step met strictly and the runner-up ≥ 1.4 nats
-    #: behind (a relation it misses at the first rung is 1.2, a misread colour 3.0, 28 m farther from
-    #: the anchor 1.4), so two equally good candidates keep Search looking while its budget lasts.
-    #: Set from the evidence weights, not fitted; the worlds looked at are in docs/tuning-ledger.md.
-    search_stop_confidence: Annotated[float, Field(ge=0.0, le=1.0)] = 0.6
+    #: margin over the runner-up; 0 = any object answer ends Search, the behaviour before it). 0.6
+    #: (every step strict, runner-up ≥ 1.4 nats behind; set from the evidence weights) was measured in
+    #: navigation against 0 (geonav bench nav --blocks 2 --split val_unseen --agents geonav, grid/
+    #: classic/plain): seed 3 SR 32.1 vs 39.3 %, SPL 22.2 vs 28.9 (n=28); seed 7 SR 40.0 vs 44.0 %,
+    #: SPL 23.5 vs 28.1 (n=25). 0.6 won no episode that 0 lost, lost 3, and searched 14-18 steps longer
+    #: per episode, so 0 is kept. The worlds looked at are in docs/tuning-ledger.md.
+    search_stop_confidence: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     reasoner_deadline_s: Annotated[float, Field(gt=0.0, le=600.0)] = 20.0
     reasoner_give_up_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 60.0  # then the offline backend
     max_body_bytes: Annotated[int, Field(ge=1024, le=100_000_000)] = 1_000_000
