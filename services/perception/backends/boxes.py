@@ -24,14 +24,17 @@ class BoxSums:
 
     def mean(self, x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray) -> FloatArray:
         """Mean over [x0, x1) × [y0, y1) (pixel indices, clipped to the image; empty boxes give 0)."""
-        xa = np.clip(x0 + 0.5, 0, self.w).astype(np.int64)  # + 0.5 then truncate: round half up
-        xb = np.clip(x1 + 0.5, 0, self.w).astype(np.int64)
-        ya = np.clip(y0 + 0.5, 0, self.h).astype(np.int64)
-        yb = np.clip(y1 + 0.5, 0, self.h).astype(np.int64)
+        x = np.stack([x0, x1]) + 0.5  # + 0.5 then truncate: round half up
+        y = np.stack([y0, y1]) + 0.5
+        np.clip(x, 0, self.w, out=x)
+        np.clip(y, 0, self.h, out=y)
+        xi, yi = x.astype(np.int64), y.astype(np.int64)
+        xa, xb, ya, yb = xi[0], xi[1], yi[0], yi[1]
         ii = self._flat
         stride = self.w + 1
-        total = ii[yb * stride + xb] - ii[ya * stride + xb] - ii[yb * stride + xa] + ii[ya * stride + xa]
-        area = np.maximum((xb - xa) * (yb - ya), 0)
+        ra, rb = ya * stride, yb * stride
+        total = ii[rb + xb] - ii[ra + xb] - ii[rb + xa] + ii[ra + xa]
+        area = (xb - xa) * (yb - ya)
         return np.where(area > 0, total / np.maximum(area, 1), 0.0)
 
     def area(self, x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray) -> FloatArray:

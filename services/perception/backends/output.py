@@ -99,33 +99,41 @@ def build_detections(
     vectors = embed_batch(labels, naming.samples, naming.representative, length_m, width_m, extent)
     cwx, cwy = wx[total : total + k], wy[total : total + k]
     awx, awy = wx[total + k :] - cwx, wy[total + k :] - cwy
+    # every per-object figure as one array op over all objects; the loop only slices lists
+    heading = (np.arctan2(awy, awx) + math.pi / 2) % math.pi - math.pi / 2
+    heading = np.where(heading >= math.pi / 2, heading - math.pi, heading)  # float rounding at the wrap
+    first = starts[:-1].astype(np.intp)
+    lo, hi = np.minimum.reduceat(fpts[:total], first, axis=0), np.maximum.reduceat(fpts[:total], first, axis=0)
+    boxes = np.concatenate([lo, hi], axis=1).tolist()
+    mask_px = np.round(fpts[:total], 2).tolist()
+    wxl, wyl = wx[:total].tolist(), wy[:total].tolist()
+    scores = np.round(np.clip([o.score for o in objects], 0.0, 1.0), 4).tolist()
+    long_m, short_m = np.maximum(length_m, width_m).tolist(), np.minimum(length_m, width_m).tolist()
+    area_m2 = np.maximum(np.array([o.area_px for o in objects]) * g * g, 1e-6).tolist()
+    conf = naming.confidence.tolist()
+    vec = vectors.tolist()
+    head, cxl, cyl = heading.tolist(), cwx.tolist(), cwy.tolist()
+    bounds = starts.tolist()
     out: list[Detection] = []
     for i, o in enumerate(objects):
-        a, b = int(starts[i]), int(starts[i + 1])
-        poly_px = fpts[a:b]
-        heading = math.atan2(float(awy[i]), float(awx[i]))
-        heading = (heading + math.pi / 2) % math.pi - math.pi / 2
-        if heading >= math.pi / 2:  # float rounding at the wrap
-            heading -= math.pi
-        c0, r0 = poly_px.min(axis=0)
-        c1, r1 = poly_px.max(axis=0)
+        a, b = bounds[i], bounds[i + 1]
         out.append(
             Detection.model_construct(
                 label=o.label,
                 phrase=phrases.get(o.label, o.label.value),
-                score=float(round(min(max(o.score, 0.0), 1.0), 4)),
-                box_px=[float(c0), float(r0), float(c1), float(r1)],
-                mask_px=np.round(poly_px, 2).tolist(),
-                world_polygon=list(map(Point2D, wx[a:b].tolist(), wy[a:b].tolist())),
-                centroid=Point2D(float(cwx[i]), float(cwy[i])),
+                score=scores[i],
+                box_px=boxes[i],
+                mask_px=mask_px[a:b],
+                world_polygon=list(map(Point2D, wxl[a:b], wyl[a:b])),
+                centroid=Point2D(cxl[i], cyl[i]),
                 color=naming.names[i],
-                color_confidence=float(naming.confidence[i]),
+                color_confidence=conf[i],
                 color_distribution=dict(naming.top[i]),
-                embedding=vectors[i].tolist(),
-                length_m=float(max(length_m[i], width_m[i])),
-                width_m=float(min(length_m[i], width_m[i])),
-                heading_rad=float(heading),
-                area_m2=float(max(o.area_px * g * g, 1e-6)),
+                embedding=vec[i],
+                length_m=long_m[i],
+                width_m=short_m[i],
+                heading_rad=head[i],
+                area_m2=area_m2[i],
             )
         )
     return out

@@ -4,7 +4,9 @@ One detector in this process, OpenCV on one thread (one worker = one core), fram
 memory beforehand, so only ``detect`` is timed. Each pass over the frames is timed with the wall
 clock *and* with this process's CPU time: on a machine shared with other work the wall clock
 also counts the time the process waited for a core, the CPU time does not. The figures are the
-median over passes, with the spread, and the CPU time of every stage of the pipeline.
+median over passes, with the spread, and the CPU time of every stage of the pipeline (as
+milliseconds per frame and as the frames/s one core would sustain on that stage alone). Report the
+CPU figures on a loaded machine: they are what a worker pinned to one core would do.
 
 Frames come from a simulator world (``--world``, the ``geonav perception eval`` selection at
 ``--altitude``) or, without one, from the self-contained synthetic frames of the unit tests.
@@ -104,6 +106,8 @@ def measure(frames: Frames, repeat: int) -> dict[str, Any]:
         "frames_per_s_wall": round(1.0 / statistics.median(walls), 1),
         "frames_per_s_cpu": round(1.0 / statistics.median(cpus), 1),
         "stage_cpu_ms": {k: round(v / n * 1000, 2) for k, v in stages.cpu.items()},
+        # what one core could sustain if a stage ran alone: frames per CPU second of that stage
+        "stage_frames_per_s_cpu": {k: round(n / v, 1) if v > 0 else None for k, v in stages.cpu.items()},
     }
 
 

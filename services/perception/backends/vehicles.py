@@ -89,10 +89,9 @@ def find_vehicles(canvas: Canvas, evidence: Mask, zone: Mask, p: VehicleParams) 
     xs, ys, hz = _seeds(f, g, p)
     if not len(xs):
         return _empty()
-    sums = BoxSums(f)
+    sums = (BoxSums(f), BoxSums(f.T))
     cx, cy, length, width, inside, score, ends = _fit(sums, xs, ys, hz, g, p)
     x0, x1, y0, y1 = _box(cx, cy, length, width, hz)
-    solid = _solid_fraction(f, x0, y0, x1, y1, p.solid_level * inside)
     in_zone = BoxSums(zone).mean(x0, y0, x1, y1)
     length = np.maximum(length - p.pooling_growth_px, 1.0)
     width = np.maximum(width - p.pooling_growth_px, 1.0)
@@ -103,10 +102,12 @@ def find_vehicles(canvas: Canvas, evidence: Mask, zone: Mask, p: VehicleParams) 
         (inside >= p.min_inside)
         & (score >= p.min_score)
         & (ends < p.end_ratio * inside)
-        & (solid >= p.min_solid)
         & (in_zone >= p.zone_min)
         & (car | van)
     )
+    # the solidity test reads pixels: only for the boxes that pass every box-sum test
+    cand = np.nonzero(keep)[0]
+    keep[cand] = _solid_fraction(f, x0[cand], y0[cand], x1[cand], y1[cand], p.solid_level * inside[cand]) >= p.min_solid
     idx = np.nonzero(keep)[0]
     idx = idx[np.argsort(-score[idx], kind="stable")]
     idx = idx[_nms(x0[idx], y0[idx], x1[idx], y1[idx], p.nms_overlap)]
@@ -154,21 +155,37 @@ def _box(
 
 
 def _score(
-    sums: BoxSums, cx: FloatArray, cy: FloatArray, ln: FloatArray, wd: FloatArray, hz: BoolArray, m: float
+    sums: tuple[BoxSums, BoxSums],
+    cx: FloatArray,
+    cy: FloatArray,
+    ln: FloatArray,
+    wd: FloatArray,
+    hz: BoolArray,
+    m: float,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    x0, x1, y0, y1 = _box(cx, cy, ln, wd, hz)
-    inside = sums.mean(x0, y0, x1, y1)
-    e1 = np.where(hz, sums.mean(x0 - m, y0, x0, y1), sums.mean(x0, y0 - m, x1, y0))
-    e2 = np.where(hz, sums.mean(x1, y0, x1 + m, y1), sums.mean(x0, y1, x1, y1 + m))
-    s1 = np.where(hz, sums.mean(x0, y0 - m, x1, y0), sums.mean(x0 - m, y0, x0, y1))
-    s2 = np.where(hz, sums.mean(x0, y1, x1, y1 + m), sums.mean(x1, y0, x1 + m, y1))
-    ends = np.maximum(e1, e2)
-    score = inside - 0.25 * (e1 + e2) - 0.25 * (s1 + s2) - 0.25 * np.maximum(ends, np.maximum(s1, s2))
+    """(score, inside mean, brighter end margin) of each box; ``sums`` of the image and of its transpose.
+
+    A vertical box is a horizontal one on the transposed image, so each box is read once, along
+    its own axis.
+    """
+    score, inside, ends = np.empty(len(cx)), np.empty(len(cx)), np.empty(len(cx))
+    for img, sel, u, v in ((sums[0], hz, cx, cy), (sums[1], ~hz, cy, cx)):
+        if not sel.any():
+            continue
+        cu, cv, lk, wk = u[sel], v[sel], ln[sel], wd[sel]
+        u0, u1 = cu - lk / 2.0 + 0.5, cu + lk / 2.0 + 0.5
+        v0, v1 = cv - wk / 2.0 + 0.5, cv + wk / 2.0 + 0.5
+        ins = img.mean(u0, v0, u1, v1)
+        e1, e2 = img.mean(u0 - m, v0, u0, v1), img.mean(u1, v0, u1 + m, v1)
+        s1, s2 = img.mean(u0, v0 - m, u1, v0), img.mean(u0, v1, u1, v1 + m)
+        end = np.maximum(e1, e2)
+        score[sel] = ins - 0.25 * (e1 + e2) - 0.25 * (s1 + s2) - 0.25 * np.maximum(end, np.maximum(s1, s2))
+        inside[sel], ends[sel] = ins, end
     return score, inside, ends
 
 
 def _fit(
-    sums: BoxSums, xs: FloatArray, ys: FloatArray, hz: BoolArray, g: float, p: VehicleParams
+    sums: tuple[BoxSums, BoxSums], xs: FloatArray, ys: FloatArray, hz: BoolArray, g: float, p: VehicleParams
 ) -> tuple[FloatArray, ...]:
     m = p.margin_m / g
     n = len(xs)
@@ -214,19 +231,24 @@ def _fit(
 def _solid_fraction(
     img: NDArray[np.float32], x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray, level: FloatArray
 ) -> FloatArray:
-    """Fraction of each box at or above its own level (boxes are small: a short loop)."""
-    out = np.zeros(len(x0))
+    """Fraction of each box at or above its own level, all boxes at once (one padded gather)."""
+    k = len(x0)
+    if not k:
+        return np.zeros(0)
     h, w = img.shape
     xa = np.clip(np.rint(x0), 0, w).astype(np.int64)
     xb = np.clip(np.rint(x1), 0, w).astype(np.int64)
     ya = np.clip(np.rint(y0), 0, h).astype(np.int64)
     yb = np.clip(np.rint(y1), 0, h).astype(np.int64)
-    for i in range(len(x0)):
-        if xb[i] > xa[i] and yb[i] > ya[i]:
-            out[i] = float(np.count_nonzero(img[ya[i] : yb[i], xa[i] : xb[i]] >= level[i])) / float(
-                (xb[i] - xa[i]) * (yb[i] - ya[i])
-            )
-    return out
+    bw, bh = np.maximum(xb - xa, 0), np.maximum(yb - ya, 0)
+    dx = np.arange(max(int(bw.max()), 1))
+    dy = np.arange(max(int(bh.max()), 1))
+    inside = (dy[None, :, None] < bh[:, None, None]) & (dx[None, None, :] < bw[:, None, None])
+    rows = np.minimum(ya[:, None, None] + dy[None, :, None], h - 1)
+    cols = np.minimum(xa[:, None, None] + dx[None, None, :], w - 1)
+    hit = (img[rows, cols] >= level[:, None, None]) & inside
+    n = bw * bh
+    return np.where(n > 0, hit.sum(axis=(1, 2)) / np.maximum(n, 1), 0.0)
 
 
 def _nms(x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray, overlap: float) -> NDArray[np.int64]:
