@@ -58,7 +58,10 @@ ROW_ENDS: dict[str, str] = {
     "west": "west",
 }
 MIDDLE = frozenset({"middle", "centre", "center", "central"})
-ROW_WORDS = frozenset({"row", "rows", "line", "lane"})
+ROW_WORDS = frozenset({"row", "rows", "line", "lane", "column", "columns", "aisle"})
+#: Line nouns that are a row only in a car park (elsewhere "the right lane" is a lane of a road).
+LOT_ROW_WORDS = frozenset({"lane", "column", "aisle"})
+_LOT_NOUNS = frozenset({"parking", "lot", "carpark", "park"})
 _FILLERS = frozenset({"the", "far", "very", "extreme"})
 _CORNER_WORDS = frozenset({"corner", "junction", "intersection", "end"})
 LOOKAHEAD = 5
@@ -121,9 +124,11 @@ def find_counts(
 
 
 def _row_phrase(words: Sequence[str]) -> Ordinal | None:
-    """ "the middle row", "the northernmost row", "the top row" (no ordinal number)."""
+    """ "the middle row", "the northernmost row", "the top row" (no ordinal number); in a car park
+    also "the right lane" / "the left column"."""
+    nouns = {"row", "line"} | (LOT_ROW_WORDS if _LOT_NOUNS & set(words) else set())
     for i, w in enumerate(words[:-1]):
-        if words[i + 1] not in ("row", "line"):
+        if words[i + 1] not in nouns:
             continue
         if w in MIDDLE:
             return Ordinal("middle", "top", "row")

@@ -306,10 +306,14 @@ class _Analysis:
             said = w[a:b]
             if "driveway" not in said and "driveways" not in said and not _in_front_of_it(said):
                 continue
-            about_it = said[:1] in (["it"], ["its"]) or said[:2] in (["there", "is"], ["there", "are"])
+            p = premodifier_start(w, o, a, self.heads - {o.head})
+            about_it = (
+                said[:1] in (["it"], ["its"])
+                or said[:2] in (["there", "is"], ["there", "are"])
+                or (p == a and _in_front_of_it(said))  # "A black car sits out front (of it)."
+            )
             if (a, b) != target_sentence and not about_it:
                 continue
-            p = premodifier_start(w, o, a, self.heads - {o.head})
             colours = body_colors(groups(w, p, o.start))
             out.append((o.cls, colours[0] if colours else None))
         return tuple(out[:2])

@@ -9,12 +9,16 @@ around it; the table below is written per head, not per sentence the describers 
   "behind the back yards of" — is *behind*;
 * an **outside / out front** head — "just outside", "right out front of" — is *in front of*;
 * a **flanking** head — "flanked by", "sandwiched between", "bookended by", "with … on either
-  side" — is *between*;
+  side" — is *between*, and so is the frame "with X on one side and Y on the other";
+* a symmetric relation **pointing back** from the object of "with" — "with X right next to it",
+  "with X alongside it" — is that relation to X ("next to X"); "with X in front of it" is left as
+  written (X is in front of the target: a house with a car, not a car in front of X);
 * a **contact** head — "alongside", "abutting", "neighbouring", "joined to", "to the side of" — is
   *next to*; a **proximity** head — "not far from", "in the vicinity of", "a short walk from" — is
   *near*;
 * **British and American nouns**: "the drive" is a driveway, "a forecourt" a parking lot,
-  "whose roof is black" / "with a roof that is black" is "with a black roof".
+  "whose roof is black" / "has a roof that is black" / "having a roof painted black" put the colour
+  in front of the part ("with a black roof", "has a black roof").
 
 :func:`canonical_tokens` rewrites the tokens of such a phrase into the canonical wording
 ("across from", "behind", "in front of", "between", "next to", "near", "driveway") that the
@@ -84,13 +88,14 @@ CONSTRUCTIONS: tuple[tuple[tuple[Slot, ...], tuple[str, ...]], ...] = (
     # in front: outside / out front
     (_p("@INTENS? outside (of)?"), ("in", "front", "of")),
     (_p("@INTENS? out front of"), ("in", "front", "of")),
+    (_p("@INTENS? out (the)? front"), ("in", "front", "of")),
     (_p("@INTENS? (in|at) @DET front of"), ("in", "front", "of")),
     # between: flanking heads
     (_p("@FLANK (in)? (between|by|on|at)? (both|either)? (sides|side)? (by)?"), ("between",)),
     (_p("(in|at) @DET middle of"), ("between",)),
     # next to: contact heads
     (_p("@INTENS? @CONTACT (on)? (to|with|onto)?"), ("next", "to")),
-    (_p("(to|at|on) @DET side of"), ("next", "to")),
+    (_p("@INTENS? (to|at|on|by) @DET side of"), ("next", "to")),
     (_p("side by side with"), ("next", "to")),
     # near: proximity heads
     (_p("(not|nt) (far|too) (far)? (from|away)"), ("near",)),
@@ -102,6 +107,8 @@ CONSTRUCTIONS: tuple[tuple[tuple[Slot, ...], tuple[str, ...]], ...] = (
     (_p("drive way"), ("driveway",)),
     (_p("@DET (forecourt|forecourts)"), ("the", "parking", "lot")),
 )
+#: Words that end a phrase's object: a head left without one ("parked outside.") is the one described.
+_CLAUSE_END = frozenset({".", ",", ";", "!", "?", "and", "but", "with", "next", "beside", "near", "while"})
 #: "the middle of" reads as between only before an object pair; elsewhere (the road) it is left alone.
 _MIDDLE = ("between",)
 
@@ -129,36 +136,113 @@ def _match(words: Sequence[str], i: int, slots: Sequence[Slot], protected: Colle
 
 def _colour_run(words: Sequence[str], i: int) -> int:
     j = i
-    while j < len(words) and (words[j] in COLORS or words[j] in ISH or words[j] in ("and", "light", "dark", "-")):
+    n = len(words)
+    while j < n and (
+        words[j] in COLORS
+        or words[j] in ISH
+        or words[j] in ("and", "light", "dark", "-")
+        or (j + 2 < n and words[j + 1] == "-" and words[j + 2] in COLORS)  # "slate-grey"
+    ):
         j += 1
     while j > i and words[j - 1] in ("and", "-"):
         j -= 1
     return j
 
 
+#: Heads that give the target a part: "with a roof …", "(that) has a roof …", "having a roof …".
+_POSSESSION = frozenset({"with", "has", "have", "having", "featuring", "sporting", "boasting"})
+_COPULA = frozenset({"is", "are", "was", "looks", "appears", "seems"})
+_PARTICIPLES = frozenset({"painted", "coloured", "colored", "finished", "done", "covered", "tiled", "in"})
+
+
 def _part_clause(words: Sequence[str], i: int) -> tuple[int, tuple[str, ...]] | None:
-    """ "whose roof is black", "with a roof that is black", "the roof of which is black" →
-    "with a black roof" (end index, canonical words)."""
+    """A colour said of a part in a relative or copular clause → the colour as the part's
+    pre-modifier (end index, canonical words): "whose roof is black", "with a roof that is black",
+    "has a roof which is black", "having a roof painted black" → "with/has/having a black roof"."""
     w = words
     n = len(w)
     if w[i] == "whose" and i + 2 < n and w[i + 1] in PARTS:
-        part, k = w[i + 1], i + 2
-    elif w[i] == "with" and i + 4 < n and w[i + 1] in ("a", "an", "its") and w[i + 2] in PARTS:
-        part, k = w[i + 2], i + 3
-        if w[k] not in ("that", "which"):
-            return None
-        k += 1
+        head, part, k = "with", w[i + 1], i + 2
+    elif w[i] in _POSSESSION and i + 3 < n and w[i + 1] in ("a", "an", "its", "the") and w[i + 2] in PARTS:
+        head, part, k = w[i], w[i + 2], i + 3
+        if w[k] in ("that", "which"):
+            k += 1
+        elif w[k] not in _PARTICIPLES:
+            return None  # "with a roof" and nothing said of it
     else:
         return None
-    if k >= n or w[k] not in ("is", "are", "was", "looks", "appears"):
+    if k < n and w[k] in _COPULA:
+        k += 1
+    elif k >= n or w[k] not in _PARTICIPLES:
         return None
-    k += 1
-    while k < n and w[k] in ("painted", "coloured", "colored", "all", "mostly", "entirely", "a"):
+    while k < n and w[k] in ("all", "mostly", "entirely", "a", *_PARTICIPLES):
         k += 1
     end = _colour_run(w, k)
     if end == k:
         return None
-    return end, ("with", "a", *w[k:end], part)
+    return end, (head, "a", *w[k:end], part)
+
+
+#: Symmetric relation heads that may follow the object of "with" and point back at the one
+#: described: "with a grey car right next to it" is "next to a grey car". The converse ones stay as
+#: written: "a house with a car in front of it" is a house with a car (the car is in front, not it).
+_BACK_HEADS: dict[tuple[str, ...], tuple[str, ...]] = {
+    ("next", "to"): ("next", "to"),
+    ("adjacent", "to"): ("next", "to"),
+    ("beside",): ("next", "to"),
+    ("alongside",): ("next", "to"),
+    ("against",): ("next", "to"),
+    ("opposite",): ("across", "from"),
+    ("across", "from"): ("across", "from"),
+    ("near",): ("near",),
+    ("close", "to"): ("near",),
+}
+_BACK_OBJECTS = frozenset({"it", "them", "this"})
+_FRAME_STOP = frozenset({".", ",", ";", "!", "?", "with", "that", "which", "who", "it"})
+MAX_FRAME_OBJECT = 8  # words of the object of "with" in a frame
+
+
+def _object_end(words: Sequence[str], i: int, tails: Sequence[tuple[str, ...]]) -> tuple[int, int] | None:
+    """The end of a short object starting at ``i`` that one of ``tails`` follows (object end, tail end)."""
+    for k in range(i + 1, min(len(words), i + MAX_FRAME_OBJECT + 1)):
+        if words[k - 1] in _FRAME_STOP:
+            return None
+        for tail in tails:
+            if tuple(words[k : k + len(tail)]) == tail:
+                return k, k + len(tail)
+    return None
+
+
+def _with_frame(words: Sequence[str], i: int) -> tuple[int, list[str | int]] | None:
+    """A relation whose object is the object of "with" ("with X right next to it" → "next to X";
+    "with X on one side and Y on the other" → "between X and Y"): the end of the frame and its new
+    words (an int is the index of a word of the text kept as it is)."""
+    if words[i] != "with":
+        return None
+    tails = [
+        (*intens, *head, obj)
+        for head in _BACK_HEADS
+        for obj in _BACK_OBJECTS
+        for intens in ((), *((w,) for w in _SETS["INTENS"]))
+    ]
+    one_side = [("on", "one", "side", "and"), ("on", "one", "side", ",", "and"), ("to", "one", "side", "and")]
+    back = _object_end(words, i + 1, tails)
+    if back is not None:
+        k, end = back
+        head = next(h for h in _BACK_HEADS if tuple(words[end - 1 - len(h) : end - 1]) == h)
+        return end, [*_BACK_HEADS[head], *range(i + 1, k)]
+    first = _object_end(words, i + 1, one_side)
+    if first is None:
+        return None
+    k, j = first
+    other = [("on", "the", "other", "side"), ("on", "the", "other"), ("to", "the", "other"), ("on", "its", "other")]
+    second = _object_end(words, j, other)
+    if second is None:
+        return None
+    k2, end = second
+    if end < len(words) and words[end] in ("side", "one"):
+        end += 1
+    return end, ["between", *range(i + 1, k), "and", *range(j, k2)]
 
 
 def canonical_tokens(tokens: Sequence[Token], protected: Collection[int] = ()) -> tuple[list[Token], list[Rewrite]]:
@@ -170,6 +254,15 @@ def canonical_tokens(tokens: Sequence[Token], protected: Collection[int] = ()) -
     while i < len(words):
         best_end: int = -1
         best: tuple[str, ...] = ()
+        frame = _with_frame(words, i) if i not in protected else None
+        if frame is not None:
+            end, new = frame
+            a, b = tokens[i].start, tokens[end - 1].end
+            out.extend(tokens[w] if isinstance(w, int) else Token(w, a, b) for w in new)
+            said = " ".join(words[w] if isinstance(w, int) else w for w in new)
+            rewrites.append(Rewrite(i, end, " ".join(words[i:end]), said))
+            i = end
+            continue
         if i not in protected:
             clause = _part_clause(words, i)
             if clause is not None and not any(k in protected for k in range(i, clause[0])):
@@ -183,6 +276,8 @@ def canonical_tokens(tokens: Sequence[Token], protected: Collection[int] = ()) -
             i += 1
             continue
         a, b = tokens[i].start, tokens[best_end - 1].end
+        if best[-1:] == ("of",) and (best_end >= len(words) or words[best_end] in _CLAUSE_END):
+            best = (*best, "it")  # "a car parked outside." / "sits out front": in front of the one described
         out.extend(Token(word, a, b) for word in best)
         rewrites.append(Rewrite(i, best_end, " ".join(words[i:best_end]), " ".join(best)))
         i = best_end

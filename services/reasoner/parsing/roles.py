@@ -20,6 +20,9 @@ from shared.schemas.vocab import Relation
 #: Words that name a parking lot ("the Sparkhill Library car park", "the parking area of …").
 LOT_WORDS = frozenset({"lot", "park", "parking", "carpark", "area"})
 _DETS = frozenset({"the", "a", "an", "its", "this", "that"})
+_LOCATIVE = ("on", "along", "down", "off")
+#: Heads of a frontage: what a house faces is the road it fronts (or, for a place, what it is in front of).
+_FRONTAGE = frozenset({"facing", "faces", "face", "fronting", "fronts", "overlooking", "overlooks"})
 #: Phrases ending just before a mention (determiners skipped) → the role they give it; longest first.
 _PHRASES: tuple[tuple[tuple[str, ...], Role], ...] = tuple(
     sorted(
@@ -63,7 +66,11 @@ _PHRASES: tuple[tuple[tuple[str, ...], Role], ...] = tuple(
     )
 )
 #: Lot phrases just before a mention: "the car park of X", "the parking lot at X", "the lot by X".
-_LOT_LINKS = frozenset({"of", "at", "by", "for"})
+_LOT_LINKS = frozenset({"of", "at", "by", "for", "serving"})
+#: Two-word links of belonging: "the car park belonging to X", "the lot owned by X", "used by X".
+_LOT_LINKS_2 = frozenset(
+    {("belonging", "to"), ("owned", "by"), ("attached", "to"), ("used", "by"), ("run", "by"), ("reserved", "for")}
+)
 _SIDE_LINKS = frozenset({"of"})
 #: Relation tags of the target to a landmark, from its roles (the parse's ``primary_relation``).
 ROLE_RELATIONS: dict[Role, Relation] = {
@@ -82,7 +89,7 @@ ROLE_RELATIONS: dict[Role, Relation] = {
 #: named X", "on the edge of X", "in the curve of X" say of X what the preposition says of the phrase.
 _ROAD_NOUNS = frozenset({"road", "street", "lane", "avenue", "drive", "way"})
 _NAMING = frozenset({"named", "called"})
-_ROAD_PARTS = frozenset({"edge", "curve", "bend", "stretch", "length", "part", "section", "middle", "verge"})
+_ROAD_PARTS = frozenset({"edge", "curve", "bend", "stretch", "length", "part", "section", "middle", "verge", "lane"})
 
 
 def _through_road_phrase(words: Sequence[str], j: int, floor: int) -> int:
@@ -109,8 +116,10 @@ def _phrase_role(words: Sequence[str], j: int, floor: int) -> Role | None:
 
 
 def _lot_before(words: Sequence[str], j: int, floor: int) -> bool:
-    """ "… the car park of X", "… the parking lot at X", "the lot by X" (the lot is X's)."""
-    if j - 1 < floor or words[j - 1] not in _LOT_LINKS:
+    """ "… the car park of X", "… the parking lot at X", "the lot belonging to X" (the lot is X's)."""
+    if j - 2 >= floor and (words[j - 2], words[j - 1]) in _LOT_LINKS_2:
+        j -= 1
+    elif j - 1 < floor or words[j - 1] not in _LOT_LINKS:
         return False
     k = _skip_dets(words, j - 1, floor)
     return k - 1 >= floor and words[k - 1] in LOT_WORDS
@@ -198,13 +207,15 @@ def mention_roles(
     if side is not None:
         roles.add(Role.SIDE)
         k = j
-        while k > floor and words[k - 1] not in ("on", "to", ",", "."):
+        while k > floor and words[k - 1] not in (*_LOCATIVE, "to", ",", "."):
             k -= 1
             if m.start - k > 6:
                 break
-        if road and k > floor and words[k - 1] == "on":
-            roles.add(Role.ON)
+        if road and k > floor and words[k - 1] in _LOCATIVE:
+            roles.add(Role.ON)  # "on / along / down the south side of X": on X, on that side
     role = _phrase_role(words, j, floor)
+    if j - 1 >= floor and words[j - 1] in _FRONTAGE:
+        role = Role.ON if road else Role.IN_FRONT  # a house facing a road fronts it
     if road and (role is None or role is Role.IN):
         k = _through_road_phrase(words, j, floor)
         role = (_phrase_role(words, k, floor) or role) if k != j else role
