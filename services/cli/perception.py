@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -21,9 +22,29 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         description="Render frames along the teacher paths of a world's episodes, run a detector backend and "
         "match detections to the ground-truth objects in view (same class, centroid within max(2 m, half "
         "the object's length)). Prints per-class precision, recall, colour accuracy, median and p90 centroid "
-        "error in metres, and frames/s of the detector.",
+        "error in metres, and frames/s of the detector. With --styles, one world per render style (generated "
+        "from --seed, or one --world per style in the same order) and one row per style; the held-out style "
+        "is marked.",
     )
-    e.add_argument("--world", type=Path, required=True, help="dataset directory (CityNav layout)")
+    e.add_argument(
+        "--world",
+        type=Path,
+        action="append",
+        default=[],
+        help="dataset directory (CityNav layout); with --styles, one per style",
+    )
+    e.add_argument(
+        "--styles",
+        default="",
+        help="','-separated render styles: a per-style report (e.g. classic,summer,overcast,dusk)",
+    )
+    e.add_argument("--seed", type=int, help="with --styles: generate the worlds from this seed")
+    e.add_argument("--family", default="grid", help="with --styles: layout family of generated worlds (default grid)")
+    e.add_argument("--blocks", type=int, default=2, help="with --styles: blocks per generated world, 1..16 (default 2)")
+    e.add_argument("--size-m", type=float, default=400.0, help="with --styles: block side in metres (default 400)")
+    e.add_argument(
+        "--work", type=Path, help="with --styles: where generated worlds are kept (default: a temporary directory)"
+    )
     e.add_argument("--split", help="episode split (train, val_seen, val_unseen, test_unseen; default: all)")
     e.add_argument("--frames", type=int, default=200, help="number of frames, 1..100000 (default 200)")
     e.add_argument("--backend", default="classical", help="detector backend (default classical)")
@@ -31,7 +52,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     e.add_argument("--image-size", type=int, default=512, help="frame side in pixels, 64..2048 (default 512)")
     e.add_argument("--labels", default="", help="';'-separated labels (default: every class)")
     e.add_argument("--batch", type=int, default=1, help="frames per detect call, 1..64 (default 1)")
-    e.add_argument("--json", action="store_true", help="print the report as JSON")
+    e.add_argument(
+        "--json", nargs="?", const="-", metavar="OUT", help="the report as JSON, on stdout or (given OUT) in that file"
+    )
     e.set_defaults(handler=_eval)
 
 
@@ -46,8 +69,13 @@ def _checked(args: argparse.Namespace) -> Any:
         raise InvalidInput(f"--image-size must be in 64..2048, got {args.image_size}")
     if not 1 <= args.batch <= 64:
         raise InvalidInput(f"--batch must be in 1..64, got {args.batch}")
-    if not args.world.is_dir():
-        raise InvalidInput(f"--world {args.world} is not a directory")
+    if not 1 <= args.blocks <= 16:
+        raise InvalidInput(f"--blocks must be in 1..16, got {args.blocks}")
+    if not args.styles:
+        if not args.world:
+            raise InvalidInput("give --world (or --styles with --seed or one --world per style)")
+        if not args.world[-1].is_dir():  # without --styles the last --world counts
+            raise InvalidInput(f"--world {args.world[-1]} is not a directory")
     if args.split is None:
         return None
     names = {"train": Split.TRAIN, **{s.value: s for s in Split}}
@@ -61,8 +89,6 @@ def _eval(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
     from services.perception.detector import create_detector
-    from services.perception.evaluation import evaluate
-    from services.perception.tools.sim_frames import eval_frames
     from shared.settings import PerceptionWorkerSettings
 
     try:
@@ -72,26 +98,60 @@ def _eval(args: argparse.Namespace) -> int:
     detector = create_detector(settings)
     detector.warmup()
     labels = [s.strip() for s in args.labels.split(";") if s.strip()]
+    if not args.styles:
+        report = _one_world(args, args.world[-1], split, detector, labels)
+        _emit(args, report, _table(report))
+        return 0
+    styles = [s.strip() for s in args.styles.split(",") if s.strip()]
+    with tempfile.TemporaryDirectory(prefix="geonav-eval-") as tmp:
+        from services.perception.tools.style_worlds import style_worlds
+
+        worlds = style_worlds(
+            styles,
+            args.world,
+            seed=args.seed,
+            family=args.family,
+            blocks=args.blocks,
+            size_m=args.size_m,
+            work=args.work or Path(tmp),
+        )
+        rows = [
+            {"style": w.style, "held_out": w.held_out, **_one_world(args, w.world, split, detector, labels)}
+            for w in worlds
+        ]
+    report = {"seed": args.seed, "family": args.family, "backend": args.backend, "styles": rows}
+    _emit(args, report, _style_table(report))
+    return 0
+
+
+def _one_world(args: argparse.Namespace, world: Path, split: Any, detector: Any, labels: list[str]) -> dict[str, Any]:
+    from services.perception.evaluation import evaluate
+    from services.perception.tools.sim_frames import eval_frames
+
     frames = (
         (f.frame, f.header, f.truth)
-        for f in eval_frames(
-            args.world, split=split, frames=args.frames, altitude=args.altitude, image_size=args.image_size
-        )
+        for f in eval_frames(world, split=split, frames=args.frames, altitude=args.altitude, image_size=args.image_size)
     )
     board = evaluate(frames, detector, labels, batch=args.batch)
-    report = {
-        "world": str(args.world),
+    return {
+        "world": str(world),
         "split": split.value if split else "all",
         "backend": args.backend,
         "altitude_m": args.altitude,
         "image_size": args.image_size,
         **board.summary(),
     }
-    if args.json:
+
+
+def _emit(args: argparse.Namespace, report: dict[str, Any], table: str) -> None:
+    """The table on stdout; with --json the JSON instead (--json OUT: the table, and the JSON in OUT)."""
+    if args.json is None:
+        print(table)
+    elif args.json == "-":
         print(json.dumps(report, indent=2))
     else:
-        print(_table(report))
-    return 0
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+        print(table)
 
 
 def _fmt(v: Any) -> str:
@@ -101,14 +161,46 @@ def _fmt(v: Any) -> str:
 def _table(report: dict[str, Any]) -> str:
     lines = [
         f"{report['backend']} on {report['world']} ({report['split']}), {report['frames']} frames at "
-        f"{report['altitude_m']:g} m, {report['image_size']}²: {_fmt(report['frames_per_s'])} frames/s",
-        f"{'class':<16}{'tp':>6}{'fp':>6}{'fn':>6}{'precision':>11}{'recall':>8}{'colour':>8}{'med m':>8}{'p90 m':>8}",
+        f"{report['altitude_m']:g} m, {report['image_size']}²: {_fmt(report['frames_per_s'])} frames/s "
+        f"({_fmt(report['frames_per_s_cpu'])} per CPU second)",
+        f"{'class':<16}{'tp':>6}{'fp':>6}{'fn':>6}{'precision':>11}{'recall':>8}{'colour':>8}{'top-3':>8}"
+        f"{'med m':>8}{'p90 m':>8}",
     ]
     classes = report["classes"]
     for name in [c for c in CLASS_ORDER if c in classes] + [c for c in classes if c not in CLASS_ORDER]:
         s = classes[name]
         lines.append(
             f"{name:<16}{s['tp']:>6}{s['fp']:>6}{s['fn']:>6}{_fmt(s['precision']):>11}{_fmt(s['recall']):>8}"
-            f"{_fmt(s['color_accuracy']):>8}{_fmt(s['median_error_m']):>8}{_fmt(s['p90_error_m']):>8}"
+            f"{_fmt(s['color_accuracy']):>8}{_fmt(s['color_top3']):>8}{_fmt(s['median_error_m']):>8}"
+            f"{_fmt(s['p90_error_m']):>8}"
         )
+    return "\n".join(lines)
+
+
+#: (column, class, field) of the per-style table
+_STYLE_COLUMNS = (
+    ("car P", "car", "precision"),
+    ("car R", "car", "recall"),
+    ("car c1", "car", "color_accuracy"),
+    ("car c3", "car", "color_top3"),
+    ("car m", "car", "median_error_m"),
+    ("van P", "van_truck", "precision"),
+    ("van R", "van_truck", "recall"),
+    ("bld P", "building", "precision"),
+    ("bld R", "building", "recall"),
+    ("roof c1", "building", "color_accuracy"),
+    ("roof c3", "building", "color_top3"),
+    ("road R", "road", "recall"),
+    ("tree R", "tree_vegetation", "recall"),
+)
+
+
+def _style_table(report: dict[str, Any]) -> str:
+    """One row per style; the held-out style is marked (no tuning may look at it)."""
+    head = f"{'style':<20}{'frames':>7}{'fps cpu':>9}" + "".join(f"{c:>8}" for c, _, _ in _STYLE_COLUMNS)
+    lines = [f"{report['backend']} per render style (seed {report['seed']}, family {report['family']})", head]
+    for row in report["styles"]:
+        name = row["style"] + (" (held-out)" if row["held_out"] else "")
+        cells = "".join(f"{_fmt(row['classes'].get(c, {}).get(k)):>8}" for _, c, k in _STYLE_COLUMNS)
+        lines.append(f"{name:<20}{row['frames']:>7}{_fmt(row['frames_per_s_cpu']):>9}{cells}")
     return "\n".join(lines)

@@ -140,6 +140,7 @@ class ClassScore:
     fp: int = 0
     fn: int = 0
     color_right: int = 0
+    color_top3_right: int = 0  # the true colour among the detection's color_distribution names
     color_total: int = 0
     errors: list[float] = field(default_factory=list)
 
@@ -155,6 +156,7 @@ class ClassScore:
             "precision": ratio(self.tp, self.tp + self.fp),
             "recall": ratio(self.tp, self.tp + self.fn),
             "color_accuracy": ratio(self.color_right, self.color_total),
+            "color_top3": ratio(self.color_top3_right, self.color_total),
             "median_error_m": round(float(np.median(errs)), 3) if len(errs) else None,
             "p90_error_m": round(float(np.percentile(errs, 90)), 3) if len(errs) else None,
         }
@@ -188,6 +190,7 @@ class Scoreboard:
     classes: dict[ObjectClass, ClassScore] = field(default_factory=dict)
     frames: int = 0
     detect_s: float = 0.0
+    detect_cpu_s: float = 0.0  # this process's CPU time in detect (the wall clock also counts waiting for a core)
 
     def cls(self, label: ObjectClass) -> ClassScore:
         return self.classes.setdefault(label, ClassScore())
@@ -229,6 +232,8 @@ class Scoreboard:
             if truth_color is not None:
                 score.color_total += 1
                 score.color_right += int(dets[i].color == truth_color)
+                top = dets[i].color_distribution or {}
+                score.color_top3_right += int(truth_color in top or dets[i].color == truth_color)
         score.fp += len(dets) - len(used_d)
         score.fn += sum(1 for j in range(len(scored)) if j not in used_t)
 
@@ -236,6 +241,7 @@ class Scoreboard:
         return {
             "frames": self.frames,
             "frames_per_s": round(self.frames / self.detect_s, 2) if self.detect_s > 0 else None,
+            "frames_per_s_cpu": round(self.frames / self.detect_cpu_s, 2) if self.detect_cpu_s > 0 else None,
             "classes": {c.value: s.summary() for c, s in sorted(self.classes.items(), key=lambda kv: kv[0].value)},
         }
 
@@ -254,9 +260,10 @@ def evaluate(
     pending: list[tuple[Any, ObservationHeader, Sequence[TruthObject]]] = []
 
     def flush() -> None:
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.process_time()
         out = detector.detect([f for f, _, _ in pending], [h for _, h, _ in pending], list(labels))
         board.detect_s += time.perf_counter() - started
+        board.detect_cpu_s += time.process_time() - cpu
         for (_, header, truth), dets in zip(pending, out, strict=True):
             board.add_frame(dets, in_view(truth, header))
         pending.clear()
