@@ -46,7 +46,7 @@ from shared.schemas.episode import (
     StepResult,
     dataset_episode_id,
 )
-from shared.schemas.instruction import ParsedInstruction, ParseRequest, Surrounding, TargetSpec
+from shared.schemas.instruction import ParsedInstruction, ParseRequest, Surrounding, TargetSpec, UnusedRelation
 from shared.schemas.memory import AppliedAck, Layer, MemoryEpisodeInit, SceneEdge, SceneGraphView, SceneNode
 from shared.schemas.observation import Envelope, FrameEncoding, ObservationHeader
 from shared.schemas.plan import Plan, PlanRequest, SubGoal
@@ -153,6 +153,7 @@ __all__ = [
     "TargetSpec",
     "TokenUsage",
     "TraceStep",
+    "UnusedRelation",
     "bind_chain",
     "dataset_episode_id",
     "difficulty_of",
