@@ -52,7 +52,7 @@ def make_polygon(outline: Outline) -> shapely.Polygon:
     fixed = shapely.make_valid(poly)
     parts = [g for g in getattr(fixed, "geoms", [fixed]) if isinstance(g, shapely.Polygon) and g.area > 0]
     if not parts:
-        return shapely.convex_hull(shapely.MultiPoint(outline))  # type: ignore[no-any-return]
+        return shapely.convex_hull(shapely.MultiPoint(outline))
     return max(parts, key=lambda g: g.area)
 
 
