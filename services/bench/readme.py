@@ -29,9 +29,9 @@ def _load(path: Path) -> dict[str, Any]:
 
 def render(docs: Path) -> str:
     parts = []
-    matrix = _load(docs / matrix_doc.RESULTS)
-    if matrix.get("cells"):
-        parts.append(matrix_doc.headline(matrix))
+    runs = matrix_doc.results(docs)
+    if runs:
+        parts.append(matrix_doc.headline(runs))
     bench = _load(docs / report.RESULTS)
     if bench:
         rows = report._load_rows(docs, bench.get("nav"))

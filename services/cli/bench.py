@@ -149,8 +149,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     mx.add_argument("--out", type=Path, default=Path(".geonav/bench/matrix"), help="per-combination rows")
     mx.add_argument("--json", dest="json_out", type=Path, default=None, help="write the summary here")
     mx.add_argument(
-        "--docs", type=Path, default=None, help="docs directory: write benchmarks/generalisation.json, re-render"
+        "--docs", type=Path, default=None, help="docs directory: write benchmarks/generalisation[-TAG].json, re-render"
     )
+    mx.add_argument("--tag", default="", help="keep this run beside earlier ones as generalisation-TAG.json")
+    mx.add_argument("--label", default="", help="what code was measured, for the report (default: the git commit)")
     _report_stack_flags(mx)
     mx.set_defaults(handler=_matrix)
 
@@ -409,6 +411,7 @@ def _matrix(args: argparse.Namespace) -> int:
     )
     result = run_matrix(plan, args)
     result["command"] = "geonav bench matrix " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "geonav bench matrix"
+    result["label"] = args.label or _git_commit()
     print(markdown(result))
     if args.json_out is not None:
         args.json_out.parent.mkdir(parents=True, exist_ok=True)
@@ -416,10 +419,18 @@ def _matrix(args: argparse.Namespace) -> int:
     if args.docs is not None:
         from services.bench import report
 
-        (args.docs / RESULTS).parent.mkdir(parents=True, exist_ok=True)
-        (args.docs / RESULTS).write_text(json.dumps(result, indent=1) + "\n")
+        target = args.docs / (RESULTS.replace(".json", f"-{args.tag}.json") if args.tag else RESULTS)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(json.dumps(result, indent=1) + "\n")
         report.write(args.docs, {}, quick=False)
     return 0
+
+
+def _git_commit() -> str:
+    import subprocess
+
+    r = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False)
+    return f"commit {r.stdout.strip()}" if r.returncode == 0 and r.stdout.strip() else "unknown commit"
 
 
 def _readme(args: argparse.Namespace) -> int:
