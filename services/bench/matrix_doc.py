@@ -45,7 +45,8 @@ RESULTS_GLOB = "benchmarks/generalisation*.json"
 
 
 def results(docs_dir: Path) -> list[dict[str, Any]]:
-    """The matrix runs on file, oldest first (a file that is not valid JSON is skipped)."""
+    """The matrix runs on file in file-name order (tag them ``1-…``, ``2-…`` to order a before/after);
+    a file that is not valid JSON is skipped."""
     out = []
     for path in sorted(docs_dir.glob(RESULTS_GLOB)):
         try:
@@ -55,7 +56,7 @@ def results(docs_dir: Path) -> list[dict[str, Any]]:
         if isinstance(data, dict) and data.get("cells"):
             data["_file"] = path.name
             out.append(data)
-    return sorted(out, key=lambda d: str(d.get("date", "")))
+    return sorted(out, key=lambda d: str(d["_file"]))
 
 
 def section(docs_dir: Path) -> str:
@@ -89,7 +90,7 @@ def section(docs_dir: Path) -> str:
 
 def headline(runs: list[dict[str, Any]]) -> str:
     """The held-out combination's test_unseen SR with its interval, beside the tuned reference row, for
-    each matrix run on file (oldest first: the first is where the work started)."""
+    each matrix run on file (in file-name order: the first is where the work started)."""
     lines = [
         "Headline (`geonav bench matrix`, whole `test_unseen` split of a fresh seed's world per row, Wilson "
         "95 % intervals):",
