@@ -56,17 +56,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "perception were perfect, the offline parse and op chain of the description, the memory service's "
         "query; scored per constraint kind and per template.",
     )
-    lsrc = loc.add_mutually_exclusive_group(required=True)
-    lsrc.add_argument("--world", type=Path, help="a dataset directory in the CityNav layout")
-    lsrc.add_argument("--seed", type=int, help="a synthetic world with this seed (generated when absent)")
-    loc.add_argument("--blocks", type=int, default=4, help="blocks of a generated world (default 4)")
-    add_combination_args(loc)
-    loc.add_argument(
-        "--split",
-        default="test_unseen",
-        choices=("train", "val_seen", "val_unseen", "test_unseen", "all"),
-        help="episodes to score (default test_unseen)",
-    )
+    _world_source_flags(loc, split="test_unseen", what="score")
     loc.add_argument(
         "--radius", type=float, default=None, help="only objects within this many metres of the anchor landmark"
     )
@@ -97,17 +87,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "phrase a rewrite of tests/fixtures/paraphrases.json matches: Localize success on the ground-truth scene "
         "graph as written and rewritten, per kind and rewrite family.",
     )
-    psrc = para.add_mutually_exclusive_group(required=True)
-    psrc.add_argument("--world", type=Path, help="a dataset directory in the CityNav layout")
-    psrc.add_argument("--seed", type=int, help="a synthetic world with this seed (generated when absent)")
-    para.add_argument("--blocks", type=int, default=4, help="blocks of a generated world (default 4)")
-    add_combination_args(para)
-    para.add_argument(
-        "--split",
-        default="all",
-        choices=("train", "val_seen", "val_unseen", "test_unseen", "all"),
-        help="episodes to rewrite (default all)",
-    )
+    _world_source_flags(para, split="all", what="rewrite")
     para.add_argument("--limit", type=int, default=None, help="at most N episodes per rewrite")
     para.add_argument("--paraphrases", type=Path, default=None, help="the rewrites (default: the repository's)")
     para.add_argument("--no-semantic", action="store_true", help="parse without MiniLM (unknown nouns stay unknown)")
@@ -180,6 +160,21 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         )
         _report_stack_flags(p)
         p.set_defaults(handler=_report, what=name)
+
+
+def _world_source_flags(p: argparse.ArgumentParser, *, split: str, what: str) -> None:
+    """A dataset directory or a seeded synthetic world (and its combination), and the split to use."""
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--world", type=Path, help="a dataset directory in the CityNav layout")
+    src.add_argument("--seed", type=int, help="a synthetic world with this seed (generated when absent)")
+    p.add_argument("--blocks", type=int, default=4, help="blocks of a generated world (default 4)")
+    add_combination_args(p)
+    p.add_argument(
+        "--split",
+        default=split,
+        choices=("train", "val_seen", "val_unseen", "test_unseen", "all"),
+        help=f"episodes to {what} (default {split})",
+    )
 
 
 def _report_stack_flags(p: argparse.ArgumentParser) -> None:
