@@ -11,12 +11,11 @@ pydantic validation and the domain checks of the ``llm`` backend still run on it
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 from typing import Any
 
-from services.reasoner.llm.replies import Reply
+from services.reasoner.llm.replies import Reply, rewrite_schema
 
 #: Integers the grammar allows where the reply model has a number and the request gives no range.
 NUMBER_RANGE = (-100_000, 100_000)
@@ -35,37 +34,23 @@ class Limits:
 
 def decoding_schema(reply: type[Reply], limits: Limits) -> dict[str, Any]:
     """The reply model's schema with every string, list and number bounded (see the module doc)."""
-    raw = reply.model_json_schema()
-    defs = raw.pop("$defs", {})
 
-    def fix(node: Any) -> Any:
-        if isinstance(node, list):
-            return [fix(n) for n in node]
-        if not isinstance(node, dict):
-            return node
-        if "$ref" in node:
-            return fix(copy.deepcopy(defs[node["$ref"].split("/")[-1]]))
-        out = {k: fix(v) for k, v in node.items() if k not in _DROPPED}
+    def bound(out: dict[str, Any]) -> dict[str, Any]:
         kind = out.get("type")
-        if kind == "object" and "properties" in out:
-            out["required"] = list(out["properties"])
-            out["additionalProperties"] = False
-        elif kind == "string" and "enum" not in out and "const" not in out:
+        if kind == "string" and "enum" not in out and "const" not in out:
             hi = min(int(out.get("maxLength", limits.max_text)), limits.max_text)
             lo = min(int(out.get("minLength", 0)), hi)
-            out = {"type": "string", "pattern": f"^{TEXT_CHAR}{{{lo},{hi}}}$"}
-        elif kind == "array":
+            return {"type": "string", "pattern": f"^{TEXT_CHAR}{{{lo},{hi}}}$"}
+        if kind == "array":
             out["maxItems"] = min(int(out.get("maxItems", limits.max_items)), limits.max_items)
             if out.get("minItems", 0) > out["maxItems"]:
                 out["maxItems"] = out["minItems"]
         elif kind in ("number", "integer"):
             lo, hi = limits.number_range
-            out = {"type": "integer", "minimum": lo, "maximum": hi}
+            return {"type": "integer", "minimum": lo, "maximum": hi}
         return out
 
-    result = fix(raw)
-    assert isinstance(result, dict)
-    return result
+    return rewrite_schema(reply, _DROPPED, bound)
 
 
 def waypoint_range(x_min: float, y_min: float, x_max: float, y_max: float) -> tuple[int, int]:

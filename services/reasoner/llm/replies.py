@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import re
+from collections.abc import Callable, Collection
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -103,32 +104,38 @@ def parse_reply(content: str, model: type[Reply], max_chars: int) -> Reply:
         raise ReplyInvalid(f"{where}: {kind}"[:300]) from None
 
 
+def rewrite_schema(
+    model: type[BaseModel], dropped: Collection[str], node: Callable[[dict[str, Any]], dict[str, Any]]
+) -> dict[str, Any]:
+    """The model's JSON schema with refs inlined, the ``dropped`` keys removed everywhere, every object
+    closed (all properties required, no additional ones), and ``node`` applied to each node bottom-up:
+    the one walk behind the strict (OpenAI) and the decoding (hf grammar) schemas."""
+    raw = model.model_json_schema()
+    defs = raw.pop("$defs", {})
+
+    def fix(n: Any) -> Any:
+        if isinstance(n, list):
+            return [fix(x) for x in n]
+        if not isinstance(n, dict):
+            return n
+        if "$ref" in n:
+            return fix(copy.deepcopy(defs[n["$ref"].split("/")[-1]]))
+        out = {k: fix(v) for k, v in n.items() if k not in dropped}
+        if out.get("type") == "object" and "properties" in out:
+            out["required"] = list(out["properties"])
+            out["additionalProperties"] = False
+        return node(out)
+
+    result = fix(raw)
+    assert isinstance(result, dict)
+    return result
+
+
 def strict_schema(model: type[BaseModel]) -> dict[str, Any]:
     """The model's JSON schema in the subset OpenAI strict structured outputs accept.
 
     Refs inlined, every property required (optional ones are nullable), no additional properties,
     no defaults/titles/length bounds (pydantic still enforces the bounds on the reply).
     """
-    raw = model.model_json_schema()
-    defs = raw.pop("$defs", {})
-
-    def fix(node: Any) -> Any:
-        if isinstance(node, list):
-            return [fix(n) for n in node]
-        if not isinstance(node, dict):
-            return node
-        if "$ref" in node:
-            return fix(copy.deepcopy(defs[node["$ref"].split("/")[-1]]))
-        out = {
-            k: fix(v)
-            for k, v in node.items()
-            if k not in ("title", "default", "maxLength", "minLength", "maxItems", "minItems", "description")
-        }
-        if out.get("type") == "object" and "properties" in out:
-            out["required"] = list(out["properties"])
-            out["additionalProperties"] = False
-        return out
-
-    result = fix(raw)
-    assert isinstance(result, dict)
-    return result
+    dropped = ("title", "default", "maxLength", "minLength", "maxItems", "minItems", "description")
+    return rewrite_schema(model, dropped, lambda n: n)
