@@ -575,20 +575,8 @@ class BlockBuilder(LayoutFamily):
             category=LandmarkCategory.PARKING_LOT if public else None,
             attributes={"serves": serves, "where": where, "rows": n_rows},
         )
-        # Rows: bands in v. Row numbering is by compass (north-/westernmost first) for the checker.
-        bands = []
-        v = AISLE
-        for i in range(n_rows):
-            if i > 0 and i % 2 == 0:
-                v += AISLE
-            bands.append((v, v + BAY_D))
-            v += BAY_D
+        bands, axis, rank = lot_rows(frame, v0, n_rows)
         n_bays = int((u1 - u0 - 2.0) // BAY_W)
-        # World order of rows: sort band centres by northing (h rows) or easting (v rows).
-        axis = "h" if frame.side in ("n", "s") else "v"
-        centers = [frame.world(0.0, v0 + (a + b) / 2.0) for a, b in bands]
-        key = [-c[1] for c in centers] if axis == "h" else [c[0] for c in centers]
-        rank = {i: r for r, i in enumerate(sorted(range(n_rows), key=lambda i: key[i]))}
         occupancy = self.u(0.35, 0.85)
         bays_geom: list[list[tuple[float, float]]] = []
         for i, (a, b) in enumerate(bands):
@@ -818,6 +806,23 @@ class BlockBuilder(LayoutFamily):
                     xy = (s, road.center + off) if road.axis == "h" else (road.center + off, s)
                     self._tree(xy[0], xy[1], self.u(2.4, 4.2))
                 s += self.u(14.0, 28.0)
+
+
+def lot_rows(frame: Frame, v0: float, n_rows: int) -> tuple[list[tuple[float, float]], str, dict[int, int]]:
+    """A car park's rows as bands in v (back-to-back pairs between aisles), the rows' compass axis, and
+    each band's row number in world order (north-/westernmost first, as the checker counts them)."""
+    bands: list[tuple[float, float]] = []
+    v = AISLE
+    for i in range(n_rows):
+        if i > 0 and i % 2 == 0:
+            v += AISLE
+        bands.append((v, v + BAY_D))
+        v += BAY_D
+    axis = "h" if frame.side in ("n", "s") else "v"
+    centers = [frame.world(0.0, v0 + (a + b) / 2.0) for a, b in bands]
+    key = [-c[1] for c in centers] if axis == "h" else [c[0] for c in centers]
+    rank = {i: r for r, i in enumerate(sorted(range(n_rows), key=lambda i: key[i]))}
+    return bands, axis, rank
 
 
 def _overlaps(a: tuple[float, float, float, float], b: tuple[float, float, float, float], margin: float) -> bool:

@@ -21,7 +21,7 @@ from shapely.ops import unary_union
 from services.simulator.synth import palette
 from services.simulator.synth.estate import PITCH_M
 from services.simulator.synth.family import FAMILIES
-from services.simulator.synth.layout import AISLE, BAY_D, BAY_W, HALF_PI
+from services.simulator.synth.layout import AISLE, BAY_D, BAY_W, HALF_PI, lot_rows
 from services.simulator.synth.names import NamePool
 from services.simulator.synth.scene import Road, Scene, SceneObject
 from services.simulator.synth.sizes import SizeTable
@@ -213,16 +213,7 @@ class MixedBuilder(SuburbanBuilder):
             0.05,
             attributes={"serves": serves, "where": "front", "rows": n_rows},
         )
-        bands, v = [], AISLE
-        for i in range(n_rows):
-            if i > 0 and i % 2 == 0:
-                v += AISLE
-            bands.append((v, v + BAY_D))
-            v += BAY_D
-        axis = "h" if f.side in ("n", "s") else "v"
-        centers = [f.world(0.0, v0 + (a + b) / 2.0) for a, b in bands]
-        key = [-c[1] for c in centers] if axis == "h" else [c[0] for c in centers]
-        rank = {i: r for r, i in enumerate(sorted(range(n_rows), key=lambda i: key[i]))}
+        bands, axis, rank = lot_rows(f, v0, n_rows)
         occupancy = self.u(0.35, 0.8)
         bays: list[list[tuple[float, float]]] = []
         for i, (a, b) in enumerate(bands):
