@@ -161,6 +161,11 @@ async def stream_events(
         try:
             seen = start
             for e in hub.history(episode_id, after=start):
+                # Each check lets the loop run once, so a client gone mid-replay is noticed at the
+                # next event; without it the whole history is written into a dead socket (asyncio
+                # logs one warning per write).
+                if await request.is_disconnected():
+                    return
                 seen = e.seq
                 yield _sse(e.seq, e.kind, e.data)
             if q is None:
