@@ -7,9 +7,15 @@ never identical queryables with BEST_MATCHING (which always picks the same one).
 - a liveliness DELETE (a crash within milliseconds, a hang within the lease) cancels that worker's
   attempts and puts its frames back at the front of the queue;
 - a get with no reply marks the worker unusable until its token reappears;
-- an error reply or an unreadable reply is retried elsewhere; after ``max_attempts`` the frame is
-  published as a batch with ``error`` set, so the step is never silently lost;
-- an ``invalid_input`` error reply is final: another worker would refuse the same frame.
+- an error reply, an unreadable reply or no reply counts against the worker's circuit breaker
+  (:mod:`services.perception.breaker`): enough of them in a row quarantine it, and it gets single
+  trial jobs after a growing back-off. The failed frame is retried on a worker that has not failed
+  it yet whenever one is eligible; after ``max_attempts`` it is published as a batch with ``error``
+  set, so the step is never silently lost;
+- an ``invalid_input`` error reply is final once a second worker says the same, or when no other
+  worker could try it. A worker that refused a frame another worker then read gets a failure on its
+  breaker: the dispatcher read the frame's header itself, so a refusal is the worker's word only,
+  and a worker that refused everything would otherwise publish an error for every frame.
 
 Each frame's batch is published once (the first result wins; a cancelled attempt never publishes),
 with a BLOCK put on ``topics.detections(episode)``, in arrival order per episode (:class:`Sequencer`).
@@ -28,6 +34,7 @@ from collections.abc import Callable
 
 from pydantic import ValidationError
 
+from services.perception.breaker import BreakerPolicy, Clock
 from services.perception.dispatcher_metrics import DispatcherMetrics
 from services.perception.jobs import error_batch
 from services.perception.pool import WorkerPool
@@ -51,13 +58,19 @@ LabelsFor = Callable[[str], tuple[str, ...]]
 
 class Dispatcher:
     def __init__(
-        self, bus: Bus, settings: PerceptionSettings, metrics: DispatcherMetrics, labels_for: LabelsFor
+        self,
+        bus: Bus,
+        settings: PerceptionSettings,
+        metrics: DispatcherMetrics,
+        labels_for: LabelsFor,
+        clock: Clock = time.monotonic,
     ) -> None:
         self.bus = bus
         self.settings = settings
         self.metrics = metrics
         self.labels_for = labels_for
-        self.pool = WorkerPool(settings.max_inflight_per_worker)
+        policy = BreakerPolicy(settings.breaker_failures, settings.breaker_backoff_s, settings.breaker_max_backoff_s)
+        self.pool = WorkerPool(settings.max_inflight_per_worker, policy, clock)
         self.ready: deque[FrameJob] = deque()
         self.jobs: dict[int, FrameJob] = {}
         self.sequencer = Sequencer()
@@ -66,6 +79,7 @@ class Dispatcher:
         self._publish_q: asyncio.Queue[FrameJob] = asyncio.Queue()
         self._tasks: list[asyncio.Task[None]] = []
         self._retry_handles: set[asyncio.TimerHandle] = set()
+        self._trial_timer: asyncio.TimerHandle | None = None  # when the next open breaker turns half-open
         self._seq = itertools.count()
         self.frames_sub = None
 
@@ -87,6 +101,8 @@ class Dispatcher:
     async def close(self) -> None:
         for h in self._retry_handles:
             h.cancel()
+        if self._trial_timer is not None:
+            self._trial_timer.cancel()
         for w in list(self.pool.workers.values()):
             for t in w.inflight.values():
                 t.cancel()
@@ -99,10 +115,18 @@ class Dispatcher:
     def readiness(self) -> str | None:
         if self.pool.usable_count() == 0:
             return "no perception worker is alive"
+        quarantined = self.pool.quarantined()
+        if all(w.breaker.quarantined for w in self.pool.workers.values() if w.usable):
+            return f"every live perception worker is quarantined after repeated failures: {', '.join(quarantined)}"
         return None
 
     def view(self) -> WorkersView:
-        return WorkersView(workers=self.pool.statuses(), queued=len(self.ready), inflight=self.pool.inflight())
+        return WorkersView(
+            workers=self.pool.statuses(),
+            queued=len(self.ready),
+            inflight=self.pool.inflight(),
+            quarantined=self.pool.quarantined(),
+        )
 
     # --- intake --------------------------------------------------------------------------
 
@@ -144,10 +168,10 @@ class Dispatcher:
             else:
                 lost = self.pool.remove(wid)
                 log.info("worker %s left with %d frame(s) in flight", wid, len(lost))
-                with contextlib.suppress(KeyError):
-                    self.metrics.worker_inflight.remove(wid)
+                self.metrics.forget_worker(wid)
                 self._requeue_front([self.jobs[i] for i in lost if i in self.jobs], "worker_lost")
             self.metrics.live_workers.set(self.pool.usable_count())
+            self._breakers_changed()
 
     async def _reconcile(self) -> None:
         """Give a worker marked unusable a new chance while its token is still alive."""
@@ -168,19 +192,29 @@ class Dispatcher:
     async def _dispatch_loop(self) -> None:
         while True:
             self.pool.changed.clear()
-            while self.ready:
-                worker = self.pool.pick()
-                if worker is None:
-                    break
-                job = self.ready.popleft()
-                if job.result is not None or job.id not in self.jobs:
-                    continue
-                job.attempts += 1
-                task = asyncio.get_running_loop().create_task(self._attempt(job, worker.worker_id))
-                worker.inflight[job.id] = task
-                self.metrics.worker_inflight.labels(worker.worker_id).set(len(worker.inflight))
+            self._dispatch_ready()
             self._gauges()
             await self.pool.changed.wait()
+
+    def _dispatch_ready(self) -> None:
+        """Send queued frames in order; a frame waiting for a worker it has not failed on yet is
+        passed over (it keeps its place) so that it does not hold up the frames behind it."""
+        waiting: deque[FrameJob] = deque()
+        while self.ready and self.pool.has_capacity():
+            job = self.ready.popleft()
+            if job.result is not None or job.id not in self.jobs:
+                continue
+            worker = self.pool.pick(avoid=job.failed_on)
+            if worker is None:
+                waiting.append(job)
+                continue
+            job.attempts += 1
+            worker.breaker.dispatched(job.id)
+            task = asyncio.get_running_loop().create_task(self._attempt(job, worker.worker_id))
+            worker.inflight[job.id] = task
+            self.metrics.worker_inflight.labels(worker.worker_id).set(len(worker.inflight))
+        waiting.extend(self.ready)
+        self.ready = waiting
 
     async def _attempt(self, job: FrameJob, wid: str) -> None:
         started = time.monotonic()
@@ -211,9 +245,8 @@ class Dispatcher:
         reply = replies[0]
         if not reply.ok:
             code, message = _error_of(reply.payload)
-            if code == "invalid_input":  # final: any worker would refuse this frame
-                self.metrics.worker_frames.labels(wid, "invalid").inc()
-                self._complete(job, error_batch(job.header, f"worker {wid}: {message}", worker_id=wid))
+            if code == "invalid_input":
+                self._refused(job, wid, message)
                 return
             self._failed(job, wid, "error_reply", f"worker {wid}: {message}")
             return
@@ -225,14 +258,46 @@ class Dispatcher:
         if state is not None:
             state.processed += 1
             state.latency_total_s += elapsed
+            state.breaker.success()
+        for refuser in job.refused_by:  # they called a frame invalid that this worker could read
+            self._count_failure(job, refuser)
+        self._breakers_changed()
         self.metrics.worker_frames.labels(wid, "ok" if batch.error is None else "frame_error").inc()
         self.metrics.worker_latency.labels(wid).observe(elapsed)
         self._complete(job, batch)
 
-    def _failed(self, job: FrameJob, wid: str, reason: str, message: str) -> None:
+    def _refused(self, job: FrameJob, wid: str, message: str) -> None:
+        """An ``invalid_input`` reply: final when confirmed, else the frame is tried elsewhere once."""
+        self.metrics.worker_frames.labels(wid, "invalid").inc()
+        job.refused_by.add(wid)
+        job.failed_on.add(wid)
+        others = [w for w in self.pool.workers.values() if w.worker_id not in job.failed_on and w.usable]
+        if len(job.refused_by) >= 2 or not any(not w.breaker.quarantined for w in others):
+            self._complete(job, error_batch(job.header, f"worker {wid}: {message}", worker_id=wid))
+            return
+        log.warning("worker %s refused %s/%s as invalid; asking another worker", wid, job.episode_id, job.header.step)
+        self.metrics.redispatched.labels("unconfirmed_invalid").inc()
+        self._requeue_front([job], None)
+
+    def _count_failure(self, job: FrameJob, wid: str) -> None:
         state = self.pool.workers.get(wid)
+        breaker = state.breaker if state is not None else self.pool.breakers.get(wid)
         if state is not None:
             state.failures += 1
+        if breaker is not None and breaker.failure(job.id):
+            self.metrics.breaker_trips.labels(wid).inc()
+            log.warning(
+                "worker %s quarantined after %d consecutive failures (trip %d, next trial in %.1f s)",
+                wid,
+                breaker.consecutive,
+                breaker.trips,
+                breaker.retry_in(),
+            )
+
+    def _failed(self, job: FrameJob, wid: str, reason: str, message: str) -> None:
+        self._count_failure(job, wid)
+        job.failed_on.add(wid)
+        self._breakers_changed()
         self.metrics.worker_frames.labels(wid, reason).inc()
         job.last_error = message
         if job.attempts >= self.settings.max_attempts:
@@ -301,6 +366,24 @@ class Dispatcher:
         log.error(
             "dropped the batch of %s/%s: the bus refused it %d times", job.episode_id, job.header.step, PUBLISH_RETRIES
         )
+
+    def _breakers_changed(self) -> None:
+        """Refresh the breaker gauges and arm a wake-up for when the next trial falls due (an open
+        breaker turns half-open by the clock alone, with no event that would wake the dispatcher)."""
+        for w in self.pool.workers.values():
+            self.metrics.set_breaker(w.worker_id, w.breaker.state)
+        self.metrics.quarantined.set(len(self.pool.quarantined()))
+        if self._trial_timer is not None:
+            self._trial_timer.cancel()
+            self._trial_timer = None
+        delay = self.pool.next_trial_in()
+        if delay is not None:
+            self._trial_timer = asyncio.get_running_loop().call_later(delay + 0.001, self._trial_due)
+
+    def _trial_due(self) -> None:
+        self._trial_timer = None
+        self._breakers_changed()
+        self.pool.changed.set()
 
     def _gauges(self) -> None:
         self.metrics.queue_depth.set(len(self.ready))

@@ -25,6 +25,8 @@ class FrameJob:
     labels: tuple[str, ...]
     attempts: int = 0
     last_error: str = ""
+    failed_on: set[str] = field(default_factory=set)  # workers whose attempt failed: retries go elsewhere
+    refused_by: set[str] = field(default_factory=set)  # workers that called it invalid input (unconfirmed)
     result: DetectionBatch | None = None
     received_at: float = field(default_factory=time.monotonic)
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import AfterValidator, Field
 
@@ -108,6 +108,12 @@ class WorkerStatus(Message):
     processed: Annotated[int, Field(ge=0)] = 0
     failures: Annotated[int, Field(ge=0)] = 0
     mean_latency_ms: Annotated[float, Field(ge=0.0)] = 0.0
+    #: Circuit breaker: ``closed`` (in rotation), ``open`` (quarantined until ``retry_in_s``) or
+    #: ``half_open`` (quarantined, one trial job admitted).
+    breaker: Literal["closed", "open", "half_open"] = "closed"
+    consecutive_failures: Annotated[int, Field(ge=0)] = 0
+    trips: Annotated[int, Field(ge=0)] = 0  # times the breaker opened
+    retry_in_s: Annotated[float, Field(ge=0.0)] = 0.0
 
 
 class WorkersView(Message):
@@ -118,3 +124,4 @@ class WorkersView(Message):
     workers: list[WorkerStatus] = Field(default_factory=list)
     queued: Annotated[int, Field(ge=0)] = 0  # frames waiting for a worker
     inflight: Annotated[int, Field(ge=0)] = 0
+    quarantined: list[str] = Field(default_factory=list)  # live workers whose breaker is not closed

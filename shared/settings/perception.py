@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from shared.settings import BusSettings, ServiceSettings, default_instance_id
@@ -24,6 +24,17 @@ class PerceptionSettings(ServiceSettings):
     frame_queue: Annotated[int, Field(ge=1, le=10_000)] = 64  # bus-side queue of raw frames
     max_episodes: Annotated[int, Field(ge=1, le=1_000_000)] = 10_000  # per-episode label configs kept
     retry_backoff_s: Annotated[float, Field(ge=0.0, le=10.0)] = 0.05  # pause before re-dispatching a frame
+    #: Consecutive failed jobs (an error, unreadable or missing reply; a refusal another worker
+    #: disproved) that quarantine a worker until its trial job succeeds.
+    breaker_failures: Annotated[int, Field(ge=1, le=100)] = 3
+    breaker_backoff_s: Annotated[float, Field(gt=0.0, le=600.0)] = 1.0  # quarantine before the first trial job
+    breaker_max_backoff_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 30.0  # doubles per failed trial up to this
+
+    @model_validator(mode="after")
+    def _backoff_in_order(self) -> PerceptionSettings:
+        if self.breaker_max_backoff_s < self.breaker_backoff_s:
+            raise ValueError("breaker_max_backoff_s must be at least breaker_backoff_s")
+        return self
 
 
 class PerceptionWorkerSettings(BaseSettings):

@@ -1,4 +1,4 @@
-"""Least-loaded selection, membership, per-episode ordering."""
+"""Least-loaded selection, breakers in selection, membership, per-episode ordering."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import asyncio
 
 import pytest
 
+from services.perception.breaker import BreakerPolicy
 from services.perception.pool import WorkerPool
 from services.perception.sequencer import FrameJob, Sequencer
 from shared.schemas.detection import DetectionBatch
@@ -54,6 +55,96 @@ async def test_unusable_until_the_token_returns_or_a_snapshot_lists_it():
     pool.mark_unusable("w")
     pool.add("w")  # the token appeared again
     assert pool.usable_count() == 1
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def _pool(clock: FakeClock, *ids: str, max_inflight: int = 2) -> WorkerPool:
+    pool = WorkerPool(max_inflight, BreakerPolicy(threshold=2, backoff_s=1.0, max_backoff_s=8.0), clock)
+    for w in ids:
+        pool.add(w)
+    return pool
+
+
+async def test_a_retry_avoids_the_workers_that_failed_the_frame_even_when_they_are_idle():
+    pool = _pool(FakeClock(), "a", "b", "c")
+    assert pool.pick(avoid={"a"}).worker_id == "b"
+    assert pool.pick(avoid={"a", "b"}).worker_id == "c"
+    pool.workers["c"].inflight[1] = await _task()
+    pool.workers["c"].inflight[2] = await _task()
+    assert pool.pick(avoid={"a", "b"}) is None  # c is busy: wait for it rather than go back to a or b
+    assert pool.has_capacity()  # other frames may still use a and b meanwhile
+    pool.workers["c"].breaker.failure(1)
+    pool.workers["c"].breaker.failure(2)  # c quarantined: a and b are all there is
+    assert pool.pick(avoid={"a", "b"}).worker_id == "a"
+    for t in pool.workers["c"].inflight.values():
+        t.cancel()
+
+
+def test_a_worker_with_a_failure_streak_is_not_preferred_though_it_looks_least_loaded():
+    pool = _pool(FakeClock(), "a", "b")
+    pool.workers["b"].processed = 50
+    pool.workers["a"].breaker.failure(1)  # one error reply, instantly: nothing in flight, nothing processed
+    pool.workers["a"].failures = 1
+    assert pool.pick().worker_id == "b"
+    pool.workers["a"].breaker.success()
+    assert pool.pick().worker_id == "a"
+
+
+def test_failures_count_as_answered_for_the_tie_break():
+    pool = _pool(FakeClock(), "a", "b")
+    pool.workers["a"].failures, pool.workers["b"].processed = 3, 2
+    assert pool.pick().worker_id == "b"
+
+
+def test_quarantine_then_one_trial_with_priority_then_back_in_rotation():
+    clock = FakeClock()
+    pool = _pool(clock, "a", "b")
+    rogue = pool.workers["a"]
+    rogue.breaker.failure(1)
+    rogue.breaker.failure(2)
+    assert pool.quarantined() == ["a"] and pool.pick().worker_id == "b"
+    assert pool.next_trial_in() == 1.0
+    assert pool.statuses()[0].breaker == "open" and pool.statuses()[0].retry_in_s == 1.0
+    clock.now = 1.0
+    assert pool.next_trial_in() is None  # half-open now: nothing left to wake up for
+    assert pool.pick().worker_id == "a" and pool.statuses()[0].breaker == "half_open"  # the trial goes first
+    rogue.breaker.dispatched(3)
+    assert pool.pick().worker_id == "b"  # only one trial
+    rogue.breaker.success()
+    assert pool.quarantined() == [] and pool.statuses()[0].breaker == "closed"
+
+
+async def test_a_breaker_outlives_a_leave_and_rejoin_but_a_clean_worker_leaves_no_trace():
+    clock = FakeClock()
+    pool = _pool(clock, "a", "b")
+    pool.workers["a"].breaker.failure(1)
+    pool.workers["a"].breaker.failure(2)
+    clock.now = 1.0
+    pool.workers["a"].breaker.dispatched(7)
+    pool.workers["a"].inflight[7] = await _task()
+    assert pool.remove("a") == [7]
+    assert "a" in pool.breakers and pool.breakers["a"].trial is None  # the trial died with the worker
+    pool.remove("b")
+    assert "b" not in pool.breakers
+    pool.add("a")  # re-declaring the token does not clear the record
+    assert pool.quarantined() == ["a"] and pool.workers["a"].breaker.trips == 1
+
+
+def test_an_unusable_worker_gets_no_trial():
+    clock = FakeClock()
+    pool = _pool(clock, "a")
+    pool.workers["a"].breaker.failure(1)
+    pool.workers["a"].breaker.failure(2)
+    pool.mark_unusable("a")
+    clock.now = 5.0
+    assert pool.pick() is None and not pool.has_capacity()
 
 
 def _job(i: int, ep: str, step: int) -> FrameJob:
