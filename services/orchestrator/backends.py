@@ -37,6 +37,7 @@ from shared.schemas import (
     QueryRequest,
     QueryResult,
     ScmLayers,
+    SimEpisodeCheck,
     SimEpisodeCreate,
     SimEpisodeInfo,
     StepResult,
@@ -153,6 +154,23 @@ class Backends:
             return await self.sim.call("POST", "/v1/episodes", SimEpisodeInfo, json=spec.json_dict())
 
         return await self._retry("create the simulator episode", attempt)
+
+    async def check_episode(self, spec: SimEpisodeCreate) -> None:
+        """Raise what creating ``spec`` would raise (NotFound, InvalidInput), without creating it.
+
+        A simulator that cannot answer now (restarting, loading its world, too slow) refuses nothing:
+        the episode is accepted and its run meets the same check when it creates the episode.
+        """
+        try:
+            await self.sim.call(
+                "POST",
+                "/v1/episodes/check",
+                SimEpisodeCheck,
+                json=spec.json_dict(),
+                timeout=self.settings.submit_check_timeout_s,
+            )
+        except (Unavailable, UpstreamError) as exc:
+            log.info("episode accepted unchecked (%s); its run checks it", exc.message)
 
     async def delete_sim_episode(self, episode_id: str) -> None:
         try:

@@ -19,6 +19,7 @@ from shared.schemas.episode import (
     EpisodeList,
     EpisodeMetrics,
     MapList,
+    SimEpisodeCheck,
     SimEpisodeCreate,
     SimEpisodeInfo,
     StepRequest,
@@ -89,6 +90,14 @@ async def create_episode(sim: SimDep, state: StateDep, req: SimEpisodeCreate) ->
     if req.publish_initial:
         await state.publish(ep)
     return ep.info(sim.priors(ep.task.map_name))
+
+
+@router.post("/episodes/check", response_model=SimEpisodeCheck)
+async def check_episode(sim: SimDep, req: SimEpisodeCreate) -> SimEpisodeCheck:
+    """Where ``POST /v1/episodes`` with this body would start, creating nothing: 404 for an unknown
+    map or dataset episode, 422 for a start outside the map or the altitude band (the orchestrator
+    asks at submission, so a bad episode is refused there and never queued)."""
+    return sim.check(req)
 
 
 @router.get("/episodes/{episode_id}", response_model=SimEpisodeInfo)

@@ -13,6 +13,7 @@ from functools import lru_cache
 
 import cv2
 
+from services.simulator.dynamics import Geofence
 from services.simulator.episode import SimEpisode, Task
 from services.simulator.render import Renderer
 from services.simulator.world import Dataset, World
@@ -24,6 +25,7 @@ from shared.schemas.episode import (
     EpisodeList,
     MapInfo,
     MapList,
+    SimEpisodeCheck,
     SimEpisodeCreate,
     StepResult,
 )
@@ -134,15 +136,35 @@ class Simulator:
             reference_length_m=c.reference_length_m,
         )
 
-    def create(self, req: SimEpisodeCreate) -> SimEpisode:
-        eid = req.episode_id or f"sim-{uuid.uuid4().hex[:12]}"
-        if eid in self._episodes:
-            raise Conflict(f"episode {eid} already exists")
+    def _plan(self, req: SimEpisodeCreate) -> tuple[Task, World, Geofence]:
+        """The task, its world and fence, the start pose checked against the fence (create and check
+        share this, so a check never passes what create refuses)."""
         task = self._task(req)
         world = self.world(task.map_name)
         if req.altitude_m is not None:
             s = task.start_pose
             task = Task(**{**task.__dict__, "start_pose": Pose4D(s.x, s.y, world.ground_level + req.altitude_m, s.yaw)})
+        fence = Geofence(world.bounds, world.ground_level)
+        fence.check(task.start_pose, "start pose")
+        return task, world, fence
+
+    def check(self, req: SimEpisodeCreate) -> SimEpisodeCheck:
+        """What :meth:`create` would start from, without creating anything: NotFound for an unknown
+        map or dataset episode, InvalidInput for a start outside the map or the altitude band."""
+        task, world, fence = self._plan(req)
+        return SimEpisodeCheck(
+            map_name=world.name,
+            start_pose=task.start_pose,
+            ground_level=world.ground_level,
+            min_altitude_m=fence.min_altitude_m,
+            max_altitude_m=fence.max_altitude_m,
+        )
+
+    def create(self, req: SimEpisodeCreate) -> SimEpisode:
+        eid = req.episode_id or f"sim-{uuid.uuid4().hex[:12]}"
+        if eid in self._episodes:
+            raise Conflict(f"episode {eid} already exists")
+        task, world, _ = self._plan(req)
         self._make_room()
         renderer = self._renderers.get((world.name, req.image_size))
         if renderer is None:

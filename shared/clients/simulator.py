@@ -40,6 +40,7 @@ from shared.schemas.episode import (
     EpisodeMetrics,
     MapList,
     RepublishCall,
+    SimEpisodeCheck,
     SimEpisodeCreate,
     SimEpisodeInfo,
     StepCall,
@@ -90,6 +91,10 @@ class SimulatorClient(ServiceClient):
 
     async def create_episode(self, req: SimEpisodeCreate) -> SimEpisodeInfo:
         return await self.call("POST", "/v1/episodes", SimEpisodeInfo, json=req.json_dict())
+
+    async def check_episode(self, req: SimEpisodeCreate) -> SimEpisodeCheck:
+        """Where ``req`` would start, creating nothing (NotFound / InvalidInput as create would raise)."""
+        return await self.call("POST", "/v1/episodes/check", SimEpisodeCheck, json=req.json_dict())
 
     async def episode(self, episode_id: str) -> SimEpisodeInfo:
         return await self.call("GET", f"/v1/episodes/{_seg(episode_id)}", SimEpisodeInfo)

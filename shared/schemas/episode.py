@@ -80,6 +80,22 @@ class SimEpisodeInfo(Message):
     priors: GeoPriors
 
 
+class SimEpisodeCheck(Message):
+    """``POST /v1/episodes/check`` on the simulator: where an episode would start; nothing is created.
+
+    The check runs the create path's own task resolution and geofence test, so an episode the check
+    passes is one ``POST /v1/episodes`` accepts (load limits aside).
+    """
+
+    schema_name = "sim_episode_check"
+
+    map_name: str
+    start_pose: Pose
+    ground_level: Finite
+    min_altitude_m: Finite
+    max_altitude_m: Finite
+
+
 #: The step an action will produce; a retry of an action that already landed returns its result.
 ExpectStep = Annotated[int, Field(ge=1, le=100_000)] | None
 

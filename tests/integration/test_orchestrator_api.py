@@ -1,7 +1,9 @@
 """The public API's own behaviour (auth, limits, idempotency, queue, pagination) with no agent runs.
 
 The downstream services are a listening socket that never answers, so accepted episodes stay
-queued/running and the API can be exercised deterministically.
+queued/running and the API can be exercised deterministically. The simulator's port refuses
+connections instead, so the submission check (tests/integration/test_submit_checks.py) is skipped
+at once, as it is while the simulator restarts.
 """
 
 from __future__ import annotations
@@ -29,11 +31,18 @@ def black_hole():
     s.close()
 
 
-def make(tmp_path, router, black_hole, **kw):
+@pytest.fixture
+def refused():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))  # bound, never listening
+        yield f"http://127.0.0.1:{s.getsockname()[1]}"
+
+
+def make(tmp_path, router, black_hole, refused, **kw):
     settings = OrchestratorSettings(
         data_dir=tmp_path,
         bus=BusSettings(endpoint=router.endpoint),
-        simulator_url=black_hole,
+        simulator_url=refused,
         perception_url=black_hole,
         memory_url=black_hole,
         reasoner_url=black_hole,
@@ -43,8 +52,8 @@ def make(tmp_path, router, black_hole, **kw):
     return TestClient(create_app(settings))
 
 
-def test_submit_read_list_and_cancel(tmp_path, router, black_hole):
-    with make(tmp_path, router, black_hole) as c:
+def test_submit_read_list_and_cancel(tmp_path, router, black_hole, refused):
+    with make(tmp_path, router, black_hole, refused) as c:
         r = c.post("/v1/episodes", json=BODY)
         assert r.status_code == 202, r.text
         ep = r.json()
@@ -58,8 +67,8 @@ def test_submit_read_list_and_cancel(tmp_path, router, black_hole):
         assert c.get("/v1/episodes/ep-nope").status_code == 404
 
 
-def test_idempotency_key(tmp_path, router, black_hole):
-    with make(tmp_path, router, black_hole) as c:
+def test_idempotency_key(tmp_path, router, black_hole, refused):
+    with make(tmp_path, router, black_hole, refused) as c:
         h = {"Idempotency-Key": "abc"}
         a = c.post("/v1/episodes", json=BODY, headers=h)
         b = c.post("/v1/episodes", json=BODY, headers=h)
@@ -80,8 +89,8 @@ def test_idempotency_key(tmp_path, router, black_hole):
         ({**BODY, "agent": "teleport"}, "agent"),
     ],
 )
-def test_bad_bodies_are_422_with_a_reason(tmp_path, router, black_hole, body, where):
-    with make(tmp_path, router, black_hole) as c:
+def test_bad_bodies_are_422_with_a_reason(tmp_path, router, black_hole, refused, body, where):
+    with make(tmp_path, router, black_hole, refused) as c:
         r = c.post("/v1/episodes", json=body)
         assert r.status_code == 422
         assert r.json()["error"]["code"] == "validation_error" and where in r.json()["error"]["message"] + str(
@@ -89,14 +98,14 @@ def test_bad_bodies_are_422_with_a_reason(tmp_path, router, black_hole, body, wh
         )
 
 
-def test_body_over_the_limit_is_413(tmp_path, router, black_hole):
-    with make(tmp_path, router, black_hole, max_body_bytes=10_000) as c:
+def test_body_over_the_limit_is_413(tmp_path, router, black_hole, refused):
+    with make(tmp_path, router, black_hole, refused, max_body_bytes=10_000) as c:
         r = c.post("/v1/episodes", content=b"{" + b" " * 20_000 + b"}", headers={"content-type": "application/json"})
         assert r.status_code == 413
 
 
-def test_token_guards_every_route_but_probes(tmp_path, router, black_hole):
-    with make(tmp_path, router, black_hole, api_token="s3cret") as c:
+def test_token_guards_every_route_but_probes(tmp_path, router, black_hole, refused):
+    with make(tmp_path, router, black_hole, refused, api_token="s3cret") as c:
         assert c.get("/live").status_code == 200
         assert c.get("/health").status_code == 200
         for method, path in (
@@ -116,16 +125,16 @@ def test_token_guards_every_route_but_probes(tmp_path, router, black_hole):
         assert "s3cret" not in c.get("/v1/episodes", headers={"Authorization": "Bearer wrong"}).text
 
 
-def test_full_queue_is_429_with_retry_after(tmp_path, router, black_hole):
-    with make(tmp_path, router, black_hole, queue_size=2) as c:
+def test_full_queue_is_429_with_retry_after(tmp_path, router, black_hole, refused):
+    with make(tmp_path, router, black_hole, refused, queue_size=2) as c:
         assert c.post("/v1/episodes", json=BODY).status_code == 202
         assert c.post("/v1/episodes", json={**BODY, "seed": 1}).status_code == 202
         r = c.post("/v1/episodes", json={**BODY, "seed": 2})
         assert r.status_code == 429 and int(r.headers["retry-after"]) >= 1
 
 
-def test_pagination_cursor(tmp_path, router, black_hole):
-    with make(tmp_path, router, black_hole) as c:
+def test_pagination_cursor(tmp_path, router, black_hole, refused):
+    with make(tmp_path, router, black_hole, refused) as c:
         ids = [c.post("/v1/episodes", json={**BODY, "seed": i}).json()["id"] for i in range(5)]
         first = c.get("/v1/episodes", params={"limit": 2}).json()
         assert [i["id"] for i in first["items"]] == ids[::-1][:2]

@@ -13,6 +13,7 @@ from fastapi.responses import StreamingResponse
 from pydantic import BaseModel
 
 from services.orchestrator.api.deps import BackendsDep, HubDep, PoolDep, StoreDep, require_token
+from services.orchestrator.runner.episode import sim_spec
 from shared.errors import InvalidInput
 from shared.schemas import EpisodeAccepted, EpisodePage, EpisodeRequest, EpisodeState, EpisodeView
 from shared.schemas.base import EpisodeId
@@ -55,16 +56,25 @@ class CancelReply(BaseModel):
 
 @router.post("/episodes", status_code=202, response_model=EpisodeAccepted)
 async def create_episode(
-    body: EpisodeRequest, response: Response, store: StoreDep, pool: PoolDep, idempotency_key: IdempotencyKey = None
+    body: EpisodeRequest,
+    response: Response,
+    store: StoreDep,
+    pool: PoolDep,
+    backends: BackendsDep,
+    idempotency_key: IdempotencyKey = None,
 ) -> EpisodeAccepted:
     """Accept an episode (a dataset id or a custom task); it runs in the background.
 
-    A replay with the same ``Idempotency-Key`` returns the original answer; the same key with a
-    different body is a 409. A full run queue is a 429 with ``Retry-After``.
+    An unknown map or dataset episode is a 404 and a start pose outside the map or its altitude
+    band a 422, here rather than in the run (the simulator is asked; when it cannot answer the
+    episode is accepted and its run checks). A replay with the same ``Idempotency-Key`` returns the
+    original answer; the same key with a different body is a 409. A full run queue is a 429 with
+    ``Retry-After``.
     """
     view = store.find_idempotent(idempotency_key, body) if idempotency_key else None
     if view is None:
         pool.admit()
+        await backends.check_episode(sim_spec(body, None))
         view = store.insert(f"ep-{uuid.uuid4().hex[:12]}", body, idem_key=idempotency_key)
         pool.submit(view.id)
     url = f"/v1/episodes/{view.id}"

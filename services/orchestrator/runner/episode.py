@@ -32,6 +32,19 @@ from shared.settings import OrchestratorSettings
 log = logging.getLogger("geonav.orchestrator.runner")
 
 
+def sim_spec(request: EpisodeRequest, episode_id: str | None) -> SimEpisodeCreate:
+    """The simulator episode of a request: what the run creates and what submission checks."""
+    return SimEpisodeCreate(
+        episode_id=episode_id,
+        dataset_episode=request.dataset_episode,
+        custom=request.custom,
+        altitude_m=request.altitude_m,
+        max_steps=request.max_steps,
+        seed=request.seed,
+        publish_initial=False,  # step 0 is published once perception knows the episode's labels
+    )
+
+
 @dataclass
 class RunTimings:
     """Where one episode's wall time went (seconds), for `geonav bench perf`."""
@@ -63,18 +76,6 @@ class EpisodeRunner:
         self.info: SimEpisodeInfo | None = None
         self.steps = 0
 
-    def _sim_spec(self) -> SimEpisodeCreate:
-        r = self.request
-        return SimEpisodeCreate(
-            episode_id=self.episode_id,
-            dataset_episode=r.dataset_episode,
-            custom=r.custom,
-            altitude_m=r.altitude_m,
-            max_steps=r.max_steps,
-            seed=r.seed,
-            publish_initial=False,  # step 0 is published once perception knows the episode's labels
-        )
-
     async def run(self) -> EpisodeMetrics:
         """Run the episode; its metrics (a custom task without a target has none: use :meth:`run_task`)."""
         metrics = await self.run_task()
@@ -93,7 +94,7 @@ class EpisodeRunner:
         b = self.backends
         await b.release(self.episode_id)  # a re-run after a crash starts from clean service state
         ack0 = b.acks.expect(self.episode_id, 0)
-        info = await b.create_episode(self._sim_spec())
+        info = await b.create_episode(sim_spec(self.request, self.episode_id))
         self.info = info
         priors = self.request.priors or info.priors
         ctx = EpisodeContext(
