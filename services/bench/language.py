@@ -233,8 +233,11 @@ _VEHICLE_NAMES = frozenset({"vehicle", "van", "truck", *(c.value for c in VEHICL
 #: by its relation types; after ``filter_by_class('parking_lot')`` its ``contains`` step is "the
 #: cars in A's lot" (``"lot_children"``). ``select_ordinal`` expresses ordinal (and end_of when it
 #: picks the first or last) about its ``from_landmark``, its ``along``, its ``viewer`` and the chain's
-#: anchor; ``nearest_to(A, other=B)`` a corner of A and B. No operation expresses ``side_of_road`` or
-#: ``edge_of_map`` today.
+#: anchor; ``nearest_to(A, other=B)`` a corner of A and B. A compass side of a *road*
+#: (``filter_by_relation(relation='south_of', landmark=<road>)``, or one side of its children) is
+#: ``side_of_road``: memory reads the side of a line-like landmark from its nearest outline point, i.e.
+#: which side of the carriageway; so is a count kept on the traveller's hand along a road
+#: (``select_ordinal(travel_side=…, along=<road>)``). No operation expresses ``edge_of_map`` today.
 OP_KINDS: dict[str, frozenset[RelationKind]] = {
     "landmark:inside": frozenset({K.ON_ROAD, K.IN_LOT}),
     "landmark:fronts": frozenset({K.ON_ROAD, K.FACING}),
@@ -311,11 +314,20 @@ def _ordinal_facts(op: Operation, primary: str | None) -> set[Expressed]:
     pos = _kw(op, "position") if "position" in op.kwargs else (op.args[0] if op.args else None)
     kinds = OP_KINDS["select_ordinal:end" if pos in (1, "first", "last") else "select_ordinal"]
     anchors = {_kw(op, "from_landmark"), _kw(op, "along"), _kw(op, "viewer"), primary, None}
-    return {Expressed(k, a if a is None else str(a)) for k in kinds for a in anchors}
+    out = {Expressed(k, a if a is None else str(a)) for k in kinds for a in anchors}
+    if _kw(op, "travel_side") and _kw(op, "along"):
+        out.add(Expressed(K.SIDE_OF_ROAD, str(_kw(op, "along"))))
+    return out
 
 
-def expressed(chain: Sequence[Operation]) -> set[Expressed]:
-    """Every (relation kind, anchor) the chain expresses, by :data:`OP_KINDS`."""
+#: Operation keys that, about a road, say which side of it the target is on.
+_ROAD_SIDE_KEYS = frozenset({"landmark:direction", "children:direction"})
+
+
+def expressed(chain: Sequence[Operation], roads: Iterable[str] = ()) -> set[Expressed]:
+    """Every (relation kind, anchor) the chain expresses, by :data:`OP_KINDS` (``roads``: the
+    landmark names that are roads, for ``side_of_road``)."""
+    road_names = {r.casefold() for r in roads}
     out: set[Expressed] = set()
     primary: str | None = None
     current: str | None = None  # the landmark the next get_child_nodes starts from
@@ -343,6 +355,8 @@ def expressed(chain: Sequence[Operation]) -> set[Expressed]:
             out |= {Expressed(K.CORNER, _arg(op)), Expressed(K.CORNER, str(_kw(op, "other")))}
         if key is not None:
             out |= {Expressed(k, anchor) for k in OP_KINDS.get(key, frozenset())}
+            if key in _ROAD_SIDE_KEYS and anchor is not None and str(anchor).casefold() in road_names:
+                out.add(Expressed(K.SIDE_OF_ROAD, anchor))
     return out
 
 
@@ -390,12 +404,12 @@ class TextScore:
         return asdict(self)
 
 
-def score_text(episode_id: str, label: TextLabel, detail: ParseDetail) -> TextScore:
-    """Score one parse (with its op chain) against the hand label."""
+def score_text(episode_id: str, label: TextLabel, detail: ParseDetail, roads: Iterable[str] = ()) -> TextScore:
+    """Score one parse (with its op chain) against the hand label (``roads``: the map's road names)."""
     t = detail.parsed.target
     got_cls = t.object_class
     generic = t.attributes.get("kind") == "vehicle" and got_cls in VEHICLE_CLASSES
-    facts = expressed(detail.op_chain)
+    facts = expressed(detail.op_chain, roads)
     got, want = set(detail.parsed.landmarks), set(label.landmarks)
     return TextScore(
         episode_id=episode_id,
@@ -518,7 +532,7 @@ def score_labels(labels: LabelSet, texts: Mapping[str, str], parser: Instruction
     if missing:
         raise KeyError(f"{len(missing)} labelled ids have no text, e.g. {missing[0]}")
     known = labels.known()
-    return [score_text(k, lab, parser.parse(texts[k], known)) for k, lab in sorted(labels.labels.items())]
+    return [score_text(k, lab, parser.parse(texts[k], known), labels.roads) for k, lab in sorted(labels.labels.items())]
 
 
 def run_language(

@@ -15,6 +15,13 @@ from collections.abc import Mapping, Sequence
 from services.reasoner.opchain import LandmarkRole, Role
 from services.reasoner.parsing.landmarks import Mention
 from services.reasoner.parsing.relations import side_before
+from services.reasoner.parsing.road_sides import (
+    OPPOSITE,
+    anaphoric_sides,
+    in_with_phrase,
+    side_after_road,
+    side_before_road,
+)
 from shared.schemas.vocab import Relation
 
 #: Words that name a parking lot ("the Sparkhill Library car park", "the parking area of …").
@@ -202,8 +209,14 @@ def mention_roles(
     roles: set[Role] = set()
     j = _skip_dets(words, m.start, floor)
     side = side_before(words, m.start, floor)
-    if side is not None and _counted_from_side(words, m.start, floor):
+    counted = _counted_from_side(words, m.start, floor)
+    if side is not None and counted:
         side = None  # "the 2nd row from the top of X's car park": the count's side, not X's
+    if side is None and road and not counted:
+        side = side_before_road(words, m.start, floor)
+        after = side_after_road(words, m.end, stop)
+        if side is None and after is not None:
+            side = OPPOSITE[after] if in_with_phrase(words, m.start, floor) else after
     if side is not None:
         roles.add(Role.SIDE)
         k = j
@@ -274,7 +287,26 @@ def landmark_roles(
         else:
             out[m.name] = (have[0] | roles, have[1] or side, have[2])
         prev = (m, roles)
+    _resolve_road_anaphora(words, mentions, out, roads or {})
     return [LandmarkRole(name, frozenset(r), side, first) for name, (r, side, first) in out.items()]
+
+
+def _resolve_road_anaphora(
+    words: Sequence[str],
+    mentions: Sequence[Mention],
+    out: dict[str, tuple[set[Role], str | None, int]],
+    roads: Mapping[str, bool],
+) -> None:
+    """ "…at the end of X. It is on the right side of the road": the side is X's, the road last named
+    before the phrase (or the only road named) — when X has no side of its own."""
+    named = [m for m in mentions if roads.get(m.name)]
+    for i, side in anaphoric_sides(words, 0, len(words)):
+        before = [m for m in named if m.end <= i]
+        road = before[-1].name if before else (named[0].name if len({m.name for m in named}) == 1 else None)
+        if road is None or out[road][1] is not None:
+            continue
+        roles, _, first = out[road]
+        out[road] = (roles | {Role.SIDE}, side, first)
 
 
 def _counted_from_side(words: Sequence[str], i: int, floor: int) -> bool:
@@ -282,9 +314,15 @@ def _counted_from_side(words: Sequence[str], i: int, floor: int) -> bool:
     j = i
     while j > floor and words[j - 1] in ("the", "a", "an", "its", "of", "side", "end", "part", "edge"):
         j -= 1
-    if j - 2 >= floor and words[j - 2] == "from":
+    k = j - 1  # the side word
+    while k > floor and words[k - 1] in _INTENSIFIERS:
+        k -= 1  # "from the very right of X"
+    if k - 1 >= floor and words[k - 1] == "from":
         return True
-    return j - 3 >= floor and words[j - 3 : j - 1] == ["from", "the"]
+    return k - 2 >= floor and words[k - 2 : k] == ["from", "the"]
+
+
+_INTENSIFIERS = frozenset({"very", "far", "extreme", "utmost"})
 
 
 def _counted_from_corner(words: Sequence[str], i: int, floor: int) -> bool:

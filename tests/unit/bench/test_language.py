@@ -94,7 +94,24 @@ def test_the_schema_refuses_what_a_label_cannot_mean():
 def test_every_mapped_kind_is_a_relation_kind_and_the_table_is_the_only_mapping():
     assert all(kinds and kinds <= set(RelationKind) for kinds in OP_KINDS.values())
     mapped = set().union(*OP_KINDS.values())
-    assert K.SIDE_OF_ROAD not in mapped and K.EDGE_OF_MAP not in mapped  # documented as unexpressed
+    assert K.SIDE_OF_ROAD not in mapped  # only about a road: see the road-side test
+    assert K.EDGE_OF_MAP not in mapped  # documented as unexpressed
+
+
+def test_a_compass_side_of_a_road_is_side_of_road_and_of_a_place_is_not():
+    chain = [
+        op("get_geonode_by_name", "Walsall Road"),
+        op("filter_by_relation", relation="south_of", landmark="Walsall Road"),
+        op("filter_by_relation", relation="north_of", landmark="BMTR"),
+        op("select_ordinal", position=2, from_landmark="BMTR", along="Regina Drive", travel_side="left"),
+    ]
+    facts = expressed(chain, roads=["Walsall Road", "Regina Drive"])
+    assert carried(rel(K.SIDE_OF_ROAD, anchor="Walsall Road", side="south", frame="allocentric"), facts)
+    # the traveller's hand along a road: ``along`` is a road by the operation's own contract
+    assert carried(rel(K.SIDE_OF_ROAD, anchor="Regina Drive", side="left", frame="egocentric"), facts)
+    assert not carried(rel(K.SIDE_OF_ROAD, anchor="BMTR", side="north", frame="allocentric"), facts)
+    unknown = {f.anchor for f in expressed(chain) if f.kind is K.SIDE_OF_ROAD}
+    assert unknown == {"Regina Drive"}  # roads unknown: a compass side is never claimed as a road's
 
 
 def test_landmark_filters_express_their_kind_about_their_landmark():
