@@ -1,8 +1,9 @@
 """Dispatch and failover with real worker processes, a real router and the real perception service.
 
-Workers are killed (SIGKILL) or hung (SIGSTOP) mid-stream: no frame may be lost or published twice,
-every episode's batches must arrive in step order, and the detections must equal those of the
-same detector run in-process (the undisturbed result).
+Workers are killed (SIGKILL) or hung (SIGSTOP) mid-stream, or a rogue joins that answers every job
+with an error at once: no frame may be lost or published twice, every episode's batches must arrive
+in step order, and the detections must equal those of the same detector run in-process (the
+undisturbed result).
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ from services.perception.detector import create_detector
 from services.perception.phrases import DEFAULT_LABELS
 from services.perception.synthetic import make_frame
 from shared import topics
-from shared.bus import Bus
+from shared.bus import Answer, Bus, IncomingQuery
+from shared.errors import UpstreamError
 from shared.frames import encode_frame, pack_observation
-from shared.schemas.detection import DetectionBatch
+from shared.schemas.detection import DetectionBatch, DetectJob
 from shared.schemas.observation import Envelope, FrameEncoding
 from shared.settings import PerceptionWorkerSettings
 from tests.support.procs import Proc, ServiceProcess
@@ -161,6 +163,42 @@ async def test_sigstop_of_a_worker_is_noticed_within_the_lease_and_its_frames_mo
     # all frames arrived while w1 was still stopped and long before the 30 s job timeout: the hang
     # was noticed through the 1 s liveliness lease, not through a timed-out request
     assert stopped_at and time.monotonic() - stopped_at[0] < 25.0
+
+
+async def test_a_worker_that_errors_instantly_is_quarantined_and_changes_no_result(stack, bus_settings):
+    """The finding "a worker that fails fast captures the pool": before the breaker such a worker
+    looked least loaded, drew most jobs and exhausted frames' attempts while w1 and w2 idled."""
+    service, _ = stack
+    frames = _frames()
+    expected = _expected(frames)
+    drawn: list[tuple[str, int]] = []
+
+    async def fail_at_once(q: IncomingQuery) -> Answer:
+        env = DetectJob.from_bytes(q.attachment or b"").envelope
+        drawn.append((env.episode_id, env.step))
+        raise UpstreamError("rogue worker: no detections today")
+
+    rogue = await Bus.open(bus_settings, "rogue-worker")
+    try:
+        rogue.declare_queryable(topics.worker_job("a-rogue"), fail_at_once)  # sorts first: wins every tie
+        rogue.declare_token(topics.liveliness("perception-worker", "a-rogue"))
+        await asyncio.to_thread(_wait, lambda: "a-rogue" in _live_workers(service.url), 30, "the rogue to join")
+        got = await _stream(bus_settings, frames, lambda: None)
+        view = httpx.get(f"{service.url}/v1/workers", timeout=2).json()
+    finally:
+        await rogue.close()
+    _check(got, frames, expected)  # no frame lost, none twice, detections as a healthy-only run
+    assert {b.worker_id for b in got} <= {"w1", "w2"}
+    assert view["quarantined"] == ["a-rogue"]
+    state = {w["worker_id"]: w for w in view["workers"]}
+    assert state["a-rogue"]["breaker"] in ("open", "half_open") and state["a-rogue"]["trips"] >= 1
+    assert state["w1"]["breaker"] == state["w2"]["breaker"] == "closed"
+    assert len(drawn) == len(set(drawn)), "a retry went back to the worker that had just failed the frame"
+    # the 3 that tripped it, at most one more already on its way, then one trial per back-off (1, 2, 4 s…)
+    assert 3 <= len(drawn) <= 8, drawn
+    assert _metric(service.url, 'perception_worker_breaker_trips_total{worker="a-rogue"}') >= 1
+    assert _metric(service.url, "perception_batches_published_total") == len(frames)
+    print(f"\nrogue drew {len(drawn)} of {len(frames)} frames, {state['a-rogue']['trips']} trip(s)")
 
 
 async def test_same_results_with_one_or_four_workers(router, tmp_path, bus_settings):
