@@ -57,5 +57,5 @@ async def delete_episode(episode_id: EpisodePath, configs: ConfigsDep) -> Respon
 
 @router.get("/workers", response_model=WorkersView)
 async def workers(dispatcher: DispatcherDep) -> WorkersView:
-    """Live workers with their load, and the frames waiting for one."""
+    """Live workers with their load and breaker state, the quarantined ones, and the frames waiting."""
     return dispatcher.view()
