@@ -20,6 +20,7 @@ resolution); :func:`find_small_roofs` finds them as compact non-vegetation blobs
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -86,26 +87,6 @@ class Roofs(UprightBoxes):
     mask: Mask  # 0/1: every pixel of an accepted roof (its patches and the edges inside its box)
 
 
-class _UnionFind:
-    def __init__(self, n: int) -> None:
-        self.parent = np.arange(n)
-
-    def find(self, a: int) -> int:
-        p = self.parent
-        while p[a] != a:
-            p[a] = p[p[a]]
-            a = int(p[a])
-        return a
-
-    def roots(self) -> IntArray:
-        p = self.parent
-        while True:
-            q = p[p]
-            if np.array_equal(q, p):
-                return np.asarray(p, dtype=np.int64)
-            p = q
-
-
 def find_roofs(canvas: Canvas, masks: Masks, p: RoofParams) -> Roofs:
     g = canvas.gsd
     rgb = canvas.rgb
@@ -125,49 +106,26 @@ def find_roofs(canvas: Canvas, masks: Masks, p: RoofParams) -> Roofs:
     cx, cy = cents[:, 0] * area, cents[:, 1] * area
     alive = area >= 0.5 * p.min_area_m2 / (g * g)
     alive[0] = False
-    sums = means * area[:, None]
     lum = means.mean(1)
     facet = area * g * g >= p.facet_min_m2
-    nfac = facet.astype(np.int64)
-    vmin = np.where(facet, lum, np.inf)
-    vmax = np.where(facet, lum, -np.inf)
-    amin = np.where(facet, area, np.inf)
-    amax = np.where(facet, area, 0.0)
+    own_sums, own_area = means * area[:, None], area.copy()
     roots = np.arange(n)
     pairs = _adjacent(np.asarray(labels, dtype=np.int32), alive, p.adjacency_px)
     if len(pairs):
         chroma = means / np.maximum(means.sum(1, keepdims=True), 1.0)
-        a, b = pairs[:, 0], pairs[:, 1]
-        ok = np.abs(chroma[a] - chroma[b]).sum(1) <= p.chroma_tolerance
-        uf = _UnionFind(n)
-        for k in np.argsort(-pairs[:, 2], kind="stable"):
-            ra, rb = uf.find(int(a[k])), uf.find(int(b[k]))
-            if ra == rb:
-                continue
-            if not ok[k]:
-                continue
-            ux0, uy0 = min(x0[ra], x0[rb]), min(y0[ra], y0[rb])
-            ux1, uy1 = max(x1[ra], x1[rb]), max(y1[ra], y1[rb])
-            long_m = max(ux1 - ux0, uy1 - uy0) * g
-            short_m = min(ux1 - ux0, uy1 - uy0) * g
-            ua = area[ra] + area[rb]
-            if long_m > p.house_max_side_m or long_m > p.house_max_aspect * short_m:
-                continue
-            if ua < p.merge_min_fill * (ux1 - ux0) * (uy1 - uy0):
-                continue
-            uf.parent[rb] = ra
-            x0[ra], y0[ra], x1[ra], y1[ra] = ux0, uy0, ux1, uy1
-            area[ra] = ua
-            sums[ra] += sums[rb]
-            cx[ra] += cx[rb]
-            cy[ra] += cy[rb]
-            nfac[ra] += nfac[rb]
-            vmin[ra] = min(vmin[ra], vmin[rb])
-            vmax[ra] = max(vmax[ra], vmax[rb])
-            amin[ra] = min(amin[ra], amin[rb])
-            amax[ra] = max(amax[ra], amax[rb])
-        roots = uf.roots()
+        ok = np.abs(chroma[pairs[:, 0]] - chroma[pairs[:, 1]]).sum(1) <= p.chroma_tolerance
+        pairs = pairs[ok]
+        pairs = pairs[np.argsort(-pairs[:, 2], kind="stable")]
+        roots = _merge_facets(pairs, x0, y0, x1, y1, area, g, p)
         alive &= roots == np.arange(n)
+    # every other figure of a merged roof is a sum, minimum or maximum over its members
+    sums = _group(np.add, roots, own_sums, 0.0)
+    cx, cy = _group(np.add, roots, cx, 0.0), _group(np.add, roots, cy, 0.0)
+    nfac = _group(np.add, roots, facet.astype(np.int64), 0)
+    vmin = _group(np.minimum, roots, np.where(facet, lum, np.inf), np.inf)
+    vmax = _group(np.maximum, roots, np.where(facet, lum, -np.inf), -np.inf)
+    amin = _group(np.minimum, roots, np.where(facet, own_area, np.inf), np.inf)
+    amax = _group(np.maximum, roots, np.where(facet, own_area, 0.0), 0.0)
     means = sums / np.maximum(area, 1.0)[:, None]
     cx, cy = cx / np.maximum(area, 1.0), cy / np.maximum(area, 1.0)
     # pitched: facets of one material lit differently, and of comparable sizes (a ridge or hip
@@ -198,14 +156,7 @@ def find_roofs(canvas: Canvas, masks: Masks, p: RoofParams) -> Roofs:
     roof = shape_ok & (coloured | pitched | flat_roof)
     ids = np.nonzero(roof)[0]
     ids = ids[np.argsort(-area[ids], kind="stable")]
-    kept: list[int] = []
-    for i in ids:
-        if kept:
-            k = np.asarray(kept)
-            if np.any((cx[i] > x0[k]) & (cx[i] < x1[k]) & (cy[i] > y0[k]) & (cy[i] < y1[k])):
-                continue
-        kept.append(int(i))
-    ids = np.asarray(kept, dtype=np.int64)
+    ids = ids[_outermost(cx[ids], cy[ids], x0[ids], y0[ids], x1[ids], y1[ids])]
     lut = np.zeros(n, np.uint8)
     lut[ids] = 1
     mask = lut[roots][labels]
@@ -214,6 +165,73 @@ def find_roofs(canvas: Canvas, masks: Masks, p: RoofParams) -> Roofs:
     mask = _fill_holes(mask, p.hole_max_m2 / (g * g))
     score = np.where(coloured | pitched, 0.8, np.clip(0.5 + 2.0 * shadow, 0.5, 0.9))
     return Roofs(x0[ids], y0[ids], x1[ids], y1[ids], cx[ids], cy[ids], area[ids], means[ids], score[ids], mask)
+
+
+def _merge_facets(
+    pairs: IntArray,
+    x0: FloatArray,
+    y0: FloatArray,
+    x1: FloatArray,
+    y1: FloatArray,
+    area: FloatArray,
+    g: float,
+    p: RoofParams,
+) -> IntArray:
+    """Greedy union of facet pairs (longest shared boundary first) while the union stays house-shaped.
+
+    Each decision depends on the merges before it, so this one loop is sequential; it runs over
+    plain Python numbers and only the pairs of one material. ``x0 … area`` are updated in place
+    for the roots; the result is every patch's root.
+    """
+    parent = list(range(len(area)))
+    bx0, by0, bx1, by1, ar = x0.tolist(), y0.tolist(), x1.tolist(), y1.tolist(), area.tolist()
+    house, aspect, fill = p.house_max_side_m, p.house_max_aspect, p.merge_min_fill
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for a, b in pairs[:, :2].tolist():
+        ra, rb = find(a), find(b)
+        if ra == rb:
+            continue
+        ux0, uy0 = min(bx0[ra], bx0[rb]), min(by0[ra], by0[rb])
+        ux1, uy1 = max(bx1[ra], bx1[rb]), max(by1[ra], by1[rb])
+        w, h = ux1 - ux0, uy1 - uy0
+        long_m, short_m = max(w, h) * g, min(w, h) * g
+        ua = ar[ra] + ar[rb]
+        if long_m > house or long_m > aspect * short_m or ua < fill * w * h:
+            continue
+        parent[rb] = ra
+        bx0[ra], by0[ra], bx1[ra], by1[ra], ar[ra] = ux0, uy0, ux1, uy1, ua
+    x0[:], y0[:], x1[:], y1[:], area[:] = bx0, by0, bx1, by1, ar
+    return np.asarray([find(i) for i in range(len(parent))], dtype=np.int64)
+
+
+def _group(op: np.ufunc, roots: IntArray, values: NDArray[Any], empty: float) -> NDArray[Any]:
+    """``op`` (add, minimum, maximum) of ``values`` over each root's members, at the root's index."""
+    out = np.full(values.shape, empty, dtype=values.dtype)
+    op.at(out, roots, values)
+    return out
+
+
+def _outermost(
+    cx: FloatArray, cy: FloatArray, x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray
+) -> IntArray:
+    """Indices (in the given order, largest first) of boxes whose centroid is in no earlier kept box."""
+    inside = (
+        (cx[:, None] > x0[None, :])
+        & (cx[:, None] < x1[None, :])
+        & (cy[:, None] > y0[None, :])
+        & (cy[:, None] < y1[None, :])
+    )
+    inside &= np.tri(len(cx), k=-1, dtype=np.bool_)  # only earlier (larger) boxes count
+    kept: NDArray[np.bool_] = np.asarray(~inside.any(axis=1), dtype=np.bool_)
+    for i in np.nonzero(~kept)[0]:  # only boxes inside an earlier one need the sequential test
+        kept[i] = not np.any(inside[i, :i] & kept[:i])
+    return np.nonzero(kept)[0]
 
 
 def _shadow_side(

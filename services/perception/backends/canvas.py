@@ -85,6 +85,24 @@ def dominant_angle(gray: NDArray[np.uint8]) -> tuple[float, float]:
     return angle, math.hypot(re4, im4) / total
 
 
+def block_extremes(crop: NDArray[np.uint8], k: int) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+    """Per-channel minimum and maximum of each k × k block of ``crop`` (side a multiple of k).
+
+    Rows first (k strided row views, one elementwise pass), then a 1 × k erosion / dilation
+    read at every k-th column: the k² window of a full-resolution erosion is computed for the
+    blocks only.
+    """
+    m = crop.shape[0] // k
+    lo_rows, hi_rows = crop[0::k], crop[0::k]
+    for i in range(1, k):
+        lo_rows = u8(cv2.min(lo_rows, crop[i::k]))
+        hi_rows = u8(cv2.max(hi_rows, crop[i::k]))
+    line = np.ones((1, k), np.uint8)  # anchor k // 2: the window of column c is c − k // 2 … c − k // 2 + k − 1
+    lo = np.ascontiguousarray(u8(cv2.erode(lo_rows, line))[:, k // 2 :: k][:m, :m])
+    hi = np.ascontiguousarray(u8(cv2.dilate(hi_rows, line))[:, k // 2 :: k][:m, :m])
+    return lo, hi
+
+
 def make_canvas(frame: NDArray[np.uint8], gsd: float, *, target_gsd: float = TARGET_GSD_M) -> Canvas:
     """Resample ``frame`` (N×N RGB) to about ``target_gsd`` and rotate its streets upright."""
     n = int(frame.shape[0])
@@ -95,9 +113,7 @@ def make_canvas(frame: NDArray[np.uint8], gsd: float, *, target_gsd: float = TAR
     else:
         crop = frame[: m * k, : m * k]
         work = u8(cv2.resize(crop, (m, m), interpolation=cv2.INTER_AREA))
-        block = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-        lo = np.ascontiguousarray(u8(cv2.erode(crop, block))[k // 2 :: k, k // 2 :: k][:m, :m])
-        hi = np.ascontiguousarray(u8(cv2.dilate(crop, block))[k // 2 :: k, k // 2 :: k][:m, :m])
+        lo, hi = block_extremes(crop, k)
     factor = float(k)
     small = u8(cv2.resize(work, (max(8, m // 2), max(8, m // 2)), interpolation=cv2.INTER_AREA))
     angle, strength = dominant_angle(u8(cv2.cvtColor(small, cv2.COLOR_RGB2GRAY)))

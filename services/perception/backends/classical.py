@@ -42,7 +42,7 @@ from services.perception.backends.buildings import (
 from services.perception.backends.canvas import Canvas, make_canvas
 from services.perception.backends.contrast import ContrastParams, surface_contrast
 from services.perception.backends.masks import MaskParams, compute_masks, ground_surfaces
-from services.perception.backends.output import CanvasObject, build_detections, grid_samples
+from services.perception.backends.output import CanvasObject, build_detections, grid_samples, grid_samples_batch
 from services.perception.backends.regions import Region, RegionParams, find_regions
 from services.perception.backends.vehicles import VehicleBoxes, VehicleParams, find_vehicles, plausible
 from services.perception.detector import DETECTORS, Detector, RGBImage
@@ -132,12 +132,6 @@ def _inside_mask(mask: NDArray[np.uint8], x: float, y: float) -> bool:
     return bool(mask[min(max(round(y), 0), h - 1), min(max(round(x), 0), w - 1)])
 
 
-def _box_polygon(x0: float, y0: float, x1: float, y1: float) -> NDArray[np.float64]:
-    """Corners of the pixel box [x0, x1) × [y0, y1) in pixel-centre coordinates."""
-    a, b, c, d = x0 - 0.5, y0 - 0.5, x1 - 0.5, y1 - 0.5
-    return np.array([[a, b], [c, b], [c, d], [a, d]])
-
-
 def _roof_objects(r: Roofs) -> list[CanvasObject]:
     return _upright_box_objects(r, [float(v) for v in r.score], spread=0.35)
 
@@ -149,65 +143,77 @@ def _small_roof_objects(r: SmallRoofs) -> list[CanvasObject]:
 
 def _upright_box_objects(r: UprightBoxes, scores: list[float], spread: float) -> list[CanvasObject]:
     """Roof boxes as canvas objects; ``spread`` is how far (as a fraction of the side) colour samples reach."""
-    out = []
-    for i, score in enumerate(scores):
-        w, h = float(r.x1[i] - r.x0[i]), float(r.y1[i] - r.y0[i])
-        mx, my = (r.x0[i] + r.x1[i]) / 2.0 - 0.5, (r.y0[i] + r.y1[i]) / 2.0 - 0.5
-        out.append(
-            CanvasObject(
-                label=ObjectClass.BUILDING,
-                score=score,
-                polygon=_box_polygon(r.x0[i], r.y0[i], r.x1[i], r.y1[i]),
-                cx=float(r.cx[i]),
-                cy=float(r.cy[i]),
-                area_px=float(r.area[i]),
-                length_px=max(w, h),
-                width_px=min(w, h),
-                horizontal=w >= h,
-                samples=grid_samples(mx, my, spread * w, spread * h, 8, 6),
-                extent=float(min(1.0, r.area[i] / max(w * h, 1.0))),
-            )
+    if not len(r):
+        return []
+    w, h = r.x1 - r.x0, r.y1 - r.y0
+    mx, my = (r.x0 + r.x1) / 2.0 - 0.5, (r.y0 + r.y1) / 2.0 - 0.5
+    samples = grid_samples_batch(mx, my, spread * w, spread * h, 8, 6)
+    a, b, c, d = r.x0 - 0.5, r.y0 - 0.5, r.x1 - 0.5, r.y1 - 0.5
+    polygons = np.stack([np.stack([a, b], 1), np.stack([c, b], 1), np.stack([c, d], 1), np.stack([a, d], 1)], 1)
+    extent = np.minimum(1.0, r.area / np.maximum(w * h, 1.0)).tolist()
+    wl, hl, cx, cy, area = w.tolist(), h.tolist(), r.cx.tolist(), r.cy.tolist(), r.area.tolist()
+    return [
+        CanvasObject(
+            label=ObjectClass.BUILDING,
+            score=score,
+            polygon=polygons[i],
+            cx=cx[i],
+            cy=cy[i],
+            area_px=area[i],
+            length_px=max(wl[i], hl[i]),
+            width_px=min(wl[i], hl[i]),
+            horizontal=wl[i] >= hl[i],
+            samples=samples[i],
+            extent=extent[i],
         )
-    return out
+        for i, score in enumerate(scores)
+    ]
 
 
 def _vehicle_objects(b: VehicleBoxes, shade: NDArray[np.float64]) -> list[CanvasObject]:
-    out = []
-    for i in range(len(b)):
-        ln, wd = float(b.length[i]), float(b.width[i])
-        cx, cy = float(b.cx[i]), float(b.cy[i])
-        uu, vv = np.meshgrid(_BODY_U * ln, _BODY_V * wd)
-        if b.horizontal[i]:
-            samples = np.stack([cx + uu.ravel(), cy + vv.ravel()], axis=1)
-        else:
-            samples = np.stack([cx + vv.ravel(), cy + uu.ravel()], axis=1)
-        out.append(
-            CanvasObject(
-                label=b.label[i],
-                score=float(b.score[i]),
-                polygon=b.corners(i),
-                cx=cx,
-                cy=cy,
-                area_px=ln * wd,
-                length_px=ln,
-                width_px=wd,
-                horizontal=bool(b.horizontal[i]),
-                samples=samples,
-                extent=1.0,
-                light=float(shade[i]),
-            )
+    k = len(b)
+    if not k:
+        return []
+    # colour sample points of every box at once: (along, across) offsets, turned with the box
+    along = _BODY_U[None, None, :] * b.length[:, None, None]  # K×1×U
+    across = _BODY_V[None, :, None] * b.width[:, None, None]  # K×V×1
+    along, across = np.broadcast_arrays(along, across)
+    hz = b.horizontal[:, None, None]
+    sx = b.cx[:, None, None] + np.where(hz, along, across)
+    sy = b.cy[:, None, None] + np.where(hz, across, along)
+    samples = np.stack([sx.reshape(k, -1), sy.reshape(k, -1)], axis=2)
+    corners = b.all_corners()
+    ln, wd = b.length.tolist(), b.width.tolist()
+    cx, cy, score, light = b.cx.tolist(), b.cy.tolist(), b.score.tolist(), shade.tolist()
+    horizontal = b.horizontal.tolist()
+    return [
+        CanvasObject(
+            label=b.label[i],
+            score=score[i],
+            polygon=corners[i],
+            cx=cx[i],
+            cy=cy[i],
+            area_px=ln[i] * wd[i],
+            length_px=ln[i],
+            width_px=wd[i],
+            horizontal=horizontal[i],
+            samples=samples[i],
+            extent=1.0,
+            light=light[i],
         )
-    return out
+        for i in range(k)
+    ]
 
 
 def _vehicle_mask(boxes: VehicleBoxes | None, size: int) -> tuple[NDArray[np.uint8], NDArray[np.float64]]:
     mask = np.zeros((size, size), np.uint8)
     if boxes is None or not len(boxes):
         return mask, np.zeros((0, 2))
-    for i in range(len(boxes)):
-        c = boxes.corners(i)
-        a, b = np.floor(c.min(axis=0) + 0.5).astype(int), np.ceil(c.max(axis=0) + 0.5).astype(int)
-        mask[max(0, a[1]) : b[1], max(0, a[0]) : b[0]] = 1
+    c = boxes.all_corners()
+    lo = np.floor(c.min(axis=1) + 0.5).astype(int).tolist()
+    hi = np.ceil(c.max(axis=1) + 0.5).astype(int).tolist()
+    for (ax, ay), (bx, by) in zip(lo, hi, strict=True):
+        mask[max(0, ay) : by, max(0, ax) : bx] = 1
     return mask, np.stack([boxes.cx, boxes.cy], axis=1)
 
 

@@ -63,6 +63,15 @@ def grid_samples(cx: float, cy: float, half_x: float, half_y: float, nx: int, ny
     return np.asarray(_unit_grid(nx, ny) * np.array([half_x, half_y]) + np.array([cx, cy]), dtype=np.float64)
 
 
+def grid_samples_batch(
+    cx: FloatArray, cy: FloatArray, half_x: FloatArray, half_y: FloatArray, nx: int, ny: int
+) -> FloatArray:
+    """K×(nx·ny)×2: :func:`grid_samples` of K boxes at once."""
+    unit = _unit_grid(nx, ny)[None, :, :]
+    scale = np.stack([half_x, half_y], axis=1)[:, None, :]
+    return np.asarray(unit * scale + np.stack([cx, cy], axis=1)[:, None, :], dtype=np.float64)
+
+
 def build_detections(
     frame: NDArray[np.uint8],
     canvas: Canvas,

@@ -77,10 +77,17 @@ class VehicleBoxes:
 
     def corners(self, i: int) -> FloatArray:
         """The four corners (x, y) of box ``i`` at the pixel edges."""
-        hw = (self.length[i] if self.horizontal[i] else self.width[i]) / 2.0
-        hh = (self.width[i] if self.horizontal[i] else self.length[i]) / 2.0
-        cx, cy = self.cx[i], self.cy[i]
-        return np.array([[cx - hw, cy - hh], [cx + hw, cy - hh], [cx + hw, cy + hh], [cx - hw, cy + hh]])
+        return np.asarray(self.all_corners()[i], dtype=np.float64)
+
+    def all_corners(self) -> FloatArray:
+        """K×4×2: the corners of every box (clockwise from the top left, at the pixel edges)."""
+        hw = np.where(self.horizontal, self.length, self.width) / 2.0
+        hh = np.where(self.horizontal, self.width, self.length) / 2.0
+        sx = np.array([-1.0, 1.0, 1.0, -1.0])
+        sy = np.array([-1.0, -1.0, 1.0, 1.0])
+        x = self.cx[:, None] + sx[None, :] * hw[:, None]
+        y = self.cy[:, None] + sy[None, :] * hh[:, None]
+        return np.asarray(np.stack([x, y], axis=2), dtype=np.float64)
 
 
 def find_vehicles(canvas: Canvas, evidence: Mask, zone: Mask, p: VehicleParams) -> VehicleBoxes:
@@ -89,7 +96,8 @@ def find_vehicles(canvas: Canvas, evidence: Mask, zone: Mask, p: VehicleParams) 
     xs, ys, hz = _seeds(f, g, p)
     if not len(xs):
         return _empty()
-    sums = (BoxSums(f), BoxSums(f.T))
+    along_x = BoxSums(f)
+    sums = (along_x, along_x.transposed())
     cx, cy, length, width, inside, score, ends = _fit(sums, xs, ys, hz, g, p)
     x0, x1, y0, y1 = _box(cx, cy, length, width, hz)
     in_zone = BoxSums(zone).mean(x0, y0, x1, y1)
@@ -129,12 +137,16 @@ def _seeds(f: NDArray[np.float32], g: float, p: VehicleParams) -> tuple[FloatArr
     out_x, out_y, out_h = [], [], []
     for horiz in (True, False):
         inside = cv2.boxFilter(f, -1, (lk, wk) if horiz else (wk, lk))
-        side = cv2.boxFilter(f, -1, (lk, mk) if horiz else (mk, lk))
+        side = np.asarray(cv2.boxFilter(f, -1, (lk, mk) if horiz else (mk, lk)), dtype=np.float32)
         off = (wk + mk + 1) // 2
-        axis = 0 if horiz else 1
-        cs = inside - 0.5 * (np.roll(side, off, axis=axis) + np.roll(side, -off, axis=axis))
-        peak = (cs >= cv2.dilate(cs, _SEED_NMS)) & (cs >= p.seed_min) & (inside >= p.min_inside)
-        ys, xs = np.nonzero(peak)
+        cs = _both_sides(side, off, axis=0 if horiz else 1)
+        np.multiply(cs, np.float32(0.5), out=cs)
+        np.subtract(inside, cs, out=cs)
+        # candidates by threshold first (few), the 3 × 3 maximum test only at them
+        ys, xs = np.nonzero((cs >= p.seed_min) & (inside >= p.min_inside))
+        top = cv2.dilate(cs, _SEED_NMS)
+        peak = cs[ys, xs] >= top[ys, xs]
+        xs, ys = xs[peak], ys[peak]
         out_x.append(xs)
         out_y.append(ys)
         out_h.append(np.full(len(xs), horiz))
@@ -143,6 +155,19 @@ def _seeds(f: NDArray[np.float32], g: float, p: VehicleParams) -> tuple[FloatArr
         np.concatenate(out_y).astype(np.float64),
         np.concatenate(out_h).astype(np.bool_),
     )
+
+
+def _both_sides(a: NDArray[np.float32], off: int, axis: int) -> NDArray[np.float32]:
+    """a[i − off] + a[i + off] along ``axis``, wrapping at the ends (``np.roll`` both ways, summed)."""
+    n = a.shape[axis]
+    if 2 * off >= n:
+        return np.asarray(np.roll(a, off, axis=axis) + np.roll(a, -off, axis=axis), dtype=np.float32)
+    b = a if axis == 0 else a.T
+    out = np.empty_like(b)
+    out[off : n - off] = b[: n - 2 * off] + b[2 * off :]
+    out[:off] = b[n - off :] + b[off : 2 * off]
+    out[n - off :] = b[n - 2 * off : n - off] + b[:off]
+    return out if axis == 0 else np.ascontiguousarray(out.T)
 
 
 def _box(
@@ -175,9 +200,7 @@ def _score(
         cu, cv, lk, wk = u[sel], v[sel], ln[sel], wd[sel]
         u0, u1 = cu - lk / 2.0 + 0.5, cu + lk / 2.0 + 0.5
         v0, v1 = cv - wk / 2.0 + 0.5, cv + wk / 2.0 + 0.5
-        ins = img.mean(u0, v0, u1, v1)
-        e1, e2 = img.mean(u0 - m, v0, u0, v1), img.mean(u1, v0, u1 + m, v1)
-        s1, s2 = img.mean(u0, v0 - m, u1, v0), img.mean(u0, v1, u1, v1 + m)
+        ins, e1, e2, s1, s2 = img.framed(u0, v0, u1, v1, m)
         end = np.maximum(e1, e2)
         score[sel] = ins - 0.25 * (e1 + e2) - 0.25 * (s1 + s2) - 0.25 * np.maximum(end, np.maximum(s1, s2))
         inside[sel], ends[sel] = ins, end
