@@ -6,10 +6,18 @@ context manager taking the app) and leaves them in reverse. ``/health`` is 200 o
 registered readiness check passes, else 503 with the reasons; ``/live`` is 200 while the process
 serves. Errors from the :mod:`shared.errors` tree are mapped to JSON ``{"error": {code, message}}``
 once, here.
+
+Internal services are closed by default-deny: with a stack token (``GEONAV_STACK_TOKEN``) every
+request but the probes (:data:`OPEN_PATHS`) needs ``Authorization: Bearer <token>`` — checked in a
+middleware, so a route, mount or docs page added later is covered without being listed. Without a
+token a service refuses to bind anything but loopback (``geonav up`` always sets one). Every 401 says
+``WWW-Authenticate: Bearer``.
 """
 
 from __future__ import annotations
 
+import hmac
+import ipaddress
 import logging
 import time
 import uuid
@@ -28,7 +36,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from shared import logs, topics
 from shared.bus import Bus, wait_for_router
-from shared.errors import GeoNavError, TooManyRequests
+from shared.errors import ConfigError, GeoNavError, TooManyRequests, Unauthorized
 from shared.settings import ServiceSettings
 
 log = logging.getLogger("geonav.service")
@@ -55,6 +63,11 @@ class HealthBody(BaseModel):
     instance: str
     reasons: list[str] = []
 
+
+#: Reachable without the stack token: liveness, readiness and Prometheus scraping.
+OPEN_PATHS = frozenset({"/live", "/health", "/metrics"})
+#: What a 401 tells the client to send (RFC 6750).
+BEARER_CHALLENGE = {"WWW-Authenticate": 'Bearer realm="geonav"'}
 
 ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     code: {"model": ErrorBody} for code in (401, 404, 409, 413, 422, 429, 502, 503, 504)
@@ -87,6 +100,50 @@ def error_response(
 ) -> JSONResponse:
     body = ErrorBody(error=ErrorDetail(code=code, message=message, details=details))
     return JSONResponse(body.model_dump(exclude_none=True), status_code=status, headers=headers)
+
+
+def is_loopback(host: str) -> bool:
+    if host in ("localhost", ""):
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def bearer_of(authorization: str) -> str | None:
+    """The token of an ``Authorization: Bearer <token>`` header (None for any other scheme)."""
+    return authorization[7:] if authorization[:7].lower() == "bearer " else None
+
+
+def token_matches(given: str | None, expected: str) -> bool:
+    return given is not None and hmac.compare_digest(given.encode(), expected.encode())
+
+
+def check_token(value: str | None, variable: str) -> None:
+    """Refuse an empty token at start-up: it would read as "auth on" and let an empty bearer pass."""
+    if value is not None and not value.strip():
+        raise ConfigError(f"{variable} is set but empty: give it a value or unset it")
+
+
+class StackAuthMiddleware:
+    """Every request but :data:`OPEN_PATHS` needs the stack token as a bearer (default deny)."""
+
+    def __init__(self, app: ASGIApp, *, token: str) -> None:
+        self.app = app
+        self.token = token
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope.get("path") in OPEN_PATHS:
+            await self.app(scope, receive, send)
+            return
+        headers = dict(scope.get("headers") or [])
+        given = bearer_of(headers.get(b"authorization", b"").decode("latin-1"))
+        if not token_matches(given, self.token):
+            resp = error_response(401, "unauthorized", "missing or wrong stack token", headers=BEARER_CHALLENGE)
+            await resp(scope, receive, send)
+            return
+        await self.app(scope, receive, send)
 
 
 class RequestContextMiddleware:
@@ -164,6 +221,8 @@ def _install_error_handlers(app: FastAPI) -> None:
         headers = None
         if isinstance(exc, TooManyRequests):
             headers = {"Retry-After": str(max(1, round(exc.retry_after)))}
+        elif isinstance(exc, Unauthorized):
+            headers = BEARER_CHALLENGE
         if exc.http_status >= 500:
             log.warning("%s: %s", exc.code, exc.message)
         return error_response(exc.http_status, exc.code, exc.message, exc.details, headers)
@@ -181,7 +240,10 @@ def _install_error_handlers(app: FastAPI) -> None:
         code = {404: "not_found", 405: "method_not_allowed", 401: "unauthorized", 413: "payload_too_large"}.get(
             exc.status_code, "http_error"
         )
-        return error_response(exc.status_code, code, str(exc.detail), headers=getattr(exc, "headers", None))
+        headers = getattr(exc, "headers", None)
+        if exc.status_code == 401:
+            headers = {**BEARER_CHALLENGE, **(headers or {})}
+        return error_response(exc.status_code, code, str(exc.detail), headers=headers)
 
     @app.exception_handler(Exception)
     async def _unhandled(_: Request, exc: Exception) -> JSONResponse:
@@ -226,9 +288,18 @@ def create_service_app(
     use_bus: bool = True,
     max_body_bytes: int | None = None,
     registry: CollectorRegistry | None = None,
+    stack_auth: bool = True,
 ) -> FastAPI:
-    """A FastAPI app for one service with the common lifespan and endpoints."""
+    """A FastAPI app for one service with the common lifespan and endpoints.
+
+    ``stack_auth=False`` is for the orchestrator, whose public API has its own token
+    (``GEONAV_API_TOKEN``); it still checks that the stack token it sends on is not empty.
+    """
     metrics_registry = registry or CollectorRegistry()
+    token = settings.stack_bearer()
+    check_token(token, "GEONAV_STACK_TOKEN")
+    if stack_auth and token is None and not is_loopback(settings.host):
+        raise ConfigError(f"refusing to serve {service} on {settings.host} without GEONAV_STACK_TOKEN set")
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -266,6 +337,8 @@ def create_service_app(
     _install_probes(app, service, settings.instance_id)
     for r in routers:
         app.include_router(r)
+    if stack_auth and token is not None:
+        app.add_middleware(StackAuthMiddleware, token=token)
     app.add_middleware(RequestContextMiddleware, max_body_bytes=max_body_bytes, registry=metrics_registry)
     return app
 

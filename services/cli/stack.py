@@ -1,70 +1,62 @@
-"""``geonav up`` / ``down`` / ``status`` / ``scale``: the stack as separate processes.
+"""``geonav up`` / ``down`` / ``status`` / ``scale``: the stack as separate processes, authenticated.
 
 State lives in the run directory (default ``.geonav/run``): one ``<name>.pid`` and ``<name>.log`` per
-process and ``stack.json`` with the ports and endpoint. ``up`` waits until every ``/health`` is 200;
-on failure it names the service, prints the tail of its log, stops what it started and exits 1.
-``down`` sends SIGTERM, then SIGKILL after a grace period, and only to processes whose command line
-is one of ours (a recycled PID is left alone).
+process, ``stack.json`` with the ports and endpoint (no secret), and ``secrets/`` (0700, files 0600)
+with this stack's Zenoh logins, the router's access-control list and the stack token
+(:mod:`services.cli.stack_secrets`). ``up`` generates those first, so the bus and the internal HTTP
+APIs are closed to anyone outside the stack from the first process on; then it waits until every
+``/health`` is 200; on failure it names the service, prints the tail of its log, stops what it
+started and exits 1. ``down`` sends SIGTERM, then SIGKILL after a grace period, and only to
+processes whose command line is one of ours (a recycled PID is left alone), then removes the secrets.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import os
-import signal
-import socket
-import subprocess
 import sys
 import time
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from services.cli.stack_layout import HTTP_ORDER, MARKER, MAX_WORKERS, StackError, StackLayout, build_layout
+from services.cli.stack_procs import (
+    endpoint_port,
+    health,
+    is_ours,
+    live_workers,
+    log_tail,
+    pid_alive,
+    port_free,
+    read_pid,
+    running,
+    spawn,
+    stop,
+    wait_tcp,
+)
+from services.cli.stack_secrets import StackSecrets
 from shared.errors import ConfigError, GeoNavError
-from shared.settings import DEFAULT_PORTS, DEFAULT_ROUTER_ENDPOINT
+from shared.settings import DEFAULT_ROUTER_ENDPOINT
 
-HTTP_ORDER = ("simulator", "perception", "memory", "reasoner", "orchestrator")
-MARKER = "services.cli"
-
-
-class StackError(GeoNavError):
-    code = "stack_error"
-
-
-@dataclass
-class StackLayout:
-    run_dir: Path
-    endpoint: str = DEFAULT_ROUTER_ENDPOINT
-    host: str = "127.0.0.1"
-    ports: dict[str, int] = field(default_factory=lambda: dict(DEFAULT_PORTS))
-    data_dir: Path = Path(".geonav/data")
-    workers: list[str] = field(default_factory=list)
-    worker_backend: str = "classical"
-    env: dict[str, str] = field(default_factory=dict)
-
-    def url(self, service: str) -> str:
-        return f"http://{self.host}:{self.ports[service]}"
-
-    def save(self) -> None:
-        data = asdict(self)
-        data["run_dir"] = str(self.run_dir)
-        data["data_dir"] = str(self.data_dir)
-        (self.run_dir / "stack.json").write_text(json.dumps(data, indent=2))
-
-    @classmethod
-    def load(cls, run_dir: Path) -> StackLayout | None:
-        path = run_dir / "stack.json"
-        if not path.exists():
-            return None
-        try:
-            data = json.loads(path.read_text())
-            data["run_dir"] = Path(data["run_dir"])
-            data["data_dir"] = Path(data["data_dir"])
-            return cls(**data)
-        except (ValueError, TypeError, KeyError) as exc:
-            raise StackError(f"{path} is unreadable ({exc}); remove it or run `geonav down`") from None
+__all__ = [
+    "HTTP_ORDER",
+    "MARKER",
+    "StackError",
+    "StackLayout",
+    "build_layout",
+    "health",
+    "is_ours",
+    "live_workers",
+    "pid_alive",
+    "port_free",
+    "read_pid",
+    "register",
+    "spawn",
+    "stack_status",
+    "start_stack",
+    "stop_stack",
+    "wait_tcp",
+]
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -98,189 +90,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     sc.set_defaults(handler=_scale)
 
 
-# --- processes ----------------------------------------------------------------------------
-
-
-def pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    try:  # a zombie child of ours counts as gone
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return True
-
-
-def is_ours(pid: int) -> bool:
-    try:
-        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-    except OSError:
-        return False
-    return MARKER in cmdline
-
-
-def read_pid(run_dir: Path, name: str) -> int | None:
-    try:
-        return int((run_dir / f"{name}.pid").read_text().strip())
-    except (OSError, ValueError):
-        return None
-
-
-def running(run_dir: Path) -> dict[str, int]:
-    """Processes of this run dir that are alive and ours."""
-    out = {}
-    for pid_file in sorted(run_dir.glob("*.pid")):
-        pid = read_pid(run_dir, pid_file.stem)
-        if pid is not None and pid_alive(pid) and is_ours(pid):
-            out[pid_file.stem] = pid
-    return out
-
-
-def spawn(layout: StackLayout, name: str, argv: list[str]) -> int:
-    log_path = layout.run_dir / f"{name}.log"
-    env = {**os.environ, **layout.env, "PYTHONUNBUFFERED": "1"}
-    with open(log_path, "ab") as log_file:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", MARKER, *argv],
-            stdout=log_file,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            env=env,
-            start_new_session=True,  # Ctrl-C in the terminal reaches the CLI, which stops us in order
-        )
-    (layout.run_dir / f"{name}.pid").write_text(str(proc.pid))
-    return proc.pid
-
-
-def stop(run_dir: Path, names: list[str], grace: float) -> list[str]:
-    """SIGTERM the named processes, SIGKILL what is left after ``grace``; returns who was stopped."""
-    pids = {}
-    for name in names:
-        pid = read_pid(run_dir, name)
-        if pid is not None and pid_alive(pid) and is_ours(pid):
-            pids[name] = pid
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGTERM)
-    deadline = time.monotonic() + grace
-    while time.monotonic() < deadline and any(pid_alive(p) for p in pids.values()):
-        time.sleep(0.05)
-    for pid in pids.values():
-        if pid_alive(pid):
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGKILL)
-    for name in names:
-        (run_dir / f"{name}.pid").unlink(missing_ok=True)
-    return list(pids)
-
-
-def log_tail(run_dir: Path, name: str, lines: int = 20) -> str:
-    try:
-        text = (run_dir / f"{name}.log").read_text(errors="replace")
-    except OSError:
-        return "(no log)"
-    return "\n".join(text.splitlines()[-lines:])
-
-
-def port_free(host: str, port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            s.bind((host, port))
-        except OSError:
-            return False
-    return True
-
-
-def endpoint_port(endpoint: str) -> tuple[str, int]:
-    try:
-        _, addr = endpoint.split("/", 1)
-        host, port = addr.rsplit(":", 1)
-        return host.strip("[]"), int(port)
-    except ValueError:
-        raise ConfigError(f"bad Zenoh endpoint {endpoint!r} (expected e.g. tcp/127.0.0.1:7447)") from None
-
-
-# --- health -------------------------------------------------------------------------------
-
-
-def health(url: str, timeout: float = 1.0) -> tuple[int, dict[str, Any]]:
-    import httpx
-
-    try:
-        r = httpx.get(f"{url}/health", timeout=timeout)
-        try:
-            body = r.json()
-        except ValueError:
-            body = {}
-        return r.status_code, body
-    except httpx.HTTPError as exc:
-        return 0, {"reasons": [type(exc).__name__]}
-
-
-def wait_tcp(host: str, port: int, deadline: float) -> bool:
-    while time.monotonic() < deadline:
-        try:
-            with socket.create_connection((host, port), timeout=0.2):
-                return True
-        except OSError:
-            time.sleep(0.05)
-    return False
-
-
-def live_workers(endpoint: str, timeout: float = 1.0) -> list[str]:
-    """Worker ids whose liveliness tokens the router knows about now."""
-    import asyncio
-
-    from shared import topics
-    from shared.bus import Bus
-    from shared.settings import BusSettings
-
-    async def snapshot() -> list[str]:
-        bus = await Bus.open(BusSettings(endpoint=endpoint), "cli")
-        try:
-            keys = await bus.alive_tokens(topics.liveliness_of("perception-worker"), timeout=timeout)
-        finally:
-            await bus.close()
-        return [topics.parse_liveliness(k)[1] for k in keys]
-
-    return asyncio.run(snapshot())
-
-
 # --- commands -----------------------------------------------------------------------------
-
-
-def _parse_env(items: list[str]) -> dict[str, str]:
-    env = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ConfigError(f"--env expects KEY=VALUE, got {item!r}")
-        env[key] = value
-    return env
-
-
-def build_layout(args: argparse.Namespace) -> StackLayout:
-    if args.perception_workers < 1 or args.perception_workers > 64:
-        # perception's /health is 503 without a live worker, so a stack needs at least one to be up
-        raise ConfigError("--perception-workers must be between 1 and 64")
-    ports = {name: args.base_port + i for i, name in enumerate(HTTP_ORDER)}
-    layout = StackLayout(
-        run_dir=args.run_dir,
-        endpoint=args.endpoint,
-        ports=ports,
-        data_dir=args.data_dir,
-        workers=[f"w{i}" for i in range(args.perception_workers)],
-        worker_backend=args.worker_backend,
-        env=_parse_env(args.env),
-    )
-    layout.env.setdefault("GEONAV_ZENOH_ENDPOINT", layout.endpoint)
-    for name in ("simulator", "perception", "memory", "reasoner"):
-        layout.env.setdefault(f"GEONAV_ORCHESTRATOR_{name.upper()}_URL", layout.url(name))
-    return layout
 
 
 def start_stack(layout: StackLayout, *, timeout: float, out: Any = sys.stdout) -> None:
@@ -296,6 +106,7 @@ def start_stack(layout: StackLayout, *, timeout: float, out: Any = sys.stdout) -
         raise StackError(f"cannot start: {', '.join(busy)} already in use")
     for log in layout.run_dir.glob("*.log"):
         log.unlink()
+    StackSecrets.generate(layout).save(layout.run_dir)  # before any process: none starts unauthenticated
     layout.save()
     started = time.monotonic()
     deadline = started + timeout
@@ -391,7 +202,7 @@ def _wait_workers(layout: StackLayout, wanted: set[str], deadline: float) -> Non
             pid = read_pid(layout.run_dir, f"worker-{wid}")
             if pid is None or not pid_alive(pid):
                 _fail(layout, f"worker-{wid}", "exited during start-up")
-        if wanted <= set(live_workers(layout.endpoint, timeout=0.5)):
+        if wanted <= set(live_workers(layout.endpoint, timeout=0.5, run_dir=layout.run_dir)):
             return
         if time.monotonic() > deadline:
             _fail(layout, f"worker-{sorted(wanted)[0]}", "did not declare its liveliness token in time")
@@ -415,6 +226,7 @@ def stop_stack(run_dir: Path, grace: float = 8.0) -> list[str]:
     stopped = stop(run_dir, workers, grace) + stop(run_dir, others, grace)
     stopped += stop(run_dir, [n for n in names if n == "router"], grace)
     (run_dir / "stack.json").unlink(missing_ok=True)
+    StackSecrets.remove(run_dir)
     return stopped
 
 
@@ -439,7 +251,7 @@ def stack_status(run_dir: Path) -> dict[str, Any]:
             "reasons": body.get("reasons", []),
         }
     try:
-        workers = live_workers(layout.endpoint)
+        workers = live_workers(layout.endpoint, run_dir=run_dir)
     except GeoNavError:
         workers = []
     return {
@@ -466,13 +278,25 @@ def _status(args: argparse.Namespace) -> int:
     return 0
 
 
+def _live_worker_ids(layout: StackLayout) -> list[str]:
+    """The workers whose process is alive; the PID files of the dead ones are dropped (and said so)."""
+    alive = running(layout.run_dir)
+    dead = [w for w in layout.workers if f"worker-{w}" not in alive]
+    if dead:
+        stop(layout.run_dir, [f"worker-{w}" for w in dead], grace=0.0)  # only unlinks: nothing is alive
+        layout.workers = [w for w in layout.workers if w not in dead]
+        layout.save()
+        print(f"{len(dead)} worker(s) had exited: {', '.join(dead)}")
+    return list(layout.workers)
+
+
 def _scale(args: argparse.Namespace) -> int:
     layout = StackLayout.load(args.run_dir)
     if layout is None or not running(args.run_dir):
         raise StackError(f"no stack running from {args.run_dir}")
-    if not 0 <= args.count <= 64:
-        raise ConfigError("count must be between 0 and 64")
-    current = list(layout.workers)
+    if not 0 <= args.count <= MAX_WORKERS:
+        raise ConfigError(f"count must be between 0 and {MAX_WORKERS}")
+    current = _live_worker_ids(layout)
     if args.count > len(current):
         taken = {int(w[1:]) for w in current if w[1:].isdigit()}
         new: list[str] = []

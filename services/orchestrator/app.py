@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ipaddress
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -17,7 +16,7 @@ from services.orchestrator.events import EventHub
 from services.orchestrator.runner.pool import RunPool
 from services.orchestrator.store import EpisodeStore
 from shared.errors import ConfigError
-from shared.service import create_service_app, get_bus
+from shared.service import check_token, create_service_app, get_bus, is_loopback
 from shared.settings import OrchestratorSettings
 
 DESCRIPTION = """
@@ -26,18 +25,10 @@ Submit language-goal navigation episodes and watch them run.
 An episode is a dataset episode (`"<map>:<object_id>:<description_id>"`) or a custom task (a map,
 an instruction, a start pose). Runs are queued (bounded; 429 with Retry-After when full), persisted
 in SQLite and survive a restart. When `GEONAV_API_TOKEN` is set, every `/v1` route needs
-`Authorization: Bearer <token>` (a GET also takes `?access_token=`); the probes (`/live`, `/health`,
-`/metrics`), this schema with its docs and the viewer's static pages are public.
+`Authorization: Bearer <token>` (a GET also takes `?access_token=`; a 401 says
+`WWW-Authenticate: Bearer`); the probes (`/live`, `/health`, `/metrics`), this schema with its docs
+and the viewer's static pages are public. An empty `GEONAV_API_TOKEN` is refused at start-up.
 """
-
-
-def _is_loopback(host: str) -> bool:
-    if host in ("localhost", ""):
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 def _runtime(settings: OrchestratorSettings):  # type: ignore[no-untyped-def]
@@ -67,7 +58,8 @@ def _runtime(settings: OrchestratorSettings):  # type: ignore[no-untyped-def]
 
 def create_app(settings: OrchestratorSettings | None = None) -> FastAPI:
     settings = settings or OrchestratorSettings()
-    if settings.api_token is None and not _is_loopback(settings.host):
+    check_token(settings.api_token.get_secret_value() if settings.api_token is not None else None, "GEONAV_API_TOKEN")
+    if settings.api_token is None and not is_loopback(settings.host):
         raise ConfigError(f"refusing to serve on {settings.host} without GEONAV_API_TOKEN set")
     app = create_service_app(
         "orchestrator",
@@ -77,6 +69,7 @@ def create_app(settings: OrchestratorSettings | None = None) -> FastAPI:
         title="GeoNav API",
         description=DESCRIPTION,
         max_body_bytes=settings.max_body_bytes,
+        stack_auth=False,  # the public API: GEONAV_API_TOKEN (api/deps.py), not the stack token
     )
     app.state.store = app.state.pool = app.state.hub = app.state.backends = None
     mount_viewer(app)

@@ -16,6 +16,7 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+from services.orchestrator.waiting import AckPatience, OnHold, await_applied
 from shared import topics
 from shared.bus import Bus, Overflow, Subscription
 from shared.clients.base import ServiceClient
@@ -52,8 +53,8 @@ T = TypeVar("T")
 RETRYABLE: tuple[type[GeoNavError], ...] = (Unavailable, UpstreamTimeout, BusError)
 
 
-def _client(name: str, url: str, timeout: float) -> ServiceClient:
-    c = ServiceClient(url, timeout=timeout)
+def _client(name: str, url: str, timeout: float, token: str | None) -> ServiceClient:
+    c = ServiceClient(url, timeout=timeout, token=token)
     c.service = name
     return c
 
@@ -112,10 +113,11 @@ class Backends:
     def __init__(self, settings: OrchestratorSettings, bus: Bus) -> None:
         self.settings = settings
         self.bus = bus
-        self.sim = _client("simulator", settings.simulator_url, 30.0)
-        self.perception = _client("perception", settings.perception_url, 10.0)
-        self.memory = _client("memory", settings.memory_url, 30.0)
-        self.reasoner = _client("reasoner", settings.reasoner_url, settings.reasoner_deadline_s)
+        token = settings.stack_bearer()  # the internal APIs' bearer (GEONAV_STACK_TOKEN)
+        self.sim = _client("simulator", settings.simulator_url, 30.0, token)
+        self.perception = _client("perception", settings.perception_url, 10.0, token)
+        self.memory = _client("memory", settings.memory_url, 30.0, token)
+        self.reasoner = _client("reasoner", settings.reasoner_url, settings.reasoner_deadline_s, token)
         self.acks = AckWaiter(bus.subscribe(topics.applied_all(), maxsize=100_000, overflow=Overflow.DROP_OLDEST))
         self._reasoner_default: str | None = None
 
@@ -192,14 +194,16 @@ class Backends:
             raise _rpc_error(reply.payload)
         return StepResult.model_validate_json(reply.payload)
 
-    async def step(self, episode_id: str, step: int, action: Action) -> tuple[StepResult, StepTiming]:
+    async def step(
+        self, episode_id: str, step: int, action: Action, on_hold: OnHold | None = None
+    ) -> tuple[StepResult, StepTiming]:
         """Apply one action and wait until its observation's detections are in memory."""
         ack = self.acks.expect(episode_id, step)
         t0 = time.perf_counter()
         call = {"episode_id": episode_id, "action": action.value, "expect_step": step}
         result = await self._retry(f"step {step} of {episode_id}", lambda: self._sim_rpc(topics.sim_step_rpc(), call))
         t1 = time.perf_counter()
-        republishes = await self._await_ack(episode_id, step, ack)
+        republishes = await self._await_ack(episode_id, step, ack, on_hold)
         return result, StepTiming(t1 - t0, time.perf_counter() - t1, republishes)
 
     async def republish(self, episode_id: str) -> StepResult:
@@ -208,28 +212,33 @@ class Backends:
             f"republish {episode_id}", lambda: self._sim_rpc(topics.sim_republish_rpc(), {"episode_id": episode_id})
         )
 
-    async def wait_initial(self, episode_id: str, ack: asyncio.Future[AppliedAck]) -> None:
-        await self._await_ack(episode_id, 0, ack)
+    async def wait_initial(
+        self, episode_id: str, ack: asyncio.Future[AppliedAck], on_hold: OnHold | None = None
+    ) -> None:
+        await self._await_ack(episode_id, 0, ack, on_hold)
 
-    async def _await_ack(self, episode_id: str, step: int, ack: asyncio.Future[AppliedAck]) -> int:
-        timeout = self.settings.step_timeout_s
-        for attempt in range(self.settings.step_retries + 1):
+    async def _await_ack(
+        self, episode_id: str, step: int, ack: asyncio.Future[AppliedAck], on_hold: OnHold | None
+    ) -> int:
+        s = self.settings
+        patience = AckPatience(s.step_timeout_s, s.step_retries, s.dependency_retry_s)
+
+        async def republish() -> None:
             try:
-                await asyncio.wait_for(asyncio.shield(ack), timeout)
-                return attempt
-            except TimeoutError:
-                if attempt == self.settings.step_retries:
-                    break
-                log.warning("step %s/%d not applied after %.1fs: republishing the frame", episode_id, step, timeout)
-                try:
-                    await self.republish(episode_id)
-                except (GeoNavError, BusTimeout) as exc:
-                    log.warning("republish of %s/%d failed: %s", episode_id, step, exc)
-        ack.cancel()
-        raise UpstreamTimeout(
-            f"step {step} of {episode_id} was never applied by memory "
-            f"({self.settings.step_retries + 1} tries of {timeout:.0f}s)"
-        )
+                await self.republish(episode_id)
+            except (GeoNavError, BusTimeout) as exc:
+                log.warning("republish of %s/%d failed: %s", episode_id, step, exc)
+
+        what = f"step {step} of {episode_id}"
+        return await await_applied(what, ack, patience, probe=self.memory_down, republish=republish, on_hold=on_hold)
+
+    async def memory_down(self) -> str | None:
+        """None when memory is ready (its /health is 200), else why it is not."""
+        try:
+            await self.memory.request("GET", "/health", timeout=2.0)
+        except GeoNavError as exc:
+            return exc.message[:200]
+        return None
 
     # --- perception / memory ------------------------------------------------------------------
 

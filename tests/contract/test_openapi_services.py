@@ -64,8 +64,8 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[StackHarness]:
         yield h
 
 
-def fuzz(base: str) -> Tally:
-    schema = schemathesis.openapi.from_url(f"{base}/openapi.json")
+def fuzz(base: str, headers: dict[str, str]) -> Tally:
+    schema = schemathesis.openapi.from_url(f"{base}/openapi.json", headers=headers)
     tally = Tally()
     for result in schema.get_all_operations():
         op = result.ok()  # type: ignore[union-attr]  # an unreadable schema fails here, loudly
@@ -74,14 +74,16 @@ def fuzz(base: str) -> Tally:
         tally.operations += 1
         for mode, n in EXAMPLES.items():
             try:
-                _runner(op, mode, n, base, tally)()
+                _runner(op, mode, n, base, headers, tally)()
             except Unsatisfiable:
                 assert mode is GenerationMode.NEGATIVE, f"no valid request for {op.method} {op.path}"
                 # nothing in this operation can be made invalid (no parameters, no body)
     return tally
 
 
-def _runner(op: Any, mode: GenerationMode, n: int, base: str, tally: Tally) -> Callable[[], None]:
+def _runner(
+    op: Any, mode: GenerationMode, n: int, base: str, headers: dict[str, str], tally: Tally
+) -> Callable[[], None]:
     @settings(
         max_examples=n,
         deadline=None,
@@ -94,7 +96,7 @@ def _runner(op: Any, mode: GenerationMode, n: int, base: str, tally: Tally) -> C
     def one(case: Any) -> None:
         tally.requests += 1
         try:
-            case.call_and_validate(base_url=base, checks=CHECKS[mode], timeout=30)
+            case.call_and_validate(base_url=base, headers=headers, checks=CHECKS[mode], timeout=30)
         except (AssertionError, FailureGroup) as exc:
             text = " | ".join(line for line in str(exc).strip().splitlines() if line.strip())
             tally.failures.append(f"{mode.value} {op.method.upper()} {op.path}: {text[:3000]}")
@@ -104,7 +106,7 @@ def _runner(op: Any, mode: GenerationMode, n: int, base: str, tally: Tally) -> C
 
 @pytest.mark.parametrize("service", SERVICES)
 def test_generated_requests_get_no_5xx_and_documented_responses(stack, service):
-    tally = fuzz(stack.layout.url(service))
+    tally = fuzz(stack.layout.url(service), stack.internal if service != "orchestrator" else {})
     print(f"\n{service}: {tally.requests} generated requests over {tally.operations} operations")
     assert tally.operations >= 3
     failures = sorted(set(tally.failures))
@@ -115,7 +117,8 @@ def test_requests_that_ask_for_huge_grids_are_a_422_not_a_500(stack):
     """Found by the fuzzing above: map bounds from a request sized a numpy allocation (500, or GBs of RAM)."""
     huge = {"x_min": 0.0, "y_min": 0.0, "x_max": 1e7, "y_max": 1e7}
     priors = {"map_name": "m", "bounds": huge, "ground_level": 0.0, "landmarks": []}
-    r = httpx.post(f"{stack.layout.url('memory')}/v1/episodes/ep-huge", json={"priors": priors}, timeout=30)
+    url = f"{stack.layout.url('memory')}/v1/episodes/ep-huge"
+    r = httpx.post(url, json={"priors": priors}, headers=stack.internal, timeout=30)
     assert r.status_code == 422 and "bounds" in r.json()["error"]["message"], r.text
     decide = {
         "episode_id": "ep-huge",
@@ -128,7 +131,7 @@ def test_requests_that_ask_for_huge_grids_are_a_422_not_a_500(stack):
         "ground_level": 0.0,
         "rationale": {},
     }
-    r = httpx.post(f"{stack.layout.url('reasoner')}/v1/decide", json=decide, timeout=30)
+    r = httpx.post(f"{stack.layout.url('reasoner')}/v1/decide", json=decide, headers=stack.internal, timeout=30)
     assert r.status_code == 422 and "map_bounds" in r.json()["error"]["message"], r.text
 
 

@@ -193,8 +193,8 @@ def test_no_secret_in_any_log_or_response(stack, outage):
         for name in HTTP_ORDER:
             base = stack.layout.url(name)
             for path in ("/health", "/metrics", "/openapi.json"):
-                bodies.append(c.get(base + path).text)
-        bodies.append(c.get(f"{stack.layout.url('reasoner')}/v1/backends").text)
+                bodies.append(c.get(base + path, headers=stack.internal if name != "orchestrator" else {}).text)
+        bodies.append(c.get(f"{stack.layout.url('reasoner')}/v1/backends", headers=stack.internal).text)
     for text in bodies:
         for secret in secrets:
             assert secret not in text

@@ -11,14 +11,16 @@ applied step is the episode's last step.
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import dataclasses
 import signal
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import httpx
 import pytest
 
-from services.cli.stack import HTTP_ORDER, health
+from services.cli.stack import HTTP_ORDER, health, spawn
 from shared.schemas import Action, EpisodeRequest, EpisodeState, EpisodeView
 from tests.support import stack as harness
 from tests.support.stack import Outcome, StackHarness, when_any_at_step
@@ -183,7 +185,7 @@ def test_kill_9_of_memory_mid_episode_then_restart(stack, requests, baseline):
 
 
 def _memory_episodes(stack: StackHarness) -> list[str]:
-    return sorted(httpx.get(f"{stack.layout.url('memory')}/v1/episodes", timeout=10).json())
+    return sorted(httpx.get(f"{stack.layout.url('memory')}/v1/episodes", headers=stack.internal, timeout=10).json())
 
 
 def test_kill_9_of_the_orchestrator_with_episodes_queued_and_running(stack, requests, baseline):
@@ -265,6 +267,111 @@ def test_router_restart_services_reconnect_by_themselves(stack, requests, baseli
         f"service ready and both workers usable in {timing['reconnect_s']:.2f}s"
     )
     assert timing["reconnect_s"] < 30
+
+
+#: A lost frame gets two tries of 3 s here, so a memory down for 9 s outlasts every retry.
+PATIENT = {"GEONAV_ORCHESTRATOR_STEP_RETRIES": "1", "GEONAV_ORCHESTRATOR_DEPENDENCY_RETRY_S": "40"}
+RETRY_BUDGET_S = 2 * 3.0
+
+
+@contextlib.contextmanager
+def orchestrator_env(stack: StackHarness, env: dict[str, str]) -> Iterator[None]:
+    """Run the orchestrator with ``env`` added for one test (between runs: nothing is running), then as before."""
+    argv = stack.kill("orchestrator")
+    spawn(dataclasses.replace(stack.layout, env={**stack.layout.env, **env}), "orchestrator", argv)
+    stack.wait_healthy(["orchestrator"], timeout=60)
+    try:
+        yield
+    finally:
+        stack.kill("orchestrator")
+        stack.restart("orchestrator", argv)
+
+
+def _view(stack: StackHarness, episode_id: str) -> EpisodeView:
+    return EpisodeView.model_validate_json(httpx.get(f"{stack.url}/v1/episodes/{episode_id}", timeout=10).content)
+
+
+def _holds(stack: StackHarness, episode_id: str) -> list[dict[str, object]]:
+    trace = httpx.get(f"{stack.url}/v1/episodes/{episode_id}/trace", timeout=10).json()
+    return [e["data"] for e in trace["entries"] if e["kind"] == "hold" and e["data"].get("on") == "memory"]
+
+
+def _at_step(step: int, fault: Callable[[dict[str, EpisodeView]], None]) -> harness.Trigger:
+    def trigger(views: dict[str, EpisodeView]) -> bool:
+        if any(v.status is EpisodeState.RUNNING and v.step >= step for v in views.values()):
+            fault(views)
+            return True
+        return False
+
+    return trigger
+
+
+def test_memory_down_for_longer_than_every_retry_then_restarted_resumes(stack, requests, baseline):
+    """kill -9 of memory, kept down past every retry a lost frame gets: the waiting steps spend none,
+    say in the trace that they wait for memory (the episode's step stays the last applied one), and
+    resume once memory is back, with the undisturbed result."""
+    seen: dict[str, object] = {}
+
+    def outage(views: dict[str, EpisodeView]) -> None:
+        running = [eid for eid, v in views.items() if v.status is EpisodeState.RUNNING]
+        argv = stack.kill("memory")
+        t0 = time.monotonic()
+        held: dict[str, list[dict[str, object]]] = {}
+        while not held:
+            assert time.monotonic() - t0 < 60, "no step reported waiting for memory"
+            held = {eid: h for eid in running if (h := _holds(stack, eid))}
+            time.sleep(0.1)
+        eid, holds = next(iter(held.items()))
+        seen["view_step"], seen["hold_step"] = _view(stack, eid).step, holds[0]["step"]
+        # The outage is deliberately longer than every retry of a lost frame (what failed the run before).
+        time.sleep(max(0.0, RETRY_BUDGET_S + 3.0 - (time.monotonic() - t0)))
+        seen["down_s"] = time.monotonic() - t0
+        seen["restart_s"] = stack.restart("memory", argv)
+
+    with orchestrator_env(stack, PATIENT):
+        outs = run(stack, requests, trigger=_at_step(4, outage))
+        holds = {o.episode_id: _holds(stack, o.episode_id) for o in outs}
+    same_as_baseline(stack, baseline, requests, outs)
+    assert seen["view_step"] == seen["hold_step"], seen  # the live view shows the last applied step
+    waited = [h for hs in holds.values() for h in hs]
+    assert any(h["resumed"] for h in waited), holds
+    for hs in holds.values():  # every wait that began ended with memory back
+        assert [h["resumed"] for h in hs] == [False, True] * (len(hs) // 2), hs
+    print(
+        f"\nmemory down {seen['down_s']:.1f}s (retries of a lost frame: {RETRY_BUDGET_S:.0f}s), back in "
+        f"{seen['restart_s']:.2f}s; {len(waited) // 2} step wait(s) resumed, longest "
+        f"{max(float(h['waited_s']) for h in waited):.1f}s"  # type: ignore[arg-type]
+    )
+
+
+def test_memory_down_for_longer_than_the_wait_fails_the_episode_at_its_real_step(stack, requests):
+    """The wait is bounded (dependency_retry_s): past it the episode fails, and its recorded step is
+    the last step it flew and applied (it read 1 after a failure at step 4 before)."""
+    env = {**PATIENT, "GEONAV_ORCHESTRATOR_DEPENDENCY_RETRY_S": "3"}
+    seen: dict[str, object] = {}
+
+    def outage(views: dict[str, EpisodeView]) -> None:
+        argv = stack.kill("memory")
+        eid = next(iter(views))
+        deadline = time.monotonic() + 90
+        while (view := _view(stack, eid)).status is EpisodeState.RUNNING:
+            assert time.monotonic() < deadline, "the wait for a memory that stays down never ended"
+            time.sleep(0.1)
+        seen["view"] = view
+        stack.restart("memory", argv)
+
+    with orchestrator_env(stack, env):
+        outs = run(stack, requests[:1], trigger=_at_step(4, outage))
+    view = outs[0].view
+    assert view.status is EpisodeState.FAILED and "memory" in (view.error or ""), view.error
+    assert view.step == outs[0].steps[-1] >= 4, (view.step, outs[0].steps)
+    assert list(view.pose or ()) == pytest.approx(_last_pose(stack, view.id)), view.pose
+    print(f"\nmemory down past the wait: failed at step {view.step} ({view.error})")
+
+
+def _last_pose(stack: StackHarness, episode_id: str) -> list[float]:
+    points = httpx.get(f"{stack.url}/v1/episodes/{episode_id}/trajectory", timeout=10).json()["points"]
+    return [float(v) for v in points[-1]["pose"]]
 
 
 def test_no_error_lines_in_any_log(stack):

@@ -95,7 +95,8 @@ def test_a_decision_on_the_stack_reasoner_is_timed_and_counted(stack: StackHarne
     from tests.unit.reasoner.test_hf_backend import decision_body
 
     before = stack.metric("reasoner", "reasoner_llm_tokens_total", kind="prompt")
-    r = httpx.post(f"{stack.layout.url('reasoner')}/v1/decide", json=decision_body(backend="hf"), timeout=60)
+    url = f"{stack.layout.url('reasoner')}/v1/decide"
+    r = httpx.post(url, json=decision_body(backend="hf"), headers=stack.internal, timeout=60)
     assert r.status_code == 200, r.text
     d = Decision.model_validate(r.json())
     assert d.backend == "hf" and d.fallback is None, d.fallback

@@ -1,9 +1,12 @@
-"""HTTP hardening on a real stack: auth on every protected route, body limits, traversal, CORS.
+"""HTTP hardening on a real `geonav up` stack: auth on every protected route, body limits, traversal, CORS.
 
 The protected routes are not hand-listed: they are every route of the orchestrator app that is not in
 the public set below (probes, the OpenAPI schema and docs, the viewer's static pages), so a route
 added later is checked too — and a route that turns up public without being listed fails the test.
-Body limits are tried on every POST/PUT operation of every service, with and without Content-Length.
+The internal services (memory, simulator, reasoner, perception) are checked the same way against the
+stack token, with only the probes open. Body limits are tried on every POST/PUT operation of every
+service, with and without Content-Length. The bus side (logins and the per-role ACL) is in
+test_stack_auth.py, on this module's kind of stack.
 """
 
 from __future__ import annotations
@@ -84,6 +87,7 @@ def test_every_protected_route_answers_401_without_the_token(stack):
                 r = c.request(method, url, headers=headers, params=params, **body)  # type: ignore[arg-type]
                 assert r.status_code == 401, (method, path, headers, params, r.status_code)
                 assert r.json()["error"]["code"] == "unauthorized"
+                assert r.headers["www-authenticate"].startswith("Bearer")
                 assert TOKEN not in r.text
             if method != "GET":  # the query-string token is for EventSource/<img> GETs only
                 r = c.request(method, url, params={"access_token": TOKEN}, **body)  # type: ignore[arg-type]
@@ -98,13 +102,78 @@ def test_every_protected_route_answers_401_without_the_token(stack):
     assert documented <= set(routes)
 
 
+def _bearer(stack: StackHarness, service: str) -> dict[str, str]:
+    """The public token for the orchestrator, the stack token for the internal services."""
+    return {"Authorization": f"Bearer {TOKEN if service == 'orchestrator' else stack.stack_token}"}
+
+
+INTERNAL = {
+    "simulator": "services.simulator.app",
+    "perception": "services.perception.app",
+    "memory": "services.memory.app",
+    "reasoner": "services.reasoner.app",
+}
+
+
+def _internal_routes(service: str) -> list[tuple[str, str]]:
+    """(method, path) of every route of an internal service's app, as it is built."""
+    import importlib
+
+    import shared.settings as settings_mod
+
+    cls = getattr(settings_mod, f"{service.capitalize()}Settings")
+    app = importlib.import_module(INTERNAL[service]).create_app(cls(stack_token="x"))
+    out = []
+    for route in iter_route_contexts(app.routes):
+        if route.methods is not None:
+            out += [(m, str(route.path)) for m in sorted(route.methods - {"HEAD"})]
+    return out
+
+
+@pytest.mark.parametrize("service", sorted(INTERNAL))
+def test_internal_apis_need_the_stack_token(stack, service):
+    """Every route but /live, /health, /metrics: 401 with WWW-Authenticate without the stack token."""
+    routes = _internal_routes(service)
+    guarded = [(m, p) for m, p in routes if p not in ("/live", "/health", "/metrics")]
+    assert any(p.startswith("/v1/") for _, p in guarded) and ("GET", "/openapi.json") in guarded
+    wrong = [
+        {},
+        {"Authorization": "Bearer"},
+        {"Authorization": f"Bearer {TOKEN}"},
+        {"Authorization": stack.stack_token},
+    ]
+    with httpx.Client(base_url=stack.layout.url(service), timeout=30) as c:
+        for method, path in guarded:
+            body: dict[str, object] = {"json": {}} if method in ("POST", "PUT") else {}
+            for headers in wrong:  # nothing, a bearer without token, the public API's token, no scheme
+                r = c.request(method, _concrete(path), headers=headers, **body)  # type: ignore[arg-type]
+                assert r.status_code == 401, (service, method, path, headers, r.status_code)
+                assert r.headers["www-authenticate"].startswith("Bearer"), (service, path)
+                assert r.json()["error"]["code"] == "unauthorized"
+        for probe in ("/live", "/health", "/metrics"):
+            assert c.get(probe).status_code == 200, (service, probe)
+        assert c.get("/openapi.json", headers=stack.internal).status_code == 200
+
+
+def test_the_memory_of_a_finished_episode_cannot_be_wiped_without_the_token(stack):
+    """The finding: DELETE /v1/episodes/<id> on memory (8103) wiped a scene graph; now it is 401."""
+    memory = stack.layout.url("memory")
+    init = {"priors": {"map_name": "synthetic_block_0"}}
+    with httpx.Client(base_url=memory, timeout=30) as c:
+        assert c.delete("/v1/episodes/ep-guarded").status_code == 401
+        assert c.post("/v1/episodes/ep-guarded", json=init).status_code == 401
+        assert c.get("/v1/episodes").status_code == 401
+        listed = c.get("/v1/episodes", headers=stack.internal)
+        assert listed.status_code == 200 and "ep-guarded" not in listed.json()
+
+
 def test_bodies_over_the_limit_are_413_on_every_service(stack):
-    auth = {"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"}
     tried = 0
     with httpx.Client(timeout=60) as c:
         for service, limit in LIMITS.items():
             base = stack.layout.url(service)
-            spec = c.get(f"{base}/openapi.json").json()
+            auth = {**_bearer(stack, service), "Content-Type": "application/json"}
+            spec = c.get(f"{base}/openapi.json", headers=auth).json()
             for path, item in spec["paths"].items():
                 for method in ("post", "put"):
                     if method not in item:
@@ -149,7 +218,7 @@ TRAVERSALS = [
 @pytest.mark.parametrize("service", ["orchestrator", "simulator"])
 def test_path_traversal_in_map_names_is_rejected(stack, service):
     base = stack.layout.url(service)
-    with httpx.Client(timeout=30, headers={"Authorization": f"Bearer {TOKEN}"}) as c:
+    with httpx.Client(timeout=30, headers=_bearer(stack, service)) as c:
         assert c.get(f"{base}/v1/maps/synthetic_block_0/priors").status_code == 200
         for name in TRAVERSALS:
             for tail in ("priors", "episodes", "orthophoto"):
@@ -172,7 +241,7 @@ def test_traversal_in_dataset_and_custom_map_names_reads_no_file(stack):
             {"custom": {"map_name": "..", "instruction": "the red car", "start_pose": [0, 0, 50, 0]}},
             {"custom": {"map_name": "...", "instruction": "the red car", "start_pose": [0, 0, 50, 0]}},
         ):
-            r = c.post(f"{sim}/v1/episodes", json=body)
+            r = c.post(f"{sim}/v1/episodes", json=body, headers=stack.internal)
             assert r.status_code in (404, 422), (body, r.status_code, r.text[:200])
         for body in ({"dataset_episode": "../../etc/passwd:1:0"}, {"dataset_episode": "a/b:1:0"}):
             r = c.post(f"{stack.url}/v1/episodes", json=body, headers={"Authorization": f"Bearer {TOKEN}"})

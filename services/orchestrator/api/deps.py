@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hmac
 from typing import Annotated
 
 from fastapi import Depends, Request
@@ -12,6 +11,7 @@ from services.orchestrator.events import EventHub
 from services.orchestrator.runner.pool import RunPool
 from services.orchestrator.store import EpisodeStore
 from shared.errors import Unauthorized, Unavailable
+from shared.service import bearer_of, token_matches
 from shared.settings import OrchestratorSettings
 
 
@@ -51,13 +51,11 @@ def require_token(request: Request) -> None:
     settings: OrchestratorSettings = request.app.state.settings
     if settings.api_token is None:
         return
-    expected = settings.api_token.get_secret_value()
-    header = request.headers.get("authorization", "")
-    given = header[7:] if header.lower().startswith("bearer ") else None
+    given = bearer_of(request.headers.get("authorization", ""))
     if given is None and request.method == "GET":
         given = request.query_params.get("access_token")
-    if given is None or not hmac.compare_digest(given.encode(), expected.encode()):
-        raise Unauthorized("missing or wrong bearer token")
+    if not token_matches(given, settings.api_token.get_secret_value()):
+        raise Unauthorized("missing or wrong bearer token")  # answered with WWW-Authenticate: Bearer
 
 
 StoreDep = Annotated[EpisodeStore, Depends(get_store)]
