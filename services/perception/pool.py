@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 from services.perception.breaker import Breaker, BreakerPolicy, BreakerState, Clock
 from shared.schemas.detection import WorkerStatus
 
+MAX_REMEMBERED = 256  # breakers kept by id, those of workers that left included
+
 
 @dataclass
 class WorkerState:
@@ -79,6 +81,7 @@ class WorkerPool:
         if state is None:
             breaker = self.breakers.setdefault(worker_id, Breaker(self.policy, self.clock))
             self.workers[worker_id] = WorkerState(worker_id, breaker)
+            self._forget_oldest_absent()
         else:
             state.usable = True
         self._notify()
@@ -95,6 +98,13 @@ class WorkerPool:
             del self.breakers[worker_id]  # nothing to remember: a clean worker leaves no trace
         self._notify()
         return list(state.inflight)
+
+    def _forget_oldest_absent(self) -> None:
+        """Bound the records of workers that left (ids that come and go must not grow memory)."""
+        excess = len(self.breakers) - MAX_REMEMBERED
+        if excess > 0:
+            for wid in [w for w in self.breakers if w not in self.workers][:excess]:
+                del self.breakers[wid]
 
     def mark_unusable(self, worker_id: str) -> None:
         state = self.workers.get(worker_id)

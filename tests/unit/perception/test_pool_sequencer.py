@@ -137,6 +137,16 @@ async def test_a_breaker_outlives_a_leave_and_rejoin_but_a_clean_worker_leaves_n
     assert pool.quarantined() == ["a"] and pool.workers["a"].breaker.trips == 1
 
 
+def test_records_of_workers_that_left_are_bounded_oldest_first(monkeypatch):
+    monkeypatch.setattr("services.perception.pool.MAX_REMEMBERED", 3)
+    pool = _pool(FakeClock(), "live")
+    for wid in ("gone1", "gone2", "gone3"):
+        pool.add(wid)
+        pool.workers[wid].breaker.failure(1)  # a record worth keeping
+        pool.remove(wid)
+    assert list(pool.breakers) == ["live", "gone2", "gone3"]  # a live worker's breaker is never dropped
+
+
 def test_an_unusable_worker_gets_no_trial():
     clock = FakeClock()
     pool = _pool(clock, "a")
