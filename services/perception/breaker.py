@@ -13,6 +13,10 @@ out of rotation after ``threshold`` consecutive failures and lets it earn its wa
 Half-open admits exactly one trial job. Any success closes the breaker and resets the back-off; a
 worker whose breaker is not closed is *quarantined*. Time comes from an injected clock so the state
 machine is tested without sleeping.
+
+Not the reasoner's ``services.reasoner.llm.breaker.CircuitBreaker``: a worker has several jobs in
+flight, so the trial is known by its job id (a late failure of a job sent before the trip is not the
+trial's verdict), and the open period grows, so a worker that stays broken costs ever fewer frames.
 """
 
 from __future__ import annotations
