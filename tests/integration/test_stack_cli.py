@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -68,6 +70,17 @@ def test_up_status_down(tmp_path):
         assert sorted(status["workers"]) == ["w0", "w1"]
         again = geonav("up", *common, "--base-port", str(base), "--zenoh", endpoint)
         assert again.returncode == 1 and "already running" in again.stderr
+
+        # scale counts live workers, not the PID files of dead ones (issue 19: "already 2" with one alive)
+        os.kill(pids["worker-w1"], signal.SIGKILL)
+        deadline = time.monotonic() + 10
+        while pid_alive(pids["worker-w1"]) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        scaled = geonav("scale", *common, "perception-worker", "2")
+        assert scaled.returncode == 0, scaled.stderr
+        assert "1 worker(s) had exited: w1" in scaled.stdout and "added 1 worker(s): w1" in scaled.stdout
+        assert sorted(json.loads(geonav("status", *common, "--json").stdout)["workers"]) == ["w0", "w1"]
+        pids["worker-w1"] = int((run_dir / "worker-w1.pid").read_text())
     finally:
         down = geonav("down", *common)
     assert down.returncode == 0, down.stderr
@@ -76,6 +89,7 @@ def test_up_status_down(tmp_path):
         time.sleep(0.05)
     assert not any(pid_alive(p) and is_ours(p) for p in pids.values())
     assert not list(run_dir.glob("*.pid"))
+    assert not (run_dir / "secrets").exists()  # the next stack gets new credentials
     assert geonav("down", *common).returncode == 0  # harmless twice
 
 
@@ -106,12 +120,35 @@ def test_up_failure_names_the_service_and_leaves_nothing_running(tmp_path):
     [
         (["serve", "nosuch"], "unknown service 'nosuch'"),
         (["serve", "memory", "--port", "99999"], "bad setting port"),
+        (["up", "--env", "GEONAV_API_TOKEN="], "--env GEONAV_API_TOKEN= is empty"),
     ],
 )
 def test_serve_bad_input_is_one_line(args, message):
     r = geonav(*args)
     assert r.returncode == 1
     assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("service", "env", "message"),
+    [
+        ("orchestrator", {"GEONAV_API_TOKEN": ""}, "GEONAV_API_TOKEN is set but empty"),
+        ("memory", {"GEONAV_STACK_TOKEN": " "}, "GEONAV_STACK_TOKEN is set but empty"),
+        ("simulator", {"GEONAV_SIMULATOR_HOST": "0.0.0.0"}, "refusing to serve simulator on 0.0.0.0 without"),
+    ],
+)
+def test_an_empty_token_or_an_open_non_loopback_service_is_refused_in_one_line(service, env, message):
+    """Refused before anything binds or connects: no router is needed to see the error."""
+    r = subprocess.run(
+        [sys.executable, "-m", "services.cli", "serve", service, "--port", str(free_port())],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**{k: v for k, v in os.environ.items() if not k.endswith("_TOKEN")}, **env},
+    )
+    assert r.returncode == 1
+    assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
 def test_serve_with_unreachable_router_is_one_line(tmp_path):

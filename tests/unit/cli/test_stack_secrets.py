@@ -1,0 +1,112 @@
+"""The secrets of a `geonav up` stack, without starting it: what goes where, with which mode."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import stat
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from services.cli.stack_acl import SERVICE_ROLES, access_control, worker_user
+from services.cli.stack_layout import StackLayout, build_layout, is_secret_name
+from services.cli.stack_secrets import ROUTER_FILE, SECRETS_FILE, USERS_FILE, StackSecrets, secrets_dir
+from shared import topics
+from shared.errors import ConfigError
+
+
+def _args(run_dir: Path, *env: str) -> argparse.Namespace:
+    return argparse.Namespace(
+        run_dir=run_dir,
+        perception_workers=2,
+        worker_backend="classical",
+        endpoint="tcp/127.0.0.1:7447",
+        base_port=8101,
+        data_dir=run_dir / "data",
+        env=list(env),
+    )
+
+
+@pytest.mark.parametrize(
+    ("name", "secret"),
+    [
+        ("GEONAV_API_TOKEN", True),
+        ("OPENAI_API_KEY", True),
+        ("HF_TOKEN", True),
+        ("GEONAV_ZENOH_PASSWORD", True),
+        ("GEONAV_MEMORY_MERGE_RHO", False),
+        ("GEONAV_SIMULATOR_WORLD_DIR", False),
+        ("GEONAV_REASONER_KEYWORDS", False),
+    ],
+)
+def test_secret_names(name, secret):
+    assert is_secret_name(name) is secret
+
+
+def test_secret_env_is_named_in_stack_json_and_kept_in_the_0600_file(tmp_path):
+    layout = build_layout(_args(tmp_path, "GEONAV_API_TOKEN=tok-123", "GEONAV_MEMORY_MERGE_RHO=0.5"))
+    layout.run_dir.mkdir(exist_ok=True)
+    StackSecrets.generate(layout).save(layout.run_dir)
+    layout.save()
+    saved = (tmp_path / "stack.json").read_text()
+    assert "tok-123" not in saved
+    assert json.loads(saved)["secret_env"] == ["GEONAV_API_TOKEN"]
+    loaded = StackLayout.load(tmp_path)
+    assert loaded is not None and loaded.env["GEONAV_MEMORY_MERGE_RHO"] == "0.5" and not loaded.pending_secrets
+    secrets = StackSecrets.load(tmp_path)
+    assert secrets.env == {"GEONAV_API_TOKEN": "tok-123"}
+    assert stat.S_IMODE(secrets_dir(tmp_path).stat().st_mode) == 0o700
+    for name in (SECRETS_FILE, USERS_FILE, ROUTER_FILE):
+        assert stat.S_IMODE((secrets_dir(tmp_path) / name).stat().st_mode) == 0o600
+
+
+def test_each_process_gets_its_own_login_and_the_router_only_its_config(tmp_path):
+    layout = build_layout(_args(tmp_path, "GEONAV_API_TOKEN=tok-123"))
+    layout.run_dir.mkdir(exist_ok=True)
+    secrets = StackSecrets.generate(layout)
+    secrets.save(tmp_path)
+    memory = secrets.env_for("memory", tmp_path)
+    worker = secrets.env_for("worker-w1", tmp_path)
+    assert memory["GEONAV_ZENOH_USER"] == "memory" and worker["GEONAV_ZENOH_USER"] == "worker-w1"
+    assert memory["GEONAV_ZENOH_PASSWORD"] != worker["GEONAV_ZENOH_PASSWORD"]
+    assert memory["GEONAV_STACK_TOKEN"] == secrets.stack_token and memory["GEONAV_API_TOKEN"] == "tok-123"
+    router = secrets.env_for("router", tmp_path)
+    assert set(router) == {"GEONAV_ROUTER_CONFIG_FILE"}
+    conf = zenoh.Config.from_file(router["GEONAV_ROUTER_CONFIG_FILE"])  # what the router will load
+    assert json.loads(conf.get_json("access_control"))["default_permission"] == "deny"
+    users = Path(json.loads(conf.get_json("transport/auth/usrpwd/dictionary_file"))).read_text().split()
+    assert f"memory:{secrets.passwords['memory']}" in users and len(users) == len(SERVICE_ROLES) + 64
+    assert StackSecrets.generate(layout).stack_token != secrets.stack_token  # fresh per stack
+    StackSecrets.remove(tmp_path)
+    assert not secrets_dir(tmp_path).exists()
+
+
+def test_an_empty_secret_is_refused_before_anything_starts(tmp_path):
+    with pytest.raises(ConfigError, match="GEONAV_API_TOKEN= is empty"):
+        build_layout(_args(tmp_path, "GEONAV_API_TOKEN="))
+
+
+def test_the_acl_names_every_login_and_gives_a_worker_only_its_own_keys():
+    acl = access_control(["w0", "w1"])
+    users = {u for s in acl["subjects"] for u in s["usernames"]}
+    assert users == {*SERVICE_ROLES, "worker-w0", "worker-w1"}
+    rules = {r["id"]: r for r in acl["rules"]}
+    policy = next(p for p in acl["policies"] if p["id"] == worker_user("w1"))
+    keys = {k for rid in policy["rules"] for k in rules[rid]["key_exprs"]}
+    assert keys == {topics.worker_job("w1"), topics.liveliness("perception-worker", "w1")}
+    asks_steps = {
+        p["id"]
+        for p in acl["policies"]
+        for rid in p["rules"]
+        if "query" in rules[rid]["messages"] and "geonav/sim/rpc/**" in rules[rid]["key_exprs"]
+    }
+    assert asks_steps == {"orchestrator"}
+    puts_detections = {
+        p["id"]
+        for p in acl["policies"]
+        for rid in p["rules"]
+        if "put" in rules[rid]["messages"] and "geonav/perception/det/**" in rules[rid]["key_exprs"]
+    }
+    assert puts_detections == {"perception"}
