@@ -244,6 +244,7 @@ OP_KINDS: dict[str, frozenset[RelationKind]] = {
     "landmark:in_front_of": frozenset({K.IN_FRONT_OF}),
     "landmark:behind": frozenset({K.BEHIND}),
     "landmark:across_from": frozenset({K.ACROSS_FROM}),
+    "landmark:between": frozenset({K.BETWEEN}),  # about landmark and other_landmark
     "landmark:adjacent_to": frozenset({K.NEXT_TO, K.NEAR}),
     "landmark:near": frozenset({K.NEAR}),
     "landmark:direction": frozenset({K.SIDE_OF}),
@@ -349,6 +350,8 @@ def expressed(chain: Sequence[Operation], roads: Iterable[str] = ()) -> set[Expr
         elif m is OpMethod.FILTER_BY_RELATION:
             key = _filter_key(op)
             anchor = _kw(op, "landmark")
+            if _kw(op, "other_landmark"):
+                out.add(Expressed(K.BETWEEN, str(_kw(op, "other_landmark"))))
         elif m is OpMethod.SELECT_ORDINAL:
             out |= _ordinal_facts(op, primary)
         elif m is OpMethod.NEAREST_TO and _kw(op, "other"):

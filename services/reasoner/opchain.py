@@ -280,8 +280,16 @@ def _landmark_filters(spec: ChainSpec) -> list[Operation]:
             ops.append(_landmark_filter(FilterRelation.ACROSS_FROM, r.name))
         if r.has(Role.NEXT_TO):
             ops.append(_landmark_filter(FilterRelation.ADJACENT_TO, r.name))
-        if r.has(Role.BETWEEN) and spec.role(spec.primary) is not None and between_pair(spec) is not None:
-            ops.append(_landmark_filter(FilterRelation.NEAR, r.name))
+        pair = between_pair(spec)
+        if r.has(Role.BETWEEN) and spec.role(spec.primary) is not None and pair is not None:
+            ops.append(
+                _op(
+                    OpMethod.FILTER_BY_RELATION,
+                    relation=FilterRelation.BETWEEN.value,
+                    landmark=pair[0][:200],
+                    other_landmark=pair[1][:200],
+                )
+            )
     return ops
 
 

@@ -240,7 +240,7 @@ DIRECTION_RELATIONS = frozenset(
 )
 #: Relations of ``filter_by_relation`` that need a named landmark (``landmark=``) as the other side.
 LANDMARK_ONLY_RELATIONS = frozenset({FilterRelation.FRONTS, FilterRelation.IN_FRONT_OF, FilterRelation.BEHIND})
-#: Relations that compare a node with other objects only (no ``landmark=``).
+#: Relations that compare a node with other objects only (no ``landmark=``; ``between`` also takes two landmarks).
 OBJECT_ONLY_RELATIONS = frozenset({FilterRelation.BETWEEN, FilterRelation.SAME_ROW, FilterRelation.WITH})
 
 
@@ -253,8 +253,9 @@ class FilterByRelation(OpParams):
     With ``landmark`` the other side is that named landmark instead (class/colour ignored):
     ``inside`` (in it, e.g. on a road), ``fronts`` (in its front row: a house on a road, a car in
     the driveway of one), ``in_front_of``/``behind`` (beyond its front or back; the front faces the
-    road it fronts), a direction (``north_of``: on that side of it), ``adjacent_to``, ``near`` and
-    ``across_from`` (a road in between). ``inside`` without a landmark means inside a node of
+    road it fronts), a direction (``north_of``: on that side of it), ``adjacent_to``, ``near``,
+    ``across_from`` (a road in between) and ``between`` (with ``other_landmark``: the node lies
+    between the two named landmarks). ``inside`` without a landmark means inside a node of
     ``object_class`` (a car in a parking lot); ``with`` keeps the nodes a matching object belongs
     to (the house whose driveway a car stands in). The memory service documents the geometry.
     """
@@ -265,6 +266,7 @@ class FilterByRelation(OpParams):
     other_class: str | None = None
     other_color: Color | None = None
     landmark: Annotated[str, Field(min_length=1, max_length=200)] | None = None
+    other_landmark: Annotated[str, Field(min_length=1, max_length=200)] | None = None
 
     @field_validator("object_class", "other_class")
     @classmethod
@@ -278,7 +280,14 @@ class FilterByRelation(OpParams):
 
     @model_validator(mode="after")
     def _other_side(self) -> FilterByRelation:
-        if self.landmark is not None and self.relation in OBJECT_ONLY_RELATIONS:
+        pair = self.relation is FilterRelation.BETWEEN and self.landmark is not None
+        if self.other_landmark is not None and not pair:
+            raise ValueError("other_landmark is the second landmark of 'between': it needs 'between' and a landmark")
+        if pair and self.other_landmark is None:
+            raise ValueError("relation 'between' with a landmark needs other_landmark (between two named landmarks)")
+        if pair and self.other_landmark == self.landmark:
+            raise ValueError("'between' needs two different landmarks")
+        if self.landmark is not None and self.relation in OBJECT_ONLY_RELATIONS and not pair:
             raise ValueError(f"relation {self.relation.value!r} compares objects: it takes no landmark")
         if self.landmark is None and self.relation in LANDMARK_ONLY_RELATIONS:
             raise ValueError(f"relation {self.relation.value!r} needs a landmark")

@@ -215,8 +215,14 @@ def _object_end(words: Sequence[str], i: int, tails: Sequence[tuple[str, ...]]) 
 
 def _with_frame(words: Sequence[str], i: int) -> tuple[int, list[str | int]] | None:
     """A relation whose object is the object of "with" ("with X right next to it" → "next to X";
-    "with X on one side and Y on the other" → "between X and Y"): the end of the frame and its new
-    words (an int is the index of a word of the text kept as it is)."""
+    "with X on one side and Y on the other" → "between X and Y"; "has X on both sides (of it)" →
+    "between X and X"): the end of the frame and its new words (an int is the index of a word of the
+    text kept as it is)."""
+    if words[i] not in _FRAME_HEADS:
+        return None
+    both = _both_sides(words, i)
+    if both is not None:
+        return both
     if words[i] != "with":
         return None
     tails = [
@@ -243,6 +249,23 @@ def _with_frame(words: Sequence[str], i: int) -> tuple[int, list[str | int]] | N
     if end < len(words) and words[end] in ("side", "one"):
         end += 1
     return end, ["between", *range(i + 1, k), "and", *range(j, k2)]
+
+
+#: What may open a frame whose object is flanked: "with X on both sides", "it has X on either side".
+_FRAME_HEADS = frozenset({"with", "has", "have", "having"})
+_EACH = frozenset({"both", "either", "each"})
+
+
+def _both_sides(words: Sequence[str], i: int) -> tuple[int, list[str | int]] | None:
+    """ "(with|has) X on both / either / each side(s) (of it)" → "between X and X"."""
+    tails = [(prep, each, side) for prep in ("on", "at", "to") for each in _EACH for side in ("side", "sides")]
+    found = _object_end(words, i + 1, tails)
+    if found is None:
+        return None
+    k, end = found
+    if tuple(words[end : end + 2]) in (("of", "it"), ("of", "them"), ("of", "this")):
+        end += 2
+    return end, ["between", *range(i + 1, k), "and", *range(i + 1, k)]
 
 
 def canonical_tokens(tokens: Sequence[Token], protected: Collection[int] = ()) -> tuple[list[Token], list[Rewrite]]:

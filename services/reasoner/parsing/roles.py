@@ -273,8 +273,7 @@ def landmark_roles(
     for m in mentions:
         a, b = sentence_of[m.start]
         roles, side = mention_roles(words, m, a, b, bool(roads and roads.get(m.name)))
-        k = _skip_dets(words, m.start, a)
-        joined = prev is not None and prev[0].end == k - 1 and words[k - 1] == "and"
+        joined = prev is not None and _conjoined(words, prev[0].end, m.start)
         if joined and prev is not None and Role.CORNER in prev[1]:
             roles.add(Role.CORNER)
         if joined and prev is not None and Role.BETWEEN in prev[1]:
@@ -289,6 +288,19 @@ def landmark_roles(
         prev = (m, roles)
     _resolve_road_anaphora(words, mentions, out, roads or {})
     return [LandmarkRole(name, frozenset(r), side, first) for name, (r, side, first) in out.items()]
+
+
+#: Words that may stand between two conjoined landmark names besides "and": their heads and the
+#: part named of the second ("between the X building and the track of Y").
+_CONJUNCT_FILLERS = frozenset(
+    {*_DETS, "of", "building", "buildings", "store", "shop", "site", "grounds", "track", "field", "area", "part"}
+)
+
+
+def _conjoined(words: Sequence[str], prev_end: int, start: int) -> bool:
+    """ "A and B", "the A building and the track of B": B is joined to A by "and"."""
+    span = words[prev_end:start]
+    return 0 < len(span) <= 7 and span.count("and") == 1 and all(w == "and" or w in _CONJUNCT_FILLERS for w in span)
 
 
 def _resolve_road_anaphora(

@@ -262,3 +262,31 @@ def test_nearest_to_the_uav_and_to_a_landmark(roads):
     assert not run(roads, chain, relax=False).found  # no UAV position given
     chain = [cls("car"), colour("white"), {"method": "nearest_to", "args": ["Police Lot"]}]
     assert run(roads, chain).node_id == "car_0004"
+
+
+def test_between_two_named_landmarks_keeps_what_lies_between_them():
+    west = landmark("Greggs", box(100, 100, 130, 130))
+    east = landmark("Ashdown Library", box(200, 100, 230, 130))
+    g = SceneGraph(priors(west, east))
+    g.apply([car(165, 115, Color.WHITE), car(165, 175, Color.WHITE), car(260, 115, Color.WHITE)], 0)
+    pair = {"relation": "between", "landmark": "Greggs", "other_landmark": "Ashdown Library"}
+    chain = [name("Greggs"), children(["adjacent_to", "north_of", "east_of", "south_of", "west_of"]), cls("car")]
+    chain += [{"method": "filter_by_relation", "kwargs": pair}]
+    r = run(g, chain, relax=False)
+    xs = sorted(tuple(round(c) for c in g.node(i).centroid) for i in r.candidates)
+    assert xs == [(165, 115)]  # the car north of both and the one beyond the library are not between
+    assert "between 'Greggs' and 'Ashdown Library'" in " ".join(t.detail for t in r.trace)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"relation": "between", "landmark": "Greggs"},
+        {"relation": "between", "landmark": "Greggs", "other_landmark": "Greggs"},
+        {"relation": "near", "landmark": "Greggs", "other_landmark": "Ashdown Library"},
+    ],
+)
+def test_between_landmarks_needs_two_different_ones(kwargs):
+    g = SceneGraph(priors(landmark("Greggs", box(100, 100, 130, 130))))
+    with pytest.raises(ChainError, match="landmark"):
+        run(g, [name("Greggs"), {"method": "filter_by_relation", "kwargs": kwargs}])

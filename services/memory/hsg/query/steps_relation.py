@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
+import shapely.ops
 
 from services.memory.hsg.colors import family
 from services.memory.hsg.nodes import LandmarkNode, Node, ObjectNode
@@ -80,10 +81,13 @@ class RelationStep(Step):
     # 2: adjacent_to → near, between → next to either. For a landmark: 1 is the looser reading.
     widen: int = 0
     landmark: str | None = None
+    other_landmark: str | None = None  # "between A and B": the second named landmark
     method = OpMethod.FILTER_BY_RELATION
     backtrackable = True
 
     def detail(self) -> str:
+        if self.other_landmark is not None:
+            return f"between {self.landmark!r} and {self.other_landmark!r}"
         if self.landmark is not None:
             return f"{self.relation} {self.landmark!r}"
         if self.relation is FilterRelation.BETWEEN:
@@ -95,6 +99,9 @@ class RelationStep(Step):
             lms = ctx.landmarks(self.landmark)
             if not lms:
                 return []
+            if self.other_landmark is not None:
+                others = ctx.landmarks(self.other_landmark)
+                return [i for i in cur if self._between_landmarks(ctx, ctx.node(i), lms, others)]
             return [i for i in cur if any(self._holds_landmark(ctx, ctx.node(i), lm) for lm in lms)]
         return [i for i in cur if self._holds(ctx, ctx.node(i))]
 
@@ -180,6 +187,28 @@ class RelationStep(Step):
 
     # --- to a named landmark ------------------------------------------------------------------
 
+    def _between_landmarks(self, ctx: Context, x: Node, lms: list[LandmarkNode], others: list[LandmarkNode]) -> bool:
+        """x lies between the two landmarks: their nearest outline points lie on opposite sides of it
+        (the angle they make at x at least ``between_min_angle_deg``; loosely a right angle), each within
+        ``landmark_direction_m`` (loosely twice that), x in neither."""
+        reach = ctx.graph.rules.landmark_direction_m * (2.0 if self.widen >= 1 else 1.0)
+        limit = math.cos(math.radians(90.0 if self.widen >= 1 else ctx.rules.between_min_angle_deg))
+        c = shapely.Point(x.centroid)
+        ends = []
+        for group in (lms, others):
+            near = [lm for lm in group if lm.id != x.id and not lm.geom.contains(c)]
+            if not near:
+                return False
+            lm = min(near, key=lambda g: float(g.geom.distance(c)))
+            if float(lm.geom.distance(c)) > reach:
+                return False
+            p, _ = shapely.ops.nearest_points(lm.geom, c)
+            ends.append(np.array([p.x - c.x, p.y - c.y]))
+        na, nb = (float(np.linalg.norm(v)) for v in ends)
+        if na < 1e-9 or nb < 1e-9:
+            return True  # touching one of them and not inside: at the boundary between the two
+        return float(np.dot(ends[0], ends[1])) / (na * nb) <= limit
+
     def _holds_landmark(self, ctx: Context, x: Node, lm: LandmarkNode) -> bool:
         if x.id == lm.id:
             return False
@@ -264,4 +293,4 @@ def _relation(p: OpParams) -> Step:
         frozenset(resolve_class(other_cls)) if other_cls else None,
         p.other_color if p.other_color is not None else (p.color if p.other_class is None else None),
     )
-    return RelationStep(p.relation, first, second, landmark=p.landmark)
+    return RelationStep(p.relation, first, second, landmark=p.landmark, other_landmark=p.other_landmark)
