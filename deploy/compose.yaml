@@ -1,6 +1,6 @@
 # GeoNav on one Docker host: the Zenoh router, the five services and scalable perception workers.
 #
-#   export GEONAV_API_TOKEN=$(openssl rand -hex 32)
+#   export GEONAV_API_TOKEN=$(openssl rand -hex 32) GEONAV_STACK_TOKEN=$(openssl rand -hex 32)
 #   docker compose -f deploy/compose.yaml up -d --build --scale perception-worker=4
 #   curl -H "Authorization: Bearer $GEONAV_API_TOKEN" http://127.0.0.1:8105/v1/episodes
 #
@@ -32,6 +32,10 @@ x-service: &service
 x-bus: &bus
   GEONAV_ZENOH_ENDPOINT: tcp/router:7447
 
+# GEONAV_STACK_TOKEN on each HTTP service is the internal APIs' bearer: a service bound to 0.0.0.0
+# refuses to start without it, and the orchestrator sends it to the others (docs/reliability.md,
+# "Trust model"). Only the orchestrator's port is published, on loopback.
+
 x-healthy: &healthy
   interval: 5s
   timeout: 3s
@@ -60,6 +64,7 @@ services:
     environment:
       <<: *bus
       GEONAV_SIMULATOR_HOST: 0.0.0.0
+      GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_SIMULATOR_DATA_DIR: /var/lib/geonav/data
     volumes:
       - data:/var/lib/geonav/data
@@ -75,6 +80,7 @@ services:
     environment:
       <<: *bus
       GEONAV_PERCEPTION_HOST: 0.0.0.0
+      GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_PERCEPTION_DATA_DIR: /var/lib/geonav/data
     volumes:
       - data:/var/lib/geonav/data
@@ -91,6 +97,7 @@ services:
     environment:
       <<: *bus
       GEONAV_MEMORY_HOST: 0.0.0.0
+      GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_MEMORY_DATA_DIR: /var/lib/geonav/data
       GEONAV_MEMORY_DB_PATH: /var/lib/geonav/state/memory.sqlite
     volumes:
@@ -108,6 +115,7 @@ services:
     environment:
       <<: *bus
       GEONAV_REASONER_HOST: 0.0.0.0
+      GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_REASONER_DATA_DIR: /var/lib/geonav/data
       GEONAV_REASONER_BACKEND: ${GEONAV_REASONER_BACKEND:-offline}
       # Passed through only when set in the shell (an unset key is left out of the container).
@@ -128,6 +136,7 @@ services:
     environment:
       <<: *bus
       GEONAV_ORCHESTRATOR_HOST: 0.0.0.0
+      GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       # Required: the orchestrator refuses a non-loopback bind without a token.
       GEONAV_API_TOKEN: ${GEONAV_API_TOKEN:?set GEONAV_API_TOKEN to a long random string, e.g. the output of openssl rand -hex 32}
       GEONAV_ORCHESTRATOR_DATA_DIR: /var/lib/geonav/data

@@ -86,7 +86,7 @@ RAW = yaml.safe_load(COMPOSE.read_text())
 
 @pytest.fixture(scope="module")
 def compose() -> dict[str, Any]:
-    doc: dict[str, Any] = interpolate(RAW, {"GEONAV_API_TOKEN": "t0ken"})
+    doc: dict[str, Any] = interpolate(RAW, {"GEONAV_API_TOKEN": "t0ken", "GEONAV_STACK_TOKEN": "st4ck"})
     return doc
 
 
@@ -130,9 +130,11 @@ def test_workers_scale_no_fixed_names_or_host_ports(compose):
 
 def test_the_api_token_is_required():
     with pytest.raises(MissingVariable, match="GEONAV_API_TOKEN"):
-        interpolate(RAW, {})
+        interpolate(RAW, {"GEONAV_STACK_TOKEN": "st4ck"})
     with pytest.raises(MissingVariable):
-        interpolate(RAW, {"GEONAV_API_TOKEN": ""})
+        interpolate(RAW, {"GEONAV_API_TOKEN": "", "GEONAV_STACK_TOKEN": "st4ck"})
+    with pytest.raises(MissingVariable, match="GEONAV_STACK_TOKEN"):  # the internal APIs' bearer
+        interpolate(RAW, {"GEONAV_API_TOKEN": "t0ken"})
 
 
 def test_variables_are_settings_the_process_reads(compose, monkeypatch):

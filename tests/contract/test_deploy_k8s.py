@@ -292,9 +292,10 @@ def test_secrets_are_referenced_never_shipped(manifests):
                 ref = e["valueFrom"]["secretKeyRef"]
                 assert ref["name"] == example["metadata"]["name"]
                 refs[e["name"]] = ref
-    assert set(refs) == {"GEONAV_API_TOKEN", "GEONAV_REASONER_LLM_API_KEY"}
-    assert refs["GEONAV_API_TOKEN"]["optional"] is False
-    assert refs["GEONAV_API_TOKEN"]["key"] in example["stringData"]
+    assert set(refs) == {"GEONAV_API_TOKEN", "GEONAV_STACK_TOKEN", "GEONAV_REASONER_LLM_API_KEY"}
+    for required in ("GEONAV_API_TOKEN", "GEONAV_STACK_TOKEN"):
+        assert refs[required]["optional"] is False
+        assert refs[required]["key"] in example["stringData"]
     assert refs["GEONAV_REASONER_LLM_API_KEY"]["optional"] is True
 
 

@@ -31,6 +31,9 @@ spec:
           command: ["geonav", "serve", "memory"]
           env:
             - {name: GEONAV_ZENOH_ENDPOINT, value: tcp/router:7447}
+            - name: GEONAV_STACK_TOKEN  # the internal APIs' bearer (docs/reliability.md, "Trust model")
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: stack-token, optional: false}
             - {name: GEONAV_MEMORY_HOST, value: 0.0.0.0}
             - {name: GEONAV_MEMORY_DATA_DIR, value: /var/lib/geonav/data}
             - {name: GEONAV_MEMORY_DB_PATH, value: /var/lib/geonav/state/memory.sqlite}

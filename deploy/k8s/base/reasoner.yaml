@@ -35,6 +35,9 @@ spec:
             - {name: GEONAV_REASONER_HOST, value: 0.0.0.0}
             - {name: GEONAV_REASONER_DATA_DIR, value: /var/lib/geonav/data}
             - {name: GEONAV_REASONER_BACKEND, value: offline}
+            - name: GEONAV_STACK_TOKEN  # the internal APIs' bearer (docs/reliability.md, "Trust model")
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: stack-token, optional: false}
             - name: GEONAV_REASONER_LLM_API_KEY
               valueFrom:
                 secretKeyRef: {name: geonav-secrets, key: llm-api-key, optional: true}

@@ -32,6 +32,9 @@ spec:
           command: ["geonav", "serve", "simulator"]
           env:
             - {name: GEONAV_ZENOH_ENDPOINT, value: tcp/router:7447}
+            - name: GEONAV_STACK_TOKEN  # the internal APIs' bearer (docs/reliability.md, "Trust model")
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: stack-token, optional: false}
             - {name: GEONAV_SIMULATOR_HOST, value: 0.0.0.0}
             - {name: GEONAV_SIMULATOR_DATA_DIR, value: /var/lib/geonav/data}
           ports:
