@@ -30,7 +30,9 @@ class OrchestratorSettings(ServiceSettings):
     decision_interval: Annotated[int, Field(ge=1, le=200)] = 10
     step_timeout_s: Annotated[float, Field(gt=0.0, le=600.0)] = 10.0  # until a step's detections are applied
     step_retries: Annotated[int, Field(ge=0, le=20)] = 5  # republish the frame this many times, then fail
-    dependency_retry_s: Annotated[float, Field(ge=0.0, le=3600.0)] = 60.0  # ride out a restarting service/router
+    #: How long a restarting service or router is ridden out: retried calls, and the down time of
+    #: memory a step waits through (it resumes when memory is ready again; lost-frame retries unspent).
+    dependency_retry_s: Annotated[float, Field(ge=0.0, le=3600.0)] = 60.0
     #: At submission the simulator is asked whether the episode can start (unknown map or episode →
     #: 404, start outside the fence → 422); one that cannot answer this fast refuses nothing.
     submit_check_timeout_s: Annotated[float, Field(gt=0.0, le=60.0)] = 2.0

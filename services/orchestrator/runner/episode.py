@@ -11,6 +11,7 @@ import logging
 import random
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 from services.orchestrator.agents import baselines, geonav  # noqa: F401  (registers the agents)
 from services.orchestrator.agents.base import make_agent
@@ -132,12 +133,17 @@ class EpisodeRunner:
         # Step 0 is published now, with memory and perception set up for this episode: its
         # detections use the episode's labels, whatever the parse took.
         await b.republish(self.episode_id)
-        await b.wait_initial(self.episode_id, ack0)
+
+        def on_hold(data: dict[str, Any]) -> None:
+            """A step waits for memory (or resumes): the trace says so, at the last applied step."""
+            self.emit("hold", {"step": ctx.step, **data})
+
+        await b.wait_initial(self.episode_id, ack0, on_hold)
         while not ctx.done:
             t = time.perf_counter()
             action = await agent.next_action()
             self.timings.decide.append(time.perf_counter() - t)
-            result, timing = await b.step(self.episode_id, ctx.step + 1, action)
+            result, timing = await b.step(self.episode_id, ctx.step + 1, action, on_hold)
             self.timings.step_rpc.append(timing.rpc_s)
             self.timings.step_wait.append(timing.wait_s)
             self.timings.republishes += timing.republishes

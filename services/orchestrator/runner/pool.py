@@ -122,6 +122,7 @@ class RunPool:
             metrics = await runner.run_task()
         except asyncio.CancelledError:
             if self.store.status_of(episode_id) is EpisodeState.CANCELLED:
+                self._record_progress(episode_id)
                 self.hub.emit(episode_id, "status", {"status": "cancelled"})
                 self.hub.close(episode_id)
                 await self._release(episode_id)
@@ -130,6 +131,7 @@ class RunPool:
             raise
         except GeoNavError as exc:
             log.warning("episode %s failed: %s", episode_id, exc.message)
+            self._record_progress(episode_id)
             self.store.finish(episode_id, EpisodeState.FAILED, error=exc.message)
             self.hub.emit(episode_id, "status", {"status": "failed", "error": exc.message})
             self.hub.close(episode_id)
@@ -137,6 +139,7 @@ class RunPool:
             return
         except Exception as exc:  # a bug must fail this episode, not the runner
             log.exception("episode %s crashed", episode_id)
+            self._record_progress(episode_id)
             self.store.finish(episode_id, EpisodeState.FAILED, error=f"internal error: {type(exc).__name__}: {exc}")
             self.hub.emit(episode_id, "status", {"status": "failed", "error": str(exc)})
             self.hub.close(episode_id)
@@ -151,6 +154,20 @@ class RunPool:
         self.hub.close(episode_id)
         self.completed += 1
         await self._release(episode_id)
+
+    def _record_progress(self, episode_id: str) -> None:
+        """Store how far a run that ends early really got (its last applied step, pose, stage).
+
+        While it runs the row is refreshed only every few steps; a run that failed waiting at step 5
+        read step 1 (the view of a live run comes from its events, an ended one's from the row).
+        """
+        for event in reversed(self.hub.history(episode_id)):
+            if event.kind == "step":
+                d = event.data
+                self.store.update_info(
+                    episode_id, step=d["step"], pose=d["pose"], stage=d.get("stage"), distance=d.get("distance_to_goal")
+                )
+                return
 
     async def _release(self, episode_id: str) -> None:
         try:
