@@ -140,7 +140,7 @@ async def test_only_the_dispatcher_may_publish_detections(login):
         await forger.put(topics.detections("forged-ep"), f"forged by {user}".encode())
         await forger.put(topics.detections(barrier), b"forged barrier")  # refused as well
     await perception.put(topics.detections(barrier), b"last")
-    seen = []
+    seen: list[BusMessage] = []
     while not seen or seen[-1].payload != b"last":
         seen.append(await next_message(sub))
     assert {m.payload for m in seen} <= {b"barrier", b"last"}, [m.payload for m in seen]
@@ -167,7 +167,7 @@ async def test_a_worker_answers_only_its_own_job_key(login):
         dispatcher.get(topics.worker_job("w9"), payload=b"frame", timeout=REFUSED_WAIT_S),
         dispatcher.get(topics.worker_job("w7"), payload=b"frame", timeout=REFUSED_WAIT_S),
     )
-    assert refused == [[], []]
+    assert list(refused) == [[], []]
     rogue.declare_token(topics.liveliness("perception-worker", "w9"))  # refused: not its id
     rogue.declare_token(topics.liveliness("memory", "w5"))  # refused: not its role
     rogue.declare_token(topics.liveliness("perception-worker", "w5"))  # its own: allowed, the barrier
