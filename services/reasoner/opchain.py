@@ -238,7 +238,7 @@ def _candidates(spec: ChainSpec, primary: LandmarkRole | None) -> list[Operation
             _op(OpMethod.NEAREST_TO, spec.primary[:200]),
             _children(EdgeRelation.CONTAINS),
         ]
-    if primary.has(Role.ACROSS):
+    if primary.has(Role.ACROSS) and not primary.has(Role.ON):  # on a road and across from its corner: on it
         return [_children(EdgeRelation.ACROSS_FROM)]
     if primary.has(Role.ON) or primary.has(Role.CORNER):
         if spec.vehicle and spec.driveway:  # in a driveway beside the road

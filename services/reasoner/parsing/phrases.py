@@ -44,7 +44,7 @@ FLANK = frozenset({"flanked", "bookended", "bracketed", "sandwiched", "wedged", 
 CONTACT = frozenset(
     {"alongside", "abutting", "neighbouring", "neighboring", "bordering", "flush", "touching", "joined", "joining"}
 )
-_SLOT_DETS = DETERMINERS | {"your"}
+_SLOT_DETS = DETERMINERS | {"your", "another"}
 
 Slot = tuple[frozenset[str], bool]  # (alternatives, optional)
 

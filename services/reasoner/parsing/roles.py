@@ -48,6 +48,8 @@ _PHRASES: tuple[tuple[tuple[str, ...], Role], ...] = tuple(
             (("attached", "to"), Role.NEXT_TO),
             (("adjoining",), Role.NEXT_TO),
             (("across", "from"), Role.ACROSS),
+            (("across", "to"), Role.ACROSS),
+            (("across",), Role.ACROSS),
             (("across", "the", "street", "from"), Role.ACROSS),
             (("across", "the", "road", "from"), Role.ACROSS),
             (("opposite",), Role.ACROSS),
@@ -106,6 +108,25 @@ def _through_road_phrase(words: Sequence[str], j: int, floor: int) -> int:
     if j - 2 >= floor and words[j - 1] == "of" and words[j - 2] in _ROAD_PARTS:
         return _skip_dets(words, j - 2, floor)
     return j
+
+
+#: Parts of a place or a junction named in front of its name: the relation before the part is to
+#: the place ("across the street from the short side of X", "across from the intersection of X").
+_PLACE_PARTS = frozenset({"side", "end", "edge", "wing", "face", "facade", "frontage", "entrance", "intersection"})
+_CORNER_PARTS = frozenset({"intersection"})
+_PART_ADJECTIVES = frozenset({"short", "long", "narrow", "wide", "far", "near", "main", "other", "eastern", "western"})
+
+
+def _through_part_phrase(words: Sequence[str], j: int, floor: int) -> int:
+    """Where "(the) (short)? side of" in front of a name starts (``j`` when there is none)."""
+    if not (j - 2 >= floor and words[j - 1] == "of" and words[j - 2] in _PLACE_PARTS):
+        return j
+    k = j - 2
+    while k > floor and words[k - 1] in _PART_ADJECTIVES:
+        k -= 1
+    if k - 1 >= floor and words[k - 1] in ("north", "south", "east", "west", "left", "right", "top", "bottom"):
+        return j  # "the north side of X" is a side of X (see side_before), not a part before a cue
+    return _skip_dets(words, k, floor)
 
 
 def _skip_dets(words: Sequence[str], j: int, floor: int) -> int:
@@ -227,6 +248,11 @@ def mention_roles(
         if road and k > floor and words[k - 1] in _LOCATIVE:
             roles.add(Role.ON)  # "on / along / down the south side of X": on X, on that side
     role = _phrase_role(words, j, floor)
+    part = _through_part_phrase(words, j, floor)
+    if part != j:
+        role = _phrase_role(words, part, floor) or role  # "across from the short side of X": across X
+        if words[j - 2] in _CORNER_PARTS:
+            roles.add(Role.CORNER)  # "across from the intersection of X": at X's corner too
     if j - 1 >= floor and words[j - 1] in _FRONTAGE:
         role = Role.ON if road else Role.IN_FRONT  # a house facing a road fronts it
     if road and (role is None or role is Role.IN):
@@ -274,6 +300,8 @@ def landmark_roles(
         a, b = sentence_of[m.start]
         roles, side = mention_roles(words, m, a, b, bool(roads and roads.get(m.name)))
         joined = prev is not None and _conjoined(words, prev[0].end, m.start)
+        if joined and prev is not None and not roles & _OWN_CUES:
+            roles |= prev[1] & _SHARED_BY_CONJUNCTS  # "across from A and B", "across is A and B"
         if joined and prev is not None and Role.CORNER in prev[1]:
             roles.add(Role.CORNER)
         if joined and prev is not None and Role.BETWEEN in prev[1]:
@@ -290,10 +318,27 @@ def landmark_roles(
     return [LandmarkRole(name, frozenset(r), side, first) for name, (r, side, first) in out.items()]
 
 
+#: Roles a landmark joined by "and" to the one before takes from it when it has no cue of its own.
+_SHARED_BY_CONJUNCTS = frozenset({Role.ACROSS, Role.NEXT_TO, Role.BEHIND, Role.IN_FRONT, Role.NEAR, Role.SEEN})
+_OWN_CUES = frozenset(Role) - {Role.FROM}
 #: Words that may stand between two conjoined landmark names besides "and": their heads and the
 #: part named of the second ("between the X building and the track of Y").
 _CONJUNCT_FILLERS = frozenset(
-    {*_DETS, "of", "building", "buildings", "store", "shop", "site", "grounds", "track", "field", "area", "part"}
+    {
+        *_DETS,
+        *_ROAD_NOUNS,
+        *LOT_WORDS,
+        "of",
+        "car",
+        "building",
+        "buildings",
+        "store",
+        "shop",
+        "site",
+        "grounds",
+        "track",
+        "field",
+    }
 )
 
 
@@ -339,5 +384,10 @@ _INTENSIFIERS = frozenset({"very", "far", "extreme", "utmost"})
 
 def _counted_from_corner(words: Sequence[str], i: int, floor: int) -> bool:
     """ "… from the corner with X" / "from the corner of A and X": the count starts at that corner."""
-    window = words[max(floor, i - 8) : i]
-    return "from" in window and any(w in ("corner", "junction", "intersection") for w in window)
+    lo = max(floor, i - 8)
+    for f in range(lo, i - 1):
+        if words[f] != "from" or (f > floor and words[f - 1] in ("across", "away")):
+            continue  # "across from the corner of X" is no count from it
+        if any(w in ("corner", "junction", "intersection") for w in words[f + 1 : i]):
+            return True
+    return False

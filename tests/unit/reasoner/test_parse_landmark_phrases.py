@@ -1,0 +1,87 @@
+"""Relations to named landmarks through parts, bare prepositions and conjunctions.
+
+The sentences are written for this file (none is taken from the real CityNav texts or the world
+generator's phrase banks).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from services.reasoner.parsing import InstructionParser, KnownLandmark
+
+PARSER = InstructionParser()
+KNOWN = [
+    KnownLandmark("Hollybush Lane", True),
+    KnownLandmark("Fenwick Street", True),
+    KnownLandmark("Greggs", False),
+    KnownLandmark("Ashdown Library", False),
+]
+
+
+def ops(text: str) -> list[tuple[str, dict[str, Any]]]:
+    return [(str(op.method), dict(op.kwargs)) for op in PARSER.parse(text, KNOWN).parsed.op_chain]
+
+
+def across_of(text: str) -> set[str]:
+    """The landmarks the chain says the target is across from (filters, or children of the anchor)."""
+    chain = PARSER.parse(text, KNOWN).parsed.op_chain
+    out = {
+        str(op.kwargs["landmark"])
+        for op in chain
+        if op.method == "filter_by_relation"
+        and op.kwargs.get("relation") == "across_from"
+        and op.kwargs.get("landmark")
+    }
+    first = chain[0].args[0] if chain and chain[0].method == "get_geonode_by_name" else None
+    if any(op.method == "get_child_nodes" and "across_from" in (op.kwargs.get("relation_type") or []) for op in chain):
+        out.add(str(first))
+    return out
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "The tall grey building across the street from the short side of Greggs.",
+        "The tall grey building across Greggs.",
+        "The tall grey building across to Greggs.",
+        "The tall grey building across another road from Greggs.",
+        "The tall grey building, directly across from the long side of Greggs.",
+    ],
+)
+def test_across_through_a_part_or_a_bare_preposition(text: str) -> None:
+    assert across_of(text) == {"Greggs"}
+
+
+def test_a_conjunct_shares_the_relation_before_it() -> None:
+    got = across_of("The tall grey building on Hollybush Lane, across is Greggs and Ashdown Library.")
+    assert got == {"Greggs", "Ashdown Library"}
+
+
+def test_between_two_landmarks_through_a_part_of_the_second() -> None:
+    text = "The small house between the Greggs building and the car park of Ashdown Library."
+    pair = [kw for m, kw in ops(text) if m == "filter_by_relation" and kw.get("relation") == "between"]
+    assert pair == [{"relation": "between", "landmark": "Greggs", "other_landmark": "Ashdown Library"}]
+
+
+def test_across_from_a_corner_is_not_a_count_from_it() -> None:
+    text = "A red car on Hollybush Lane. It is across from the intersection of Hollybush Lane and Fenwick Street."
+    counts = [kw for m, kw in ops(text) if m == "select_ordinal"]
+    assert counts == []
+    assert "Fenwick Street" in across_of(text)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "The white car with grey cars on either side.",
+        "The white car. It has a grey car on both sides of it.",
+        "The white car with a grey car at each side.",
+    ],
+)
+def test_flanked_on_both_sides_is_between_two_of_them(text: str) -> None:
+    between = [kw for m, kw in ops(text) if m == "filter_by_relation" and kw.get("relation") == "between"]
+    assert len(between) == 1
+    assert between[0]["color"] == between[0]["other_color"] == "gray"
