@@ -23,11 +23,14 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from pydantic import SecretStr
+
 from services.bench import floor, hsg_scaling, latency, machine, probe, procstat, throughput, transport
 from services.bench.budget import DIFFICULTIES
 from services.bench.navreport import episode_order
 from services.bench.stackrun import StackOptions, describe, pids, running, scale_workers
 from services.cli.stack import StackLayout
+from services.cli.stack_secrets import StackSecrets
 from shared.clients.orchestrator import OrchestratorClient
 from shared.schemas import AgentKind, EpisodeRequest
 
@@ -86,9 +89,14 @@ def _requests(ids: Sequence[str], max_steps: int, seed: int = 0) -> list[Episode
 
 
 def _latency(layout: StackLayout, ids: Sequence[str], s: PerfSettings) -> tuple[dict[str, Any], list[floor.Replay]]:
+    secrets = StackSecrets.load(layout.run_dir)  # the driver logs in as the orchestrator, the probe as bench
     settings = latency.orchestrator_settings({n: layout.url(n) for n in layout.ports}, layout.endpoint)
+    user, password = secrets.login("orchestrator")
+    bus = settings.bus.model_copy(update={"user": user, "password": SecretStr(password)})
+    settings = settings.model_copy(update={"bus": bus, "stack_token": SecretStr(secrets.stack_token)})
     requests = [(f"bench-lat-{i}-{int(time.time())}", r) for i, r in enumerate(_requests(ids, s.latency_max_steps))]
-    with probe.running(layout.endpoint, latency.probe_path(layout.run_dir)) as records:
+    probe_env = secrets.env_for("bench", layout.run_dir)
+    with probe.running(layout.endpoint, latency.probe_path(layout.run_dir), env=probe_env) as records:
         driven, backends = asyncio.run(latency.drive(settings, requests, parallel=1))
     parts = latency.breakdown(driven, backends.stamps, records)
     replays = [

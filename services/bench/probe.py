@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -102,13 +103,19 @@ def load(path: Path) -> list[Record]:
 
 
 @contextmanager
-def running(endpoint: str, out_path: Path, timeout: float = 20.0) -> Iterator[list[Record]]:
-    """Run the probe around a block; the list is filled with its records when the block exits."""
+def running(
+    endpoint: str, out_path: Path, timeout: float = 20.0, env: dict[str, str] | None = None
+) -> Iterator[list[Record]]:
+    """Run the probe around a block; the list is filled with its records when the block exits.
+
+    ``env`` adds the probe's login on an authenticated stack (``GEONAV_ZENOH_USER``/``_PASSWORD``).
+    """
     proc = subprocess.Popen(
         [sys.executable, "-m", "services.bench.probe", "--zenoh", endpoint, "--out", str(out_path)],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
+        env={**os.environ, **(env or {})},
     )
     records: list[Record] = []
     try:

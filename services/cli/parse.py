@@ -62,11 +62,13 @@ def _parse(args: argparse.Namespace) -> int:
 
 def _remote(url: str, req: Any) -> Any:
     import asyncio
+    import os
 
     from shared.clients.reasoner import ReasonerClient
 
     async def go() -> Any:
-        async with ReasonerClient(url) as client:
+        # the reasoner of a `geonav up` stack wants the stack token (docs/reliability.md, "Trust model")
+        async with ReasonerClient(url, token=os.environ.get("GEONAV_STACK_TOKEN") or None) as client:
             return await client.parse(req)
 
     return asyncio.run(go())

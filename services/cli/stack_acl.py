@@ -12,6 +12,7 @@ memory               reads detections, puts acks under ``geonav/memory/``
 reasoner             its own keys
 orchestrator         reads acks, alone asks ``sim/rpc``; its own keys
 cli                  liveliness only (``geonav status`` / ``scale`` count workers)
+bench                ``geonav bench perf``'s probe: subscribes anywhere (read-only), its own keys
 ===================  ==========================================================================
 
 Every role may watch liveliness. ``geonav/**`` does not cover ``geonav/@live/...`` (a chunk starting
@@ -35,7 +36,7 @@ ALL_MESSAGES = (
     "declare_liveliness_subscriber",
     "liveliness_query",
 )
-SERVICE_ROLES = ("simulator", "perception", "memory", "reasoner", "orchestrator", "cli")
+SERVICE_ROLES = ("simulator", "perception", "memory", "reasoner", "orchestrator", "cli", "bench")
 LIVE_ALL = f"{topics.LIVE}/**"
 _OWN = ["put", "delete", "declare_queryable", "reply"]
 
@@ -61,6 +62,10 @@ _GRANTS: dict[str, list[tuple[list[str], list[str]]]] = {
         (_OWN, ["geonav/orchestrator/**"]),
     ],
     "cli": [],
+    "bench": [
+        (["declare_subscriber"], ["geonav/**"]),
+        (list(ALL_MESSAGES), ["geonav/bench/**"]),
+    ],
 }
 
 
@@ -89,7 +94,7 @@ def access_control(worker_ids: list[str]) -> dict[str, Any]:
         for i, (messages, keys) in enumerate(_GRANTS[role]):
             names.append(f"{role}-{i}")
             rules.append(_rule(names[-1], messages, keys))
-        if role != "cli":
+        if role not in ("cli", "bench"):
             names.append(f"{role}-token")
             rules.append(_rule(names[-1], ["liveliness_token"], [topics.liveliness_of(role)]))
         subjects.append({"id": role, "usernames": [role]})

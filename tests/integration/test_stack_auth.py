@@ -110,7 +110,7 @@ async def test_a_session_without_valid_credentials_is_refused(stack):
 async def test_only_the_orchestrator_may_ask_the_simulator_for_a_step(login):
     """The finding: a step query without expect_step moved a UAV twice; other logins are not heard."""
     call = StepCall(episode_id="ep-not-running", action=Action.NORTH).to_bytes()
-    users = ["cli", "memory", "perception", "reasoner", "simulator", "worker-w0"]
+    users = ["bench", "cli", "memory", "perception", "reasoner", "simulator", "worker-w0"]
     buses = [await login(u) for u in users]
     for key in (topics.sim_step_rpc(), topics.sim_republish_rpc()):
         refused = await asyncio.gather(*(b.get(key, payload=call, timeout=REFUSED_WAIT_S) for b in buses))
@@ -135,7 +135,7 @@ async def test_only_the_dispatcher_may_publish_detections(login):
             return False
 
     await until(delivered)
-    for user in ("simulator", "memory", "reasoner", "orchestrator", "cli", "worker-w0"):
+    for user in ("simulator", "memory", "reasoner", "orchestrator", "cli", "bench", "worker-w0"):
         forger = await login(user)
         await forger.put(topics.detections("forged-ep"), f"forged by {user}".encode())
         await forger.put(topics.detections(barrier), b"forged barrier")  # refused as well
