@@ -101,11 +101,12 @@ class EpisodeStore:
             raise Conflict("Idempotency-Key was already used with a different request body")
         return self._view(row)
 
-    def insert(self, episode_id: str, request: EpisodeRequest, *, idem_key: str | None) -> EpisodeView:
-        """Insert a queued episode; committed when this returns (before the 202 goes out).
+    @staticmethod
+    def storable(request: EpisodeRequest) -> str:
+        """The request's stored JSON; InvalidInput when it does not validate again.
 
-        A request whose JSON does not validate again is refused: stored, it would turn every read of
-        the episode list into a 500 (a non-finite number serialises as null).
+        Stored, such a request would turn every read of the episode list into a 500 (a non-finite
+        number serialises as null).
         """
         stored = request.model_dump_json()
         try:
@@ -114,6 +115,14 @@ class EpisodeStore:
             e = exc.errors()[0]
             where = ".".join(str(p) for p in e["loc"])
             raise InvalidInput(f"{where}: the request cannot be stored faithfully ({e['msg']})") from None
+        return stored
+
+    def insert(self, episode_id: str, request: EpisodeRequest, *, idem_key: str | None) -> EpisodeView:
+        """Insert a queued episode; committed when this returns (before the 202 goes out).
+
+        A request that cannot be stored faithfully is refused (:meth:`storable`).
+        """
+        stored = self.storable(request)
         digest = body_hash(request)
         self._db.execute(
             "INSERT INTO episodes (id, request, status, agent, dataset_episode, map_name, instruction, created_at,"

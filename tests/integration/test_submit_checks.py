@@ -161,3 +161,18 @@ def test_a_simulator_that_cannot_answer_refuses_nothing(module_router, black_hol
         )
         with TestClient(create_app(settings)) as c:
             assert c.post("/v1/episodes", json={"dataset_episode": "atlantis:1:0"}).status_code == 202
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # numpy on the centroid's overflowing area sums
+def test_local_refusals_come_before_the_simulator_is_asked(api, catalogue) -> None:
+    """A request the store could not keep faithfully is refused for that, whatever its start pose."""
+    polygon = [[-1e300, 1e300], [1e300, 1e300], [1e300, -1e300], [-1e300, -1e300]]
+    body = custom(catalogue, dx=-500.0)  # also outside the map: the simulator would say so
+    body["priors"] = {
+        "map_name": catalogue["map"].name,
+        "bounds": {"x_min": 0, "y_min": 0, "x_max": 100, "y_max": 100},
+        "ground_level": 0,
+        "landmarks": [{"name": "huge", "polygon": polygon}],
+    }
+    r = api.post("/v1/episodes", json=body)
+    assert r.status_code == 422 and "centroid" in r.json()["error"]["message"], r.text

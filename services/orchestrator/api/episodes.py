@@ -74,6 +74,7 @@ async def create_episode(
     view = store.find_idempotent(idempotency_key, body) if idempotency_key else None
     if view is None:
         pool.admit()
+        store.storable(body)  # the local refusals first: they need no other service
         await backends.check_episode(sim_spec(body, None))
         view = store.insert(f"ep-{uuid.uuid4().hex[:12]}", body, idem_key=idempotency_key)
         pool.submit(view.id)
