@@ -237,7 +237,8 @@ _VEHICLE_NAMES = frozenset({"vehicle", "van", "truck", *(c.value for c in VEHICL
 #: (``filter_by_relation(relation='south_of', landmark=<road>)``, or one side of its children) is
 #: ``side_of_road``: memory reads the side of a line-like landmark from its nearest outline point, i.e.
 #: which side of the carriageway; so is a count kept on the traveller's hand along a road
-#: (``select_ordinal(travel_side=…, along=<road>)``). No operation expresses ``edge_of_map`` today.
+#: (``select_ordinal(travel_side=…, along=<road>)``); a count from ``map_edge`` is at the map's
+#: edge (``edge_of_map``).
 OP_KINDS: dict[str, frozenset[RelationKind]] = {
     "landmark:inside": frozenset({K.ON_ROAD, K.IN_LOT}),
     "landmark:fronts": frozenset({K.ON_ROAD, K.FACING}),
@@ -318,6 +319,9 @@ def _ordinal_facts(op: Operation, primary: str | None) -> set[Expressed]:
     out = {Expressed(k, a if a is None else str(a)) for k in kinds for a in anchors}
     if _kw(op, "travel_side") and _kw(op, "along"):
         out.add(Expressed(K.SIDE_OF_ROAD, str(_kw(op, "along"))))
+    side = _kw(op, "from_side") if "from_side" in op.kwargs else (op.args[1] if len(op.args) > 1 else None)
+    if side == "map_edge":
+        out.add(Expressed(K.EDGE_OF_MAP, None))  # counted in from the map's edge: at it
     return out
 
 

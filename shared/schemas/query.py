@@ -296,7 +296,9 @@ class FilterByRelation(OpParams):
         return self
 
 
-Side = Literal["left", "right", "north", "south", "east", "west", "top", "bottom"]
+#: A side to count from; ``map_edge`` is the edge of the map nearest the candidates ("the second
+#: house from the edge of the map").
+Side = Literal["left", "right", "north", "south", "east", "west", "top", "bottom", "map_edge"]
 
 
 class SelectOrdinal(OpParams):
@@ -305,6 +307,7 @@ class SelectOrdinal(OpParams):
     ``unit="row"`` groups the candidates into rows first (lines of parked vehicles, told apart
     across their headings) and keeps the chosen row. ``left``/``right`` are as seen from the
     ``viewer`` landmark (looking at the candidates); without a viewer they mean west/east.
+    ``map_edge`` counts inwards from the edge of the map nearest the candidates.
 
     ``from_landmark`` counts by distance from that landmark instead, nearest first, separately on
     each side of it ("the 6th house from the corner with X"); ``along`` names the line the

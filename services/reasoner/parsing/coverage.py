@@ -75,6 +75,7 @@ _CARRIED_BY: dict[Relation, tuple[str, ...]] = {
     Relation.IN_FRONT_OF: ("in_front_of", "fronts", "with"),
     Relation.NEXT_TO: ("adjacent_to", "with", "same_row"),
     Relation.ORDINAL: ("ordinal",),
+    Relation.EDGE_OF_MAP: ("map_edge",),  # a count in from the map's edge
     Relation.ROW: ("row", "same_row"),
     Relation.CORNER: ("near_corner",),
     Relation.INSIDE: ("inside", "contains", "fronts", "with"),
@@ -83,7 +84,7 @@ _CARRIED_BY: dict[Relation, tuple[str, ...]] = {
     **_DIRECTIONS,
 }
 _WHY: dict[Relation, str] = {
-    Relation.EDGE_OF_MAP: "the chain has no operation for the edge of the map",
+    Relation.EDGE_OF_MAP: "the chain has no operation for the edge of the map (only a count from it)",
     Relation.BETWEEN: "between needs two neighbours of a class the chain can test (car, van, building)",
     Relation.ORDINAL: "no line, side or landmark to count from",
     Relation.ROW: "no row of a parking lot to count",

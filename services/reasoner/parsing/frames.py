@@ -200,10 +200,10 @@ def extreme(words: Sequence[str]) -> Ordinal | None:
             return Ordinal(_count_before(words, i), _EXTREME_SIDES[glued])
         if w in _EXTREME_SIDES and (nxt == "most" or (nxt == "-" and nxt2 == "most")):
             return Ordinal(_count_before(words, i), _EXTREME_SIDES[w])
-        if w in ("farthest", "furthest", "extreme", "very") and nxt in ("to", "on"):
-            k = _skip_det(words, i + 2, n)
-            if k < n and words[k] in _EXTREME_SIDES:
-                return Ordinal(_count_before(words, i), _EXTREME_SIDES[words[k]])
+        if w in ("farthest", "furthest", "extreme", "very"):
+            side = _side_after_superlative(words, i + 1, n, 0 if w in ("extreme", "very") else 3)
+            if side is not None:
+                return Ordinal(_count_before(words, i), side)
         if w in ORDINALS and nxt in ("top", "bottom") and ORDINALS[w] > 1 and nxt2 not in ("of", "row"):
             return Ordinal(ORDINALS[w], _EXTREME_SIDES[nxt])
         if w in ORDINALS and nxt in ("to", "from") and nxt2 == "last":
@@ -212,6 +212,18 @@ def extreme(words: Sequence[str]) -> Ordinal | None:
             return Ordinal(1 + NUMBER_WORDS[nxt2], "right")
         if w == "penultimate":
             return Ordinal(2, "right")
+    return None
+
+
+def _side_after_superlative(words: Sequence[str], i: int, n: int, head_words: int) -> str | None:
+    """ "(farthest) to the right", "(farthest) building on the left": the side, over up to
+    ``head_words`` words of the head noun phrase."""
+    for j in range(i, min(n, i + head_words + 1)):
+        if words[j] in ("to", "on"):
+            k = _skip_det(words, j + 1, n)
+            return _EXTREME_SIDES.get(words[k]) if k < n else None
+        if words[j] in (".", ",", ";", "from", "of"):
+            return None
     return None
 
 

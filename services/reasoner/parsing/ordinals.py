@@ -109,7 +109,9 @@ def find_counts(
         while k < n and words[k] in _FILLERS:
             k += 1
         nxt = words[k] if k < n else ""
-        if nxt in SIDES:
+        if not is_row and _map_edge_at(words, k):
+            objects = objects or Ordinal(pos, "map_edge")
+        elif nxt in SIDES:
             if is_row:
                 row = row or Ordinal(pos, SIDES[nxt], "row")
             else:
@@ -121,6 +123,16 @@ def find_counts(
     if row is None:
         row = _row_phrase(words)
     return Counts(objects, row)
+
+
+_EDGE_WORDS = frozenset({"edge", "corner", "border", "side", "end", "boundary"})
+_MAP_WORDS = frozenset({"map", "scene", "image", "picture", "view", "frame"})
+
+
+def _map_edge_at(words: Sequence[str], k: int) -> bool:
+    """ "(from) the edge / corner / border of the map": the count runs in from the map's edge."""
+    tail = [w for w in words[k : k + 4] if w not in ("the", "this")]
+    return len(tail) >= 3 and tail[0] in _EDGE_WORDS and tail[1] == "of" and tail[2] in _MAP_WORDS
 
 
 def _row_phrase(words: Sequence[str]) -> Ordinal | None:

@@ -290,3 +290,15 @@ def test_between_landmarks_needs_two_different_ones(kwargs):
     g = SceneGraph(priors(landmark("Greggs", box(100, 100, 130, 130))))
     with pytest.raises(ChainError, match="landmark"):
         run(g, [name("Greggs"), {"method": "filter_by_relation", "kwargs": kwargs}])
+
+
+def test_a_count_from_the_edge_of_the_map_runs_inwards_from_the_nearest_edge():
+    g = SceneGraph(priors(landmark("Greggs", box(200, 200, 230, 230))))
+    g.apply([car(200.0, y, Color.WHITE) for y in (360.0, 390.0, 375.0)], 0)  # a column by the north edge
+    count = {"method": "select_ordinal", "kwargs": {"position": 2, "from_side": "map_edge"}}
+    r = run(g, [cls("car"), count], relax=False)
+    assert [tuple(round(c) for c in g.node(i).centroid) for i in r.candidates] == [(200, 375)]
+    g2 = SceneGraph(priors(landmark("Greggs", box(200, 200, 230, 230))))
+    g2.apply([car(x, 200.0, Color.WHITE) for x in (10.0, 40.0, 25.0)], 0)  # a line by the west edge
+    r2 = run(g2, [cls("car"), count], relax=False)
+    assert [tuple(round(c) for c in g2.node(i).centroid) for i in r2.candidates] == [(25, 200)]

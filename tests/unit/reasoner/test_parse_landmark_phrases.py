@@ -85,3 +85,38 @@ def test_flanked_on_both_sides_is_between_two_of_them(text: str) -> None:
     between = [kw for m, kw in ops(text) if m == "filter_by_relation" and kw.get("relation") == "between"]
     assert len(between) == 1
     assert between[0]["color"] == between[0]["other_color"] == "gray"
+
+
+def counts(text: str) -> list[dict[str, Any]]:
+    out = []
+    for op in PARSER.parse(text, KNOWN).parsed.op_chain:
+        if op.method == "select_ordinal":
+            kw = dict(op.kwargs)
+            if op.args:
+                kw.update(zip(("position", "from_side", "unit"), op.args, strict=False))
+            out.append(kw)
+    return out
+
+
+@pytest.mark.parametrize(
+    ("text", "position"),
+    [
+        ("A white house, the second house from the edge of the map off Hollybush Lane.", 2),
+        ("A white house that is second from the border of the image, on Hollybush Lane.", 2),
+        ("The grey house on Fenwick Street, third from the corner of the scene.", 3),
+    ],
+)
+def test_a_count_from_the_edge_of_the_map(text: str, position: int) -> None:
+    assert [(c["position"], c["from_side"]) for c in counts(text)] == [(position, "map_edge")]
+
+
+@pytest.mark.parametrize(
+    ("text", "side"),
+    [
+        ("On Hollybush Lane, it is the farthest building to the right with a red roof.", "right"),
+        ("On Hollybush Lane, the furthest brown house on the left.", "left"),
+        ("On Hollybush Lane, the house farthest to the north.", "north"),
+    ],
+)
+def test_a_superlative_with_its_head_between_counts_from_that_side(text: str, side: str) -> None:
+    assert [(c["position"], c["from_side"]) for c in counts(text)] == [(1, side)]

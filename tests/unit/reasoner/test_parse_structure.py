@@ -210,9 +210,13 @@ def test_a_phrase_attaches_to_the_nearest_head_noun() -> None:
 
 
 def test_an_inexpressible_count_is_reported_with_its_reason() -> None:
-    d = PARSER.parse("The second house from the end of the map on Hollybush Lane.", NAMES)
+    d = PARSER.parse("The second house from the end of Hollybush Lane.", NAMES)
     unused = {u.relation: u.reason for u in d.unused}
     assert Relation.ORDINAL in unused and "end" in unused[Relation.ORDINAL]
+    counted = PARSER.parse("The second house from the end of the map on Hollybush Lane.", NAMES)
+    assert not {Relation.ORDINAL, Relation.EDGE_OF_MAP} & {
+        u.relation for u in counted.unused
+    }  # a count in from the edge
 
 
 def test_edge_of_map_is_reported() -> None:

@@ -172,6 +172,8 @@ class OrdinalStep(Step):
 
     def _side(self, ctx: Context, cur: Ids) -> tuple[float, float] | None:
         p = self.params
+        if p.from_side == "map_edge":
+            return _nearest_map_edge(ctx, cur)
         if p.viewer is None or p.from_side not in ("left", "right"):
             return ABSOLUTE_SIDES[p.from_side]
         cx = float(np.mean([ctx.node(i).centroid[0] for i in cur]))
@@ -191,6 +193,16 @@ class OrdinalStep(Step):
             yield f"position {self.params.position} → one either side", replace(self, spread=1)
         if isinstance(self.params.position, int) and not self.clamp:
             yield f"position {self.params.position} → the last one", replace(self, clamp=True, spread=0)
+
+
+def _nearest_map_edge(ctx: Context, cur: Ids) -> tuple[float, float]:
+    """The outward direction of the map edge nearest the candidates' mean (a count from the edge
+    of the map runs inwards from it)."""
+    b = ctx.graph.priors.bounds
+    cx = float(np.mean([ctx.node(i).centroid[0] for i in cur]))
+    cy = float(np.mean([ctx.node(i).centroid[1] for i in cur]))
+    gaps = {"east": b.x_max - cx, "west": cx - b.x_min, "north": b.y_max - cy, "south": cy - b.y_min}
+    return ABSOLUTE_SIDES[min(gaps, key=lambda k: gaps[k])]
 
 
 def _one_per_place(ctx: Context, cur: Ids) -> Ids:
