@@ -147,12 +147,30 @@ def test_each_role_declares_only_its_own_liveliness_token(role):
         assert allowed(role, "liveliness_token", topics.liveliness(other, "x1")) is (other == role), other
 
 
+#: What each role reads: the subscriptions and queries its code declares (issue 19: every login
+#: could query anywhere, so a forged step query moved a UAV).
+READS = {
+    "simulator": (set(), set()),
+    "perception": ({topics.observations_all()}, {topics.worker_job("w1")}),
+    "perception-worker": (set(), set()),
+    "memory": ({topics.detections_all()}, set()),
+    "reasoner": (set(), set()),
+    "orchestrator": ({topics.applied_all()}, {topics.sim_step_rpc(), topics.sim_republish_rpc()}),
+    "cli": (set(), set()),
+}
+WATCHED = (topics.observations_all(), topics.detections_all(), topics.applied_all())
+ASKED = (topics.worker_job("w1"), topics.sim_step_rpc(), topics.sim_republish_rpc())
+
+
 @pytest.mark.parametrize("user", [*SERVICES, "cli"])
-def test_every_stack_user_may_observe_and_be_served(user):
-    for key in (topics.observations_all(), topics.detections_all(), topics.applied_all()):
-        assert allowed(user, "declare_subscriber", key)
-        assert allowed(user, "put", key.replace("*", "e1"), flow="egress")
-    assert allowed(user, "query", topics.worker_job("w1")) and allowed(user, "query", topics.sim_step_rpc())
+def test_each_role_reads_only_what_it_consumes_and_is_served(user):
+    subscribes, queries = READS[user]
+    for key in WATCHED:
+        assert allowed(user, "declare_subscriber", key) is (key in subscribes), key
+        assert allowed(user, "put", key.replace("*", "e1"), flow="egress")  # delivered once subscribed
+    for key in ASKED:
+        assert allowed(user, "query", key) is (key in queries), key
+    assert not allowed(user, "declare_subscriber", "geonav/**") and not allowed(user, "query", "geonav/**")
     assert allowed(user, "reply", topics.worker_job("w1"), flow="egress")
     assert allowed(user, "liveliness_query", topics.liveliness_of("perception-worker"))
     assert allowed(user, "declare_liveliness_subscriber", topics.liveliness_all())

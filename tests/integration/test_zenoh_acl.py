@@ -32,7 +32,6 @@ from tests.support.procs import REPO, Proc, ServiceProcess, free_port, wait_tcp
 pytestmark = [pytest.mark.integration, pytest.mark.anyio]
 
 ACL_EXAMPLE = REPO / "deploy" / "zenoh" / "auth" / "router-acl.json5"
-ORCHESTRATOR_KEY = "geonav/orchestrator/acl-test/v1"  # a key only the orchestrator may produce
 
 
 def usernames() -> list[str]:
@@ -93,22 +92,10 @@ async def until(check: Callable[[], Awaitable[bool]], timeout: float = 10.0, eve
         await asyncio.sleep(every)
 
 
-async def collect_until(sub: Subscription, key: str) -> list[BusMessage]:
-    """Every message up to and including the first one on ``key``."""
-    seen = []
-    while True:
-        msg = await next_message(sub)
-        seen.append(msg)
-        if msg.key == key:
-            return seen
-
-
 async def test_only_the_perception_service_may_publish_detections(login):
-    watcher = await login("orchestrator")
+    watcher = await login("memory")  # the role that consumes detections
     perception = await login("perception")
-    memory = await login("memory")
-    orchestrator = await login("orchestrator")
-    sub = watcher.subscribe("geonav/**")
+    sub = watcher.subscribe(topics.detections_all())
 
     async def delivered() -> bool:  # retried until the subscription has reached the router
         await perception.put(topics.detections("e1"), b"from perception")
@@ -119,18 +106,31 @@ async def test_only_the_perception_service_may_publish_detections(login):
         return msg.payload == b"from perception"
 
     await until(delivered)
-    await memory.put(topics.detections("e1"), b"from memory")
-    await memory.put(topics.applied("e1"), b"memory barrier")  # memory's own key: allowed
-    seen = await collect_until(sub, topics.applied("e1"))
-    assert all(m.payload != b"from memory" for m in seen)
+    for user in ("memory", "orchestrator", "simulator", "perception-worker", "cli"):
+        forger = await login(user)
+        await forger.put(topics.detections("e1"), f"from {user}".encode())
+    await perception.put(topics.detections("e2"), b"barrier")  # after every forged one
+    seen: list[BusMessage] = []
+    while not seen or seen[-1].payload != b"barrier":
+        seen.append(await next_message(sub))
+    assert {m.payload for m in seen} <= {b"from perception", b"barrier"}, [m.payload for m in seen]
 
-    await orchestrator.put(topics.detections("e1"), b"from orchestrator")
-    await orchestrator.put(ORCHESTRATOR_KEY, b"orchestrator barrier")
-    seen = await collect_until(sub, ORCHESTRATOR_KEY)
-    assert all(m.payload != b"from orchestrator" for m in seen)
 
-    await perception.put(topics.detections("e2"), b"still allowed")
-    assert (await next_message(sub)).payload in (b"from perception", b"still allowed")
+async def test_only_the_orchestrator_may_ask_for_steps(login):
+    async def step(q: IncomingQuery) -> Answer:
+        return Answer(b"stepped")
+
+    simulator = await login("simulator")
+    simulator.declare_queryable(topics.sim_step_rpc(), step)
+    orchestrator = await login("orchestrator")
+
+    async def served() -> bool:
+        return bool(await orchestrator.get(topics.sim_step_rpc(), payload=b"{}", timeout=0.5))
+
+    await until(served)
+    others = [await login(u) for u in ("memory", "perception", "perception-worker", "reasoner", "cli")]
+    replies = await asyncio.gather(*(b.get(topics.sim_step_rpc(), payload=b"{}", timeout=1.0) for b in others))
+    assert list(replies) == [[] for _ in others]
 
 
 async def test_only_workers_may_register_as_workers_and_serve_frame_jobs(login):
@@ -246,6 +246,13 @@ def test_an_episode_runs_with_every_process_logged_in_as_its_role(acl_router, tm
     finally:
         for started in reversed(procs):
             started.stop()
+
+
+def test_the_example_is_the_generated_acl():
+    """deploy/zenoh/auth/router-acl.json5 is `python -m services.cli.stack_acl`'s output, unedited."""
+    from services.cli.stack_acl import DEPLOY_HEADER, deploy_config
+
+    assert ACL_EXAMPLE.read_text() == DEPLOY_HEADER + json.dumps(deploy_config(), indent=2) + "\n"
 
 
 def test_the_example_dictionary_names_every_acl_user():
