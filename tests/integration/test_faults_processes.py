@@ -316,22 +316,25 @@ def test_memory_down_for_longer_than_every_retry_then_restarted_resumes(stack, r
         running = [eid for eid, v in views.items() if v.status is EpisodeState.RUNNING]
         argv = stack.kill("memory")
         t0 = time.monotonic()
-        held: dict[str, list[dict[str, object]]] = {}
-        while not held:
-            assert time.monotonic() - t0 < 60, "no step reported waiting for memory"
-            held = {eid: h for eid in running if (h := _holds(stack, eid))}
-            time.sleep(0.1)
-        eid, holds = next(iter(held.items()))
-        seen["view_step"], seen["hold_step"] = _view(stack, eid).step, holds[0]["step"]
-        # The outage is deliberately longer than every retry of a lost frame (what failed the run before).
-        time.sleep(max(0.0, RETRY_BUDGET_S + 3.0 - (time.monotonic() - t0)))
-        seen["down_s"] = time.monotonic() - t0
-        seen["restart_s"] = stack.restart("memory", argv)
+        try:
+            # The outage is deliberately longer than every retry of a lost frame (what failed the run
+            # before); meanwhile the first step seen waiting is compared with its episode's live view.
+            while time.monotonic() - t0 < RETRY_BUDGET_S + 3.0:
+                if "hold_step" not in seen:
+                    for eid in running:
+                        if holds := _holds(stack, eid):
+                            seen["view_step"], seen["hold_step"] = _view(stack, eid).step, holds[0]["step"]
+                            break
+                time.sleep(0.1)
+            seen["down_s"] = time.monotonic() - t0
+        finally:
+            seen["restart_s"] = stack.restart("memory", argv)
 
     with orchestrator_env(stack, PATIENT):
         outs = run(stack, requests, trigger=_at_step(4, outage))
         holds = {o.episode_id: _holds(stack, o.episode_id) for o in outs}
     same_as_baseline(stack, baseline, requests, outs)
+    assert "hold_step" in seen, "no step reported waiting for memory"
     assert seen["view_step"] == seen["hold_step"], seen  # the live view shows the last applied step
     waited = [h for hs in holds.values() for h in hs]
     assert any(h["resumed"] for h in waited), holds
@@ -348,17 +351,17 @@ def test_memory_down_for_longer_than_the_wait_fails_the_episode_at_its_real_step
     """The wait is bounded (dependency_retry_s): past it the episode fails, and its recorded step is
     the last step it flew and applied (it read 1 after a failure at step 4 before)."""
     env = {**PATIENT, "GEONAV_ORCHESTRATOR_DEPENDENCY_RETRY_S": "3"}
-    seen: dict[str, object] = {}
 
     def outage(views: dict[str, EpisodeView]) -> None:
         argv = stack.kill("memory")
         eid = next(iter(views))
-        deadline = time.monotonic() + 90
-        while (view := _view(stack, eid)).status is EpisodeState.RUNNING:
-            assert time.monotonic() < deadline, "the wait for a memory that stays down never ended"
-            time.sleep(0.1)
-        seen["view"] = view
-        stack.restart("memory", argv)
+        deadline = time.monotonic() + 60
+        try:
+            while _view(stack, eid).status is EpisodeState.RUNNING:
+                assert time.monotonic() < deadline, "the wait for a memory that stays down never ended"
+                time.sleep(0.1)
+        finally:
+            stack.restart("memory", argv)
 
     with orchestrator_env(stack, env):
         outs = run(stack, requests[:1], trigger=_at_step(4, outage))
