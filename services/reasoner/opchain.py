@@ -246,12 +246,12 @@ def _candidates(spec: ChainSpec, primary: LandmarkRole | None) -> list[Operation
         if spec.vehicle and not spec.in_a_lot:  # on it
             return [_children(EdgeRelation.CONTAINS)]
         return [_children(EdgeRelation.ADJACENT_TO, EdgeRelation.CONTAINS)]
+    if primary.has(Role.NEXT_TO):  # "beside X, at its back": beside it, the side as a filter
+        return [_children(EdgeRelation.ADJACENT_TO, EdgeRelation.CONTAINS)]
     if primary.has(Role.SIDE) or primary.has(Role.IN_FRONT) or primary.has(Role.BEHIND):
         return [_children(*_AROUND)]
     if primary.has(Role.IN):
         return [_children(EdgeRelation.CONTAINS, EdgeRelation.ADJACENT_TO)]
-    if primary.has(Role.NEXT_TO):
-        return [_children(EdgeRelation.ADJACENT_TO, EdgeRelation.CONTAINS)]
     return [_children(*_NEAR)]
 
 

@@ -83,7 +83,7 @@ CONSTRUCTIONS: tuple[tuple[tuple[Slot, ...], tuple[str, ...]], ...] = (
     (_p("(opposite|facing) (to)"), ("opposite",)),
     # behind: a rear head
     (_p("behind @DET? @REAR? (garden|gardens|yard|yards|backyard|backyards) of"), ("behind",)),
-    (_p("(at|to|in|on|round|around)? @DET @REAR @REAR_AREA? of"), ("behind",)),
+    (_p("(at|to|in|on|round|around)? @DET @REAR @REAR_AREA? (parking|car)? (area|lot|park)? of"), ("behind",)),
     (_p("(in|at) @DET (backyard|backyards|backgarden) of"), ("behind",)),
     # in front: outside / out front
     (_p("@INTENS? outside (of)?"), ("in", "front", "of")),

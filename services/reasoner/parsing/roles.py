@@ -129,6 +129,30 @@ def _through_part_phrase(words: Sequence[str], j: int, floor: int) -> int:
     return _skip_dets(words, k, floor)
 
 
+def _through_naming(words: Sequence[str], j: int, floor: int) -> int:
+    """Where "the <noun> named / called" in front of a name starts (``j`` when there is none)."""
+    if j - 2 >= floor and words[j - 1] in _NAMING and words[j - 2].isalpha():
+        return _skip_dets(words, j - 2, floor)
+    return j
+
+
+#: "X, which is at the back": a relative clause after a landmark that puts the target at its rear.
+_REAR_CLAUSE = (
+    ("that", "which"),
+    ("is", "are", "sits", "stands", "lies"),
+    ("in", "at", "to"),
+    ("the",),
+    ("back", "rear"),
+)
+
+
+def _rear_clause_after(words: Sequence[str], end: int, stop: int) -> bool:
+    """ "… X that is in the back", "… X, which sits at the rear": the target is behind X."""
+    k = end + 1 if end < stop and words[end] == "," else end
+    tail = words[k : k + len(_REAR_CLAUSE)]
+    return len(tail) == len(_REAR_CLAUSE) and all(w in alts for w, alts in zip(tail, _REAR_CLAUSE, strict=True))
+
+
 def _skip_dets(words: Sequence[str], j: int, floor: int) -> int:
     while j > floor and words[j - 1] in _DETS:
         j -= 1
@@ -247,6 +271,9 @@ def mention_roles(
                 break
         if road and k > floor and words[k - 1] in _LOCATIVE:
             roles.add(Role.ON)  # "on / along / down the south side of X": on X, on that side
+    named = _through_naming(words, j, floor)
+    if named != j and not road:
+        j = named  # "behind the building named X": behind X
     role = _phrase_role(words, j, floor)
     part = _through_part_phrase(words, j, floor)
     if part != j:
@@ -275,6 +302,8 @@ def mention_roles(
     if subject is not None:
         roles.add(subject)
         side = side or turned
+    if _rear_clause_after(words, m.end, stop):
+        roles.add(Role.BEHIND)
     after = _side_after(words, m.end, stop)
     if after is not None:
         roles.add(Role.SIDE)

@@ -120,3 +120,24 @@ def test_a_count_from_the_edge_of_the_map(text: str, position: int) -> None:
 )
 def test_a_superlative_with_its_head_between_counts_from_that_side(text: str, side: str) -> None:
     assert [(c["position"], c["from_side"]) for c in counts(text)] == [(1, side)]
+
+
+def behind_of(text: str) -> set[str]:
+    return {
+        str(op.kwargs["landmark"])
+        for op in PARSER.parse(text, KNOWN).parsed.op_chain
+        if op.method == "filter_by_relation" and op.kwargs.get("relation") == "behind"
+    }
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "A white car parked in the rear car park of the shop called Greggs.",
+        "A white car at the back side parking area of the building named Greggs.",
+        "The small house next to Greggs that is at the back, with a red roof.",
+        "The small house beside Greggs, which sits at the rear.",
+    ],
+)
+def test_behind_through_a_rear_area_a_naming_phrase_or_a_relative_clause(text: str) -> None:
+    assert behind_of(text) == {"Greggs"}
