@@ -246,6 +246,7 @@ OP_KINDS: dict[str, frozenset[RelationKind]] = {
     "landmark:behind": frozenset({K.BEHIND}),
     "landmark:across_from": frozenset({K.ACROSS_FROM}),
     "landmark:between": frozenset({K.BETWEEN}),  # about landmark and other_landmark
+    "landmark:at_end_of": frozenset({K.END_OF}),
     "landmark:adjacent_to": frozenset({K.NEXT_TO, K.NEAR}),
     "landmark:near": frozenset({K.NEAR}),
     "landmark:direction": frozenset({K.SIDE_OF}),

@@ -119,6 +119,7 @@ class Role(StrEnum):
     NEAR = "near"
     BETWEEN = "between"  # one of the two landmarks the target lies between
     SEEN = "seen"  # named as what is seen from the target ("…, across is X"): a check, not the anchor
+    END = "end"  # at (near, towards) the end of a road
 
 
 @dataclass(frozen=True, slots=True)
@@ -266,6 +267,8 @@ def _landmark_filters(spec: ChainSpec) -> list[Operation]:
             ops.append(_landmark_filter(FilterRelation.IN_FRONT_OF, r.name))
         if r.has(Role.BEHIND):
             ops.append(_landmark_filter(FilterRelation.BEHIND, r.name))
+        if r.has(Role.END):
+            ops.append(_landmark_filter(FilterRelation.AT_END_OF, r.name))
         if r.has(Role.ON) or (r.has(Role.CORNER) and is_primary and not spec.in_lot):
             if spec.vehicle and (spec.in_lot or spec.in_a_lot):
                 pass  # a lot along the road: the lot, not the road, holds it

@@ -223,6 +223,7 @@ class FilterRelation(StrEnum):
     IN_FRONT_OF = "in_front_of"
     BEHIND = "behind"
     WITH = "with"
+    AT_END_OF = "at_end_of"  # at an end of a road: its dead end when it has one
 
 
 #: The compass relations of ``filter_by_relation`` (on that side of a landmark, or of a neighbour).
@@ -239,7 +240,9 @@ DIRECTION_RELATIONS = frozenset(
     }
 )
 #: Relations of ``filter_by_relation`` that need a named landmark (``landmark=``) as the other side.
-LANDMARK_ONLY_RELATIONS = frozenset({FilterRelation.FRONTS, FilterRelation.IN_FRONT_OF, FilterRelation.BEHIND})
+LANDMARK_ONLY_RELATIONS = frozenset(
+    {FilterRelation.FRONTS, FilterRelation.IN_FRONT_OF, FilterRelation.BEHIND, FilterRelation.AT_END_OF}
+)
 #: Relations that compare a node with other objects only (no ``landmark=``; ``between`` also takes two landmarks).
 OBJECT_ONLY_RELATIONS = frozenset({FilterRelation.BETWEEN, FilterRelation.SAME_ROW, FilterRelation.WITH})
 
@@ -255,7 +258,8 @@ class FilterByRelation(OpParams):
     the driveway of one), ``in_front_of``/``behind`` (beyond its front or back; the front faces the
     road it fronts), a direction (``north_of``: on that side of it), ``adjacent_to``, ``near``,
     ``across_from`` (a road in between) and ``between`` (with ``other_landmark``: the node lies
-    between the two named landmarks). ``inside`` without a landmark means inside a node of
+    between the two named landmarks) and ``at_end_of`` (by an end of a road's centre line: its dead
+    end when it has one, else either end). ``inside`` without a landmark means inside a node of
     ``object_class`` (a car in a parking lot); ``with`` keeps the nodes a matching object belongs
     to (the house whose driveway a car stands in). The memory service documents the geometry.
     """

@@ -207,3 +207,18 @@ def junction_span(line: shapely.LineString, other: shapely.Geometry) -> tuple[fl
         ss = [float(line.project(shapely.Point(xy))) for xy in shapely.get_coordinates(g)]
         spans.append((min(ss), max(ss)))
     return max(spans, key=lambda sp: (sp[1] - sp[0], -sp[0]))
+
+
+def road_ends(geom: shapely.Geometry, others: shapely.Geometry | None) -> tuple[list[tuple[float, float]], bool]:
+    """The ends of a road's centre line that are dead ends (no other road within a width of them),
+    and True; when it has none (both ends meet roads), both ends and False."""
+    line = spine(geom)
+    if line.is_empty:
+        return [], False
+    coords = shapely.get_coordinates(line)
+    ends = [(float(coords[0][0]), float(coords[0][1])), (float(coords[-1][0]), float(coords[-1][1]))]
+    width = 2.0 * float(geom.area) / max(float(geom.length), 1e-9)
+    if others is None or others.is_empty:
+        return ends, True
+    dead = [p for p in ends if float(others.distance(shapely.Point(p))) > width]
+    return (dead, True) if dead else (ends, False)

@@ -153,6 +153,23 @@ def _rear_clause_after(words: Sequence[str], end: int, stop: int) -> bool:
     return len(tail) == len(_REAR_CLAUSE) and all(w in alts for w, alts in zip(tail, _REAR_CLAUSE, strict=True))
 
 
+_END_NOUNS = frozenset({"end", "termination", "terminus", "tip", "head"})
+_END_LEADS = frozenset({"at", "near", "towards", "toward", "by", "to", "on", "is", "the", "of", ","})
+
+
+def _end_before(words: Sequence[str], start: int, floor: int) -> bool:
+    """ "at / near / towards the (very / dead / far) end of (the road) X"; not "from the end of X"
+    (a count) nor "the north end of X" (a side)."""
+    j = _skip_dets(words, start, floor)
+    if not (j - 2 >= floor and words[j - 1] == "of" and words[j - 2] in _END_NOUNS):
+        return False
+    k = j - 2
+    while k > floor and words[k - 1] in ("very", "dead", "far", "round", "circular", "closed"):
+        k -= 1
+    k = _skip_dets(words, k, floor)
+    return k <= floor or words[k - 1] in _END_LEADS
+
+
 def _skip_dets(words: Sequence[str], j: int, floor: int) -> int:
     while j > floor and words[j - 1] in _DETS:
         j -= 1
@@ -302,6 +319,8 @@ def mention_roles(
     if subject is not None:
         roles.add(subject)
         side = side or turned
+    if road and _end_before(words, m.start, floor):
+        roles |= {Role.END, Role.ON}  # "at the (very) end of X": on X, by its end
     if _rear_clause_after(words, m.end, stop):
         roles.add(Role.BEHIND)
     after = _side_after(words, m.end, stop)

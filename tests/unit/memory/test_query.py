@@ -302,3 +302,17 @@ def test_a_count_from_the_edge_of_the_map_runs_inwards_from_the_nearest_edge():
     g2.apply([car(x, 200.0, Color.WHITE) for x in (10.0, 40.0, 25.0)], 0)  # a line by the west edge
     r2 = run(g2, [cls("car"), count], relax=False)
     assert [tuple(round(c) for c in g2.node(i).centroid) for i in r2.candidates] == [(25, 200)]
+
+
+def test_at_the_end_of_a_road_is_by_its_dead_end():
+    close = landmark("Marlow Close", box(100, 200, 300, 208), LandmarkCategory.ROAD)  # dead end at x = 300
+    through = landmark("Fenwick Street", box(92, 100, 100, 300), LandmarkCategory.ROAD)  # meets it at x = 100
+    g = SceneGraph(priors(close, through))
+    g.apply([car(305.0, 215.0, Color.WHITE), car(110.0, 215.0, Color.WHITE), car(200.0, 215.0, Color.WHITE)], 0)
+    at_end = {"method": "filter_by_relation", "kwargs": {"relation": "at_end_of", "landmark": "Marlow Close"}}
+    r = run(g, [cls("car"), at_end], relax=False)
+    assert [tuple(round(c) for c in g.node(i).centroid) for i in r.candidates] == [(305, 215)]
+    lone = SceneGraph(priors(landmark("Marlow Close", box(100, 200, 300, 208), LandmarkCategory.ROAD)))
+    lone.apply([car(305.0, 215.0, Color.WHITE), car(95.0, 215.0, Color.WHITE), car(200.0, 215.0, Color.WHITE)], 0)
+    both = run(lone, [cls("car"), at_end], relax=False)  # no other road: both ends are dead ends
+    assert sorted(round(lone.node(i).centroid[0]) for i in both.candidates) == [95, 305]

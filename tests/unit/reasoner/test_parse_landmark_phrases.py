@@ -141,3 +141,27 @@ def behind_of(text: str) -> set[str]:
 )
 def test_behind_through_a_rear_area_a_naming_phrase_or_a_relative_clause(text: str) -> None:
     assert behind_of(text) == {"Greggs"}
+
+
+def end_of(text: str) -> set[str]:
+    return {
+        str(op.kwargs["landmark"])
+        for op in PARSER.parse(text, KNOWN).parsed.op_chain
+        if op.method == "filter_by_relation" and op.kwargs.get("relation") == "at_end_of"
+    }
+
+
+@pytest.mark.parametrize(
+    ("text", "ends"),
+    [
+        ("The red house at the end of Hollybush Lane.", {"Hollybush Lane"}),
+        ("The red house at the very end of Hollybush Lane, with a van in front.", {"Hollybush Lane"}),
+        ("A blue car parked in a drive towards the end of Hollybush Lane.", {"Hollybush Lane"}),
+        ("The red house, near the dead end of Hollybush Lane.", {"Hollybush Lane"}),
+        ("The second red house from the end of Hollybush Lane.", set()),  # a count, not a place
+        ("The red house at the north end of Hollybush Lane.", set()),  # a side of it
+        ("The red house at the end of the Greggs car park.", set()),  # not a road
+    ],
+)
+def test_at_the_end_of_a_road(text: str, ends: set[str]) -> None:
+    assert end_of(text) == ends

@@ -11,6 +11,7 @@ import pytest
 from services.reasoner.parsing import InstructionParser, KnownLandmark
 
 PARSER = InstructionParser()
+COMPASS = {f"{d}_of" for d in ("north", "south", "east", "west", "northeast", "northwest", "southeast", "southwest")}
 KNOWN = [KnownLandmark("Hollybush Lane", True), KnownLandmark("Greggs", False), KnownLandmark("Fenwick Street", True)]
 
 
@@ -19,7 +20,7 @@ def side_filters(text: str) -> set[tuple[str, str]]:
     out = set()
     for op in PARSER.parse(text, KNOWN).parsed.op_chain:
         kw = op.kwargs
-        if op.method == "filter_by_relation" and kw.get("landmark") and str(kw.get("relation")).endswith("_of"):
+        if op.method == "filter_by_relation" and kw.get("landmark") and kw.get("relation") in COMPASS:
             out.add((str(kw["relation"]), str(kw["landmark"])))
     return out
 

@@ -26,6 +26,7 @@ from services.memory.hsg.rules import (
     neighbour_directions,
     on_side,
 )
+from services.memory.hsg.spine import road_ends
 from shared.schemas.query import (
     DIRECTION_RELATIONS,
     FilterByRelation,
@@ -34,10 +35,13 @@ from shared.schemas.query import (
     OpParams,
     resolve_class,
 )
-from shared.schemas.vocab import Color, EdgeRelation, ObjectClass
+from shared.schemas.vocab import Color, EdgeRelation, LandmarkCategory, ObjectClass
 
 #: "next to" between two objects, one rung wider than ``adjacent_to``: outlines this close.
 NEXT_TO_M = 5.0
+#: "at the end of X": an outline this close to the end of the road's centre line (about a house
+#: plot around a turning head; set from that, not from any world).
+END_REACH_M = 25.0
 
 
 @dataclass(frozen=True)
@@ -229,6 +233,8 @@ class RelationStep(Step):
             if front is None or loose:
                 return gap <= FRONT_REACH_M
             return in_front(lm, x.centroid, front, behind=rel is FilterRelation.BEHIND)
+        if rel is FilterRelation.AT_END_OF:
+            return self._at_end(ctx, x, lm)
         if rel is FilterRelation.ACROSS_FROM:
             roads = ctx.roads()
             if gap > ACROSS_ROAD_M or (roads is not None and roads.contains(shapely.Point(x.centroid))):
@@ -238,6 +244,16 @@ class RelationStep(Step):
         return gap <= ctx.graph.rules.landmark_direction_m and on_side(
             lm, x.centroid, direction, 67.5 if loose else 45.0
         )
+
+    def _at_end(self, ctx: Context, x: Node, lm: LandmarkNode) -> bool:
+        """Within END_REACH_M of an end of the road (its dead end when it has one); loosely twice as
+        far from either end."""
+        others = [o.geom for o in ctx.graph.landmark_nodes() if o.category is LandmarkCategory.ROAD and o.id != lm.id]
+        ends, _ = road_ends(lm.geom, shapely.union_all(others) if others else None)
+        if self.widen >= 1:
+            ends, _ = road_ends(lm.geom, None)
+        reach = END_REACH_M * (2.0 if self.widen >= 1 else 1.0)
+        return any(float(x.geom.distance(shapely.Point(p))) <= reach for p in ends)
 
     def ladder(self, ctx: Context) -> Iterator[tuple[str, Step]]:
         if self.landmark is not None:
