@@ -19,7 +19,17 @@ import time
 from pathlib import Path
 from typing import Any
 
-from services.cli.stack_layout import HTTP_ORDER, MARKER, MAX_WORKERS, StackError, StackLayout, build_layout
+from services.cli import supervise
+from services.cli.stack_layout import (
+    HTTP_ORDER,
+    MARKER,
+    MAX_WORKERS,
+    StackError,
+    StackLayout,
+    all_names,
+    argv_of,
+    build_layout,
+)
 from services.cli.stack_procs import (
     endpoint_port,
     health,
@@ -71,6 +81,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     up.add_argument("--data-dir", type=Path, default=Path(".geonav/data"), help="data directory of the services")
     up.add_argument("--timeout", type=float, default=90.0, help="seconds to wait for every /health (default 90)")
     up.add_argument(
+        "--no-supervise", action="store_true", help="do not restart processes that die (no supervisor process)"
+    )
+    up.add_argument(
         "--env", action="append", default=[], metavar="KEY=VALUE", help="extra environment for every process"
     )
     up.set_defaults(handler=_up)
@@ -89,12 +102,18 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     sc.add_argument("--timeout", type=float, default=30.0)
     sc.set_defaults(handler=_scale)
 
+    supervise.register(sub)
+
 
 # --- commands -----------------------------------------------------------------------------
 
 
-def start_stack(layout: StackLayout, *, timeout: float, out: Any = sys.stdout) -> None:
-    """Start every process and wait for health; on failure stop what was started and raise."""
+def start_stack(layout: StackLayout, *, timeout: float, out: Any = sys.stdout, supervised: bool = False) -> None:
+    """Start every process and wait for health; on failure stop what was started and raise.
+
+    ``supervised`` (what ``geonav up`` does) then starts the supervisor (:mod:`services.cli.supervise`);
+    the fault tests leave it off, since they kill and restart processes themselves.
+    """
     layout.run_dir.mkdir(parents=True, exist_ok=True)
     if running(layout.run_dir):
         raise StackError(f"a stack is already running from {layout.run_dir} (run `geonav down` first)")
@@ -111,17 +130,19 @@ def start_stack(layout: StackLayout, *, timeout: float, out: Any = sys.stdout) -
     started = time.monotonic()
     deadline = started + timeout
     try:
-        spawn(layout, "router", ["serve", "router", "--zenoh", layout.endpoint])
+        spawn(layout, "router", argv_of(layout, "router"))
         if not wait_tcp(rhost, rport, deadline):
             _fail(layout, "router", "did not open its listen endpoint")
         for name in HTTP_ORDER:
-            spawn(layout, name, _service_argv(layout, name))
+            spawn(layout, name, argv_of(layout, name))
         for wid in layout.workers:  # workers need only the router; perception is healthy once one is live
-            spawn(layout, f"worker-{wid}", _worker_argv(layout, wid))
+            spawn(layout, f"worker-{wid}", argv_of(layout, f"worker-{wid}"))
         _wait_healthy(layout, deadline)
         _wait_workers(layout, set(layout.workers), deadline)
+        if supervised:
+            spawn(layout, supervise.NAME, ["supervise", "--run-dir", str(layout.run_dir)])
     except BaseException:
-        stop(layout.run_dir, _all_names(layout), grace=3.0)
+        stop(layout.run_dir, all_names(layout), grace=3.0)
         raise
     print(
         f"stack up in {time.monotonic() - started:.1f}s: router {layout.endpoint}, "
@@ -129,38 +150,6 @@ def start_stack(layout: StackLayout, *, timeout: float, out: Any = sys.stdout) -
         + f", {len(layout.workers)} perception worker(s)",
         file=out,
     )
-
-
-def _service_argv(layout: StackLayout, name: str) -> list[str]:
-    return [
-        "serve",
-        name,
-        "--host",
-        layout.host,
-        "--port",
-        str(layout.ports[name]),
-        "--zenoh",
-        layout.endpoint,
-        "--data-dir",
-        str(layout.data_dir),
-    ]
-
-
-def _worker_argv(layout: StackLayout, wid: str) -> list[str]:
-    return [
-        "serve",
-        "perception-worker",
-        "--id",
-        wid,
-        "--backend",
-        layout.worker_backend,
-        "--zenoh",
-        layout.endpoint,
-    ]
-
-
-def _all_names(layout: StackLayout) -> list[str]:
-    return [*(f"worker-{w}" for w in layout.workers), *reversed(HTTP_ORDER), "router"]
 
 
 def _fail(layout: StackLayout, name: str, why: str) -> None:
@@ -210,7 +199,7 @@ def _wait_workers(layout: StackLayout, wanted: set[str], deadline: float) -> Non
 
 
 def _up(args: argparse.Namespace) -> int:
-    start_stack(build_layout(args), timeout=args.timeout)
+    start_stack(build_layout(args), timeout=args.timeout, supervised=not args.no_supervise)
     return 0
 
 
@@ -218,14 +207,17 @@ def stop_stack(run_dir: Path, grace: float = 8.0) -> list[str]:
     layout = StackLayout.load(run_dir)
     names = sorted(p.stem for p in run_dir.glob("*.pid")) if run_dir.exists() else []
     if layout is not None:
-        order = _all_names(layout)
+        order = all_names(layout)
         names = [n for n in order if n in names] + [n for n in names if n not in order]
-    # workers first, router last, so nothing reconnects into a half-stopped stack
+    # the supervisor first (it would restart the rest), then workers, router last, so nothing
+    # reconnects into a half-stopped stack
+    stopped = stop(run_dir, [n for n in names if n == supervise.NAME], grace)
     workers = [n for n in names if n.startswith("worker-")]
-    others = [n for n in names if not n.startswith("worker-") and n != "router"]
-    stopped = stop(run_dir, workers, grace) + stop(run_dir, others, grace)
+    others = [n for n in names if not n.startswith("worker-") and n not in ("router", supervise.NAME)]
+    stopped += stop(run_dir, workers, grace) + stop(run_dir, others, grace)
     stopped += stop(run_dir, [n for n in names if n == "router"], grace)
     (run_dir / "stack.json").unlink(missing_ok=True)
+    (run_dir / supervise.RESTARTS_FILE).unlink(missing_ok=True)
     StackSecrets.remove(run_dir)
     return stopped
 
@@ -241,6 +233,7 @@ def stack_status(run_dir: Path) -> dict[str, Any]:
     if layout is None:
         return {"running": False, "services": {}, "workers": []}
     alive = running(run_dir)
+    restarts = supervise.read_restarts(run_dir)
     services = {}
     for name in HTTP_ORDER:
         code, body = health(layout.url(name))
@@ -249,6 +242,7 @@ def stack_status(run_dir: Path) -> dict[str, Any]:
             "pid": alive.get(name),
             "health": "ok" if code == 200 else ("unready" if code == 503 else "down"),
             "reasons": body.get("reasons", []),
+            "restarts": restarts.get(name, 0),
         }
     try:
         workers = live_workers(layout.endpoint, run_dir=run_dir)
@@ -256,9 +250,11 @@ def stack_status(run_dir: Path) -> dict[str, Any]:
         workers = []
     return {
         "running": bool(alive),
-        "router": {"endpoint": layout.endpoint, "pid": alive.get("router")},
+        "router": {"endpoint": layout.endpoint, "pid": alive.get("router"), "restarts": restarts.get("router", 0)},
         "services": services,
         "workers": workers,
+        "supervisor": {"pid": alive.get(supervise.NAME)},
+        "restarts": restarts,  # every process the supervisor restarted, workers included
     }
 
 
@@ -270,11 +266,16 @@ def _status(args: argparse.Namespace) -> int:
     if not st["running"]:
         print(f"no stack running from {args.run_dir}")
         return 1
-    print(f"router       {st['router']['endpoint']}  pid {st['router']['pid']}")
+    print(f"router       {st['router']['endpoint']}  pid {st['router']['pid']}  restarts {st['router']['restarts']}")
     for name, s in st["services"].items():
         extra = f"  ({'; '.join(s['reasons'])})" if s["reasons"] else ""
-        print(f"{name:<13}{s['health']:<8} {s['url']}  pid {s['pid']}{extra}")
+        print(f"{name:<13}{s['health']:<8} {s['url']}  pid {s['pid']}  restarts {s['restarts']}{extra}")
     print(f"perception workers alive: {len(st['workers'])} ({', '.join(st['workers']) or 'none'})")
+    worker_restarts = {n: c for n, c in st["restarts"].items() if n.startswith("worker-")}
+    if worker_restarts:
+        print("worker restarts: " + ", ".join(f"{n.removeprefix('worker-')} {c}" for n, c in worker_restarts.items()))
+    sup = st["supervisor"]["pid"]
+    print(f"supervisor   pid {sup}" if sup else "supervisor   none (processes that die stay down)")
     return 0
 
 
@@ -306,16 +307,16 @@ def _scale(args: argparse.Namespace) -> int:
                 new.append(f"w{i}")
             i += 1
         for wid in new:
-            spawn(layout, f"worker-{wid}", _worker_argv(layout, wid))
+            spawn(layout, f"worker-{wid}", argv_of(layout, f"worker-{wid}"))
         layout.workers = current + new
         layout.save()
         _wait_workers(layout, set(new), time.monotonic() + args.timeout)
         print(f"added {len(new)} worker(s): {', '.join(new)}")
     elif args.count < len(current):
         gone = current[args.count :]
-        stop(args.run_dir, [f"worker-{w}" for w in gone], grace=5.0)
         layout.workers = current[: args.count]
-        layout.save()
+        layout.save()  # first, so that the supervisor does not bring them back
+        stop(args.run_dir, [f"worker-{w}" for w in gone], grace=5.0)
         print(f"removed {len(gone)} worker(s): {', '.join(gone)}")
     else:
         print(f"already {args.count} worker(s)")

@@ -106,3 +106,41 @@ def build_layout(args: argparse.Namespace) -> StackLayout:
     for name in ("simulator", "perception", "memory", "reasoner"):
         layout.env.setdefault(f"GEONAV_ORCHESTRATOR_{name.upper()}_URL", layout.url(name))
     return layout
+
+
+def argv_of(layout: StackLayout, name: str) -> list[str]:
+    """The ``python -m services.cli`` argv of process ``name`` (``router``, a service, ``worker-<id>``)."""
+    if name == "router":
+        return ["serve", "router", "--zenoh", layout.endpoint]
+    if name.startswith("worker-"):
+        wid = name.removeprefix("worker-")
+        return [
+            "serve",
+            "perception-worker",
+            "--id",
+            wid,
+            "--backend",
+            layout.worker_backend,
+            "--zenoh",
+            layout.endpoint,
+        ]
+    if name not in HTTP_ORDER:
+        raise StackError(f"no process {name!r} in this stack")
+    port = str(layout.ports[name])
+    return [
+        "serve",
+        name,
+        "--host",
+        layout.host,
+        "--port",
+        port,
+        "--zenoh",
+        layout.endpoint,
+        "--data-dir",
+        str(layout.data_dir),
+    ]
+
+
+def all_names(layout: StackLayout) -> list[str]:
+    """Every process of the stack, in stop order: workers, services last to first, the router."""
+    return [*(f"worker-{w}" for w in layout.workers), *reversed(HTTP_ORDER), "router"]

@@ -122,6 +122,8 @@ class StackSecrets:
         """Environment of process ``name`` (``router``, a service, ``worker-<id>``): its secrets only."""
         if name == "router":
             return {"GEONAV_ROUTER_CONFIG_FILE": str((secrets_dir(run_dir) / ROUTER_FILE).resolve())}
+        if name == "supervisor":  # reads this file itself when it restarts a process
+            return {}
         user, password = self.login(name)
         return {
             **self.env,

@@ -50,6 +50,7 @@ def test_up_status_down(tmp_path):
     try:
         pids = {p.stem: int(p.read_text()) for p in run_dir.glob("*.pid")}
         assert set(pids) >= {
+            "supervisor",
             "router",
             "simulator",
             "perception",
@@ -71,16 +72,22 @@ def test_up_status_down(tmp_path):
         again = geonav("up", *common, "--base-port", str(base), "--zenoh", endpoint)
         assert again.returncode == 1 and "already running" in again.stderr
 
-        # scale counts live workers, not the PID files of dead ones (issue 19: "already 2" with one alive)
-        os.kill(pids["worker-w1"], signal.SIGKILL)
-        deadline = time.monotonic() + 10
-        while pid_alive(pids["worker-w1"]) and time.monotonic() < deadline:
-            time.sleep(0.02)
-        scaled = geonav("scale", *common, "perception-worker", "2")
-        assert scaled.returncode == 0, scaled.stderr
-        assert "1 worker(s) had exited: w1" in scaled.stdout and "added 1 worker(s): w1" in scaled.stdout
-        assert sorted(json.loads(geonav("status", *common, "--json").stdout)["workers"]) == ["w0", "w1"]
-        pids["worker-w1"] = int((run_dir / "worker-w1.pid").read_text())
+        # the supervisor restarts what dies (issue 19: after kill -9 only a person brought memory back)
+        for name in ("memory", "worker-w1"):
+            os.kill(pids[name], signal.SIGKILL)
+        deadline = time.monotonic() + 90
+        while True:
+            status = json.loads(geonav("status", *common, "--json").stdout)
+            back = status["services"]["memory"]["health"] == "ok" and sorted(status["workers"]) == ["w0", "w1"]
+            if back and status["restarts"] == {"memory": 1, "worker-w1": 1}:
+                break
+            assert time.monotonic() < deadline, status
+        assert status["services"]["memory"]["restarts"] == 1 and status["supervisor"]["pid"]
+        for name in ("memory", "worker-w1"):
+            assert int((run_dir / f"{name}.pid").read_text()) != pids[name]
+        text = geonav("status", *common).stdout
+        assert "restarts 1" in text and "worker restarts: w1 1" in text
+        pids = {p.stem: int(p.read_text()) for p in run_dir.glob("*.pid")}
     finally:
         down = geonav("down", *common)
     assert down.returncode == 0, down.stderr
