@@ -215,10 +215,19 @@ def _language(args: argparse.Namespace) -> int:
     from services.bench.localize import default_parser
 
     texts = args.texts or language.REAL_TEXTS
-    if not texts.exists():
-        print(f"geonav bench language: skipped, the real descriptions are not at {texts}")
-        return 0
-    result = language.run_language(texts, args.labels or language.LABELS, default_parser(not args.no_semantic))
+    if texts.is_dir():
+        texts = texts / language.REAL_TEXTS.name  # the realdata folder: its CityNav descriptions
+    if not texts.is_file():
+        if args.texts is None:
+            print(f"geonav bench language: skipped, the real descriptions are not at {texts}")
+            return 0
+        print(f"geonav bench language: no descriptions file at {texts}", file=sys.stderr)
+        return 2
+    try:
+        result = language.run_language(texts, args.labels or language.LABELS, default_parser(not args.no_semantic))
+    except (ValueError, KeyError, OSError) as e:
+        print(f"geonav bench language: {texts} or the labels cannot be read: {e}", file=sys.stderr)
+        return 2
     print(result.markdown)
     if args.misses:
         for r in result.rows:

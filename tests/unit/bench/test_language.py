@@ -216,7 +216,19 @@ def test_the_scorer_counts_class_colour_landmarks_and_relations():
     assert s["texts_all_carried"] == 0.0
 
 
-def test_the_cli_skips_in_one_line_without_the_real_texts(tmp_path, capsys):
-    assert main(["bench", "language", "--texts", str(tmp_path / "absent.jsonl")]) == 0
+def test_the_cli_skips_in_one_line_without_the_real_texts(tmp_path, capsys, monkeypatch):
+    from services.bench import language
+
+    monkeypatch.setattr(language, "REAL_TEXTS", tmp_path / "absent.jsonl")
+    assert main(["bench", "language"]) == 0
     out = capsys.readouterr().out.strip()
     assert out.count("\n") == 0 and "skipped" in out
+
+
+def test_the_cli_refuses_a_texts_path_it_cannot_read_in_one_line(tmp_path, capsys):
+    assert main(["bench", "language", "--texts", str(tmp_path / "absent.jsonl")]) == 2
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("{not json\n")
+    assert main(["bench", "language", "--texts", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "no descriptions file" in err[0] and "cannot be read" in err[1]
