@@ -245,8 +245,7 @@ def _shadow_side(
     p: RoofParams,
 ) -> FloatArray:
     """How much darker the band beside each box is on the view's shadow side (−1..1)."""
-    gray = np.asarray(masks.hsv[..., 2])
-    sums = BoxSums(gray)
+    sums = masks.value_sums
     bd = p.band_m / canvas.gsd
     left = sums.mean(x0 - bd, y0, x0 - 1, y1)
     right = sums.mean(x1 + 1, y0, x1 + bd, y1)
@@ -285,6 +284,10 @@ def _fill_holes(mask: Mask, max_px: float) -> Mask:
     return np.asarray(mask | small[labels], dtype=np.uint8)
 
 
+#: up to this many (a, b) label pairs, pairs are counted in a dense histogram
+_DENSE_PAIRS = 1 << 20
+
+
 def _adjacent(labels: NDArray[np.int32], alive: BoolArray, reach: int) -> IntArray:
     """(a, b, count) for patches that come within ``reach`` pixels of each other.
 
@@ -303,7 +306,13 @@ def _adjacent(labels: NDArray[np.int32], alive: BoolArray, reach: int) -> IntArr
     n = int(labels.max()) + 1
     a = lo[sel].astype(np.int64)
     b = hi[sel].astype(np.int64)
-    uniq, cnt = np.unique(a * n + b, return_counts=True)
+    key = a * n + b
+    if n * n <= _DENSE_PAIRS:  # a histogram over every (a, b) is cheaper than sorting the keys
+        counts = np.bincount(key, minlength=n * n)
+        uniq = np.flatnonzero(counts)
+        cnt = counts[uniq]
+    else:
+        uniq, cnt = np.unique(key, return_counts=True)
     a, b = uniq // n, uniq % n
     keep = alive[a] & alive[b]
     return np.stack([a[keep], b[keep], cnt[keep]], 1)

@@ -108,7 +108,7 @@ class ClassicalDetector(Detector):
             zone = u8(cv2.erode(u8(zone), _SQUARE3))
             contrast = surface_contrast(canvas, surface, zone, self.contrast)
             boxes = find_vehicles(canvas, contrast.evidence, zone, self.vehicles)
-            boxes = plausible(frame, canvas, boxes, masks.hsv[..., 2], self.vehicles)
+            boxes = plausible(frame, canvas, boxes, masks.value_sums, self.vehicles)
             shade = contrast.shade(boxes.cx, boxes.cy)
             objects += [o for o in _vehicle_objects(boxes, shade) if o.label in wanted]
         tick("vehicles")

@@ -12,12 +12,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from services.perception.arrays import u8
+from services.perception.backends.boxes import BoxSums
 from services.perception.backends.canvas import Canvas
 
 Mask = NDArray[np.uint8]
@@ -42,6 +44,11 @@ class Masks:
     tree: Mask  # 0/1, dark vegetation
     edge: NDArray[np.int16]  # gradient magnitude
     flat: Mask  # 0/1, valid and below the edge level
+
+    @cached_property
+    def value_sums(self) -> BoxSums:
+        """Box sums of the HSV value: the roof shadow test and the vehicle ring test both read them."""
+        return BoxSums(self.hsv[..., 2])
 
 
 def compute_masks(canvas: Canvas, p: MaskParams) -> Masks:

@@ -14,7 +14,9 @@ Kernel sizes are metres through the canvas resolution.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -69,7 +71,8 @@ def _kernel(metres: float, g: float) -> NDArray[np.uint8]:
 def _blobs(mask: Mask, label: ObjectClass, min_px: float, p: RegionParams, score: float) -> list[Region]:
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     out: list[Region] = []
-    for c in contours:
+    for i in np.flatnonzero(_contour_areas(contours) >= 0.999 * min_px).tolist():  # most are specks
+        c = contours[i]
         m = cv2.moments(c)
         if m["m00"] < min_px:
             continue
@@ -93,6 +96,19 @@ def _blobs(mask: Mask, label: ObjectClass, min_px: float, p: RegionParams, score
             )
         )
     return out
+
+
+def _contour_areas(contours: Sequence[NDArray[Any]]) -> FloatArray:
+    """The polygon area of every contour at once (the shoelace sum that ``cv2.moments`` gives as m00)."""
+    if not contours:
+        return np.zeros(0)
+    pts = np.concatenate(contours).reshape(-1, 2).astype(np.float64)
+    sizes = np.array([len(c) for c in contours])
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    nxt = np.arange(len(pts)) + 1
+    nxt[starts + sizes - 1] = starts  # each contour closes on its first point
+    cross = pts[:, 0] * pts[nxt, 1] - pts[nxt, 0] * pts[:, 1]
+    return np.asarray(np.abs(np.add.reduceat(cross, starts)) / 2.0, dtype=np.float64)
 
 
 def _half(mask: Mask) -> Mask:

@@ -324,7 +324,7 @@ def body_structure(frame: NDArray[np.uint8], canvas: Canvas, boxes: VehicleBoxes
 
 
 def plausible(
-    frame: NDArray[np.uint8], canvas: Canvas, boxes: VehicleBoxes, value: NDArray[np.uint8], p: VehicleParams
+    frame: NDArray[np.uint8], canvas: Canvas, boxes: VehicleBoxes, value: BoxSums, p: VehicleParams
 ) -> VehicleBoxes:
     """Drop light, featureless boxes: a paved strip or patch, not a vehicle.
 
@@ -338,7 +338,7 @@ def plausible(
     structure, bright = body_structure(frame, canvas, boxes)
     x0, x1, y0, y1 = _box(boxes.cx, boxes.cy, boxes.length + 2.0, boxes.width + 2.0, boxes.horizontal)
     r = p.ring_px
-    sums = BoxSums(value)
+    sums = value  # of the HSV value
     a_out = sums.area(x0 - r, y0 - r, x1 + r, y1 + r)
     a_in = sums.area(x0, y0, x1, y1)
     total = sums.mean(x0 - r, y0 - r, x1 + r, y1 + r) * a_out - sums.mean(x0, y0, x1, y1) * a_in

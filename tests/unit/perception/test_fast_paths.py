@@ -6,9 +6,11 @@ import cv2
 import numpy as np
 import pytest
 
+from services.perception.backends import buildings
 from services.perception.backends.boxes import BoxSums
-from services.perception.backends.buildings import RoofParams, _merge_facets, _outermost
+from services.perception.backends.buildings import RoofParams, _adjacent, _merge_facets, _outermost
 from services.perception.backends.canvas import block_extremes
+from services.perception.backends.regions import _contour_areas
 from services.perception.backends.vehicles import VehicleBoxes, _both_sides
 from shared.schemas.vocab import ObjectClass
 
@@ -91,3 +93,23 @@ def test_outermost_drops_boxes_inside_kept_ones_only() -> None:
     x1, y1 = np.array([10.0, 12.0, 12.0]), np.array([10.0, 4.0, 4.0])
     cx, cy = np.array([5.0, 9.0, 11.0]), np.array([5.0, 2.0, 2.0])
     assert _outermost(cx, cy, x0, y0, x1, y1).tolist() == [0, 2]
+
+
+def test_contour_areas_are_the_moments_areas() -> None:
+    rng = np.random.default_rng(0)
+    mask = (rng.random((120, 120)) > 0.55).astype(np.uint8)
+    mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)), dtype=np.uint8)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    assert len(contours) > 5
+    want = [cv2.moments(c)["m00"] for c in contours]
+    assert _contour_areas(contours) == pytest.approx(want, abs=1e-9)
+
+
+def test_adjacent_pairs_dense_and_sorted_counts_agree(monkeypatch: pytest.MonkeyPatch) -> None:
+    labels = np.zeros((30, 30), np.int32)
+    labels[2:10, 2:10], labels[2:10, 12:20], labels[12:25, 2:20] = 1, 2, 3
+    alive = np.ones(4, np.bool_)
+    dense = _adjacent(labels, alive, 5)
+    monkeypatch.setattr(buildings, "_DENSE_PAIRS", 0)
+    assert np.array_equal(dense, _adjacent(labels, alive, 5))
+    assert {(int(a), int(b)) for a, b, _ in dense} == {(1, 2), (1, 3), (2, 3)}
