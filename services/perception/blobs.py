@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.perception.arrays import i32
-from services.perception.colors import name_pixels, rgb_to_lab
+from services.perception.colors import FrameTone, name_pixels, rgb_to_lab
 from services.perception.features import embed
 from services.perception.projection import Blob, rect_size, upscale_points
 from shared.schemas.vocab import ObjectClass
@@ -59,11 +59,13 @@ def blob_from_mask(
     max_colour_pixels: int = 600,
     max_points: int = MAX_POLYGON_POINTS,
     gains: NDArray[np.float64] | None = None,
+    tone: FrameTone | None = None,
 ) -> Blob | None:
     """Describe the mask; ``rgb`` is the image region under ``mask`` at the same scale.
 
     ``gsd`` is metres per full-resolution pixel (the embedding's sizes are in metres); ``gains``
-    are the frame's grey-world gains (:func:`colors.grey_world_gains`), None to read colours as they are.
+    are the frame's grey-world gains (:func:`colors.grey_world_gains`) and ``tone`` its lightness
+    anchors (:func:`colors.frame_tone`), None to read colours as they are.
     """
     contour = _largest_contour(mask)
     if contour is None or len(contour) < 3:
@@ -79,7 +81,7 @@ def blob_from_mask(
     pixels = rgb[mask > 0]
     if len(pixels) > max_colour_pixels:  # a fixed stride keeps the result deterministic
         pixels = pixels[:: len(pixels) // max_colour_pixels + 1]
-    naming = name_pixels(pixels, gains)
+    naming = name_pixels(pixels, gains, tone)
     long_px, short_px, _ = rect_size(contour_full)
     extent = area_px / max(long_px * short_px, 1e-6)
     rep = naming.representative[0] if naming else np.zeros(3, np.float32)

@@ -8,14 +8,26 @@ The pipeline, all of it vectorised over objects × sample pixels:
    that the frame's near-neutral pixels (roads, pavements, concrete: the bulk of an aerial city
    frame) average to grey — grey-world, refined to the pixels that can be grey so that lawns and
    trees do not tint the estimate. The gains keep the frame's luminance.
+   **Tone** (:func:`frame_tone`): the frame's lightness is normalised too, because white, silver
+   and gray (and red / dark red, blue / dark blue) differ by lightness alone, and exposure, flat
+   light or haze move every L* of a frame together. The frame's median surface is taken to have a
+   mid urban albedo (:data:`TONE_MEDIAN_L`): an exposure, undone as one factor on L* + 16, a*
+   and b*; then the span from its median to its 95th percentile of L* is stretched towards
+   :data:`TONE_SPAN`, by at most :data:`TONE_MAX_GAIN` and never compressed (flat light and haze
+   narrow the span; a frame that holds many white roofs widens it).
 3. **What is not the object's colour is masked** per object: windscreens, windows and cast shadows
    (darker than the object's bright quartile by :data:`GLASS_DROP` L* and low in chroma) and
    specular highlights (brighter than it by :data:`SPECULAR_RISE` and low in chroma).
 4. **Chromatic or achromatic, with hysteresis** on chroma C*ab: an object is chromatic when at least
    :data:`CHROMATIC_FRACTION` of its remaining pixels reach :data:`CHROMA_HIGH`; its colour is then
-   the median of every pixel down to :data:`CHROMA_LOW`, so the shaded facet of a red roof (lower L*
+   read from every pixel down to :data:`CHROMA_LOW`, so the shaded facet of a red roof (lower L*
    and C*, same hue) stays red instead of pulling the estimate to gray. An achromatic object's colour
-   is the median of all its remaining pixels.
+   is read from all its remaining pixels. Hue and chroma are their medians, and so is lightness,
+   except on **bodies** (vehicles, :data:`BODY_LIGHTNESS_QUANTILE`): a body's roof, bonnet and boot
+   face the sky like the ground does and its sides turn away from it, so shading only ever darkens
+   the rest of it and its colour is that of its lit, upper part (glints are already masked). A
+   pitched roof is the other case: one facet is turned towards the sun as much as the other is
+   away, so the median of its facets is the lightness of a surface lit as the ground is.
 5. **Names** (:mod:`iscc_nbs`): CIE94 colour difference (ΔE*94 with the textile parametric factor
    k_L = 2, lightness half-weighted: shade and sun move L* far more than hue; the sample's chroma
    relit to each reference's lightness, which makes hue and chroma shading-invariant) to the 267 ISCC–NBS
@@ -63,6 +75,18 @@ RELIGHT_MAX = 2.0
 KIND_PENALTY = 15.0
 #: Softmax temperature in ΔE*94 units: a name this much farther is e times less likely.
 TEMPERATURE = 4.0
+#: Lightness of a body (a vehicle): this quantile of its remaining pixels' L*, its lit part (step 4).
+BODY_LIGHTNESS_QUANTILE = 0.75
+#: The frame's median L* is mapped to this: the lightness (CIE L*) of a 15 % reflectance, a mid
+#: value of the albedo of urban surfaces (roughly 0.10–0.20 in the urban-climate literature).
+TONE_MEDIAN_L = 45.6
+#: The frame's median-to-95th-percentile L* span is mapped to this (chosen on the tuning worlds).
+TONE_SPAN = 22.4
+#: Largest gain of that span. It only expands: flat light and haze narrow a frame's span, while a
+#: wide one is mostly its content (white roofs, black tarmac), which no light should be read from.
+TONE_MAX_GAIN = 1.25
+#: A span this many times smaller or larger than TONE_SPAN is the content's, not the light's: gain 1.
+TONE_PLAUSIBLE = 2.0
 #: Clamp of the grey-world channel gains (tungsten light needs about ×3.5 on blue).
 MIN_GAIN, MAX_GAIN = 1.0 / 6.0, 6.0
 #: Chromaticity spreads of the near-neutral passes of :func:`grey_world_gains`.
@@ -153,6 +177,54 @@ def _gains_of(mean: Floats) -> Floats:
     return np.asarray(np.clip(mean @ _LUMA / np.maximum(mean, 1e-9), MIN_GAIN, MAX_GAIN), dtype=np.float64)
 
 
+@dataclass(frozen=True)
+class FrameTone:
+    """The frame's lightness anchors: its median L* and its median-to-95th-percentile span."""
+
+    median: float
+    span: float
+
+    @property
+    def exposure(self) -> float:
+        """The factor on L* + 16 (and on a*, b*) that takes the median to TONE_MEDIAN_L.
+
+        Scaling linear RGB by k scales L* + 16, a* and b* by k^(1/3) above the CIELAB toe, so an
+        exposure is undone exactly by this one factor.
+        """
+        return (TONE_MEDIAN_L + 16.0) / (self.median + 16.0)
+
+    @property
+    def gain(self) -> float:
+        """TONE_SPAN / span (after the exposure), clamped to 1 … TONE_MAX_GAIN; 1 when the span is
+        outside TONE_SPAN / TONE_PLAUSIBLE … TONE_SPAN · TONE_PLAUSIBLE, which says more about the
+        content (a frame of lawn) than about the light."""
+        ratio = TONE_SPAN / max(self.span * self.exposure, 1e-6)
+        if not 1.0 / TONE_PLAUSIBLE <= ratio <= TONE_PLAUSIBLE:
+            return 1.0
+        return float(np.clip(ratio, 1.0, TONE_MAX_GAIN))
+
+    def apply(self, lab: Floats) -> Floats:
+        """L*a*b* (…×3) as in the reference light: the exposure undone, then L* stretched about the
+        median by :attr:`gain`."""
+        out = np.array(lab, dtype=np.float64, copy=True)
+        e = self.exposure
+        out[..., 0] = np.clip(TONE_MEDIAN_L + ((out[..., 0] + 16.0) * e - 16.0 - TONE_MEDIAN_L) * self.gain, 0.0, 100.0)
+        out[..., 1:] *= e
+        return out
+
+
+def frame_tone(frame: NDArray[np.uint8], gains: Floats | None = None, stride: int = 8) -> FrameTone:
+    """The :class:`FrameTone` of a frame (after its grey-world ``gains``, if given), from luminance only."""
+    lin = _LINEAR32[frame[::stride, ::stride]].reshape(-1, 3)
+    if gains is not None:
+        lin = lin * gains.astype(np.float32)
+    y = np.clip(lin @ _LUMA.astype(np.float32), 0.0, 1.0)
+    d = 6.0 / 29.0
+    f = np.where(y > d**3, np.cbrt(y), y / (3.0 * d * d) + 4.0 / 29.0)
+    p50, p95 = np.percentile(116.0 * f - 16.0, [50.0, 95.0])
+    return FrameTone(median=float(p50), span=float(p95 - p50))
+
+
 def _centroids() -> tuple[Floats, Floats, NDArray[np.intp], NDArray[np.intp]]:
     """ISCC–NBS centroids in L*a*b* sorted by vocabulary name; the start of each name's run."""
     names, rgb = srgb_table()
@@ -204,22 +276,25 @@ class Naming:
     chromatic: NDArray[np.bool_]  # K
 
 
-def _masked_median(lab: Floats, sel: NDArray[np.bool_]) -> Floats:
-    """Per object (K×S×3, K×S mask), the per-channel median of the selected samples."""
+def _masked_quantiles(lab: Floats, sel: NDArray[np.bool_], lightness_quantile: Floats) -> Floats:
+    """Per object (K×S×3, K×S mask, K quantiles): that quantile of the selected L*, the median of a*, b*."""
     k = len(lab)
-    mid = (sel.sum(axis=1) - 1) // 2
+    count = sel.sum(axis=1)
     rows = np.arange(k)
     out = np.empty((k, 3))
-    for c in range(3):  # three channels, not pixels
+    mid = (count - 1) // 2
+    upper = np.floor(lightness_quantile * (count - 1) + 0.5).astype(np.intp)
+    for c, at in ((0, np.where(lightness_quantile == 0.5, mid, upper)), (1, mid), (2, mid)):  # channels, not pixels
         v = np.sort(np.where(sel, lab[..., c], np.inf), axis=1)
-        out[:, c] = v[rows, np.maximum(mid, 0)]
+        out[:, c] = v[rows, np.maximum(at, 0)]
     return out
 
 
-def representative(lab: Floats) -> tuple[Floats, NDArray[np.bool_], Floats]:
+def representative(lab: Floats, lightness_quantile: Floats | float = 0.5) -> tuple[Floats, NDArray[np.bool_], Floats]:
     """K×S×3 L*a*b* → K×3 representative colours, K chromatic flags, K kind certainties in [0, 1].
 
-    Steps 3 and 4 of the module. The certainty is how far the fraction of surely coloured pixels
+    Steps 3 and 4 of the module; ``lightness_quantile`` per object (0.5: the median, for bodies
+    :data:`BODY_LIGHTNESS_QUANTILE`). The certainty is how far the fraction of surely coloured pixels
     is from :data:`CHROMATIC_FRACTION`, relative to the room on that side (0 at the threshold,
     1 when all or none of the pixels are coloured).
     """
@@ -235,7 +310,8 @@ def representative(lab: Floats) -> tuple[Floats, NDArray[np.bool_], Floats]:
     room = np.where(chromatic, 1.0 - CHROMATIC_FRACTION, CHROMATIC_FRACTION)
     certainty = np.clip(np.abs(coloured - CHROMATIC_FRACTION) / np.maximum(room, 1e-9), 0.0, 1.0)
     sel = np.where(chromatic[:, None], keep & (chroma >= CHROMA_LOW), keep)
-    return _masked_median(lab, sel), chromatic, certainty
+    q = np.broadcast_to(np.asarray(lightness_quantile, dtype=np.float64), (len(lab),))
+    return _masked_quantiles(lab, sel, q), chromatic, certainty
 
 
 def name_distances(rep: Floats, chromatic: NDArray[np.bool_], certainty: Floats | None = None) -> Floats:
@@ -255,17 +331,27 @@ def probabilities(distances: Floats) -> Floats:
     return np.asarray(e / e.sum(axis=1, keepdims=True), dtype=np.float64)
 
 
-def name_samples(rgb: NDArray[np.uint8], gains: Floats | None = None) -> Naming:
-    """K×S×3 sRGB samples (and the frame's grey-world gains, if known) → their :class:`Naming`."""
+def name_samples(
+    rgb: NDArray[np.uint8],
+    gains: Floats | None = None,
+    tone: FrameTone | None = None,
+    lightness_quantile: Floats | float = 0.5,
+) -> Naming:
+    """K×S×3 sRGB samples (and the frame's grey-world gains and tone, if known) → their :class:`Naming`.
+
+    ``lightness_quantile``: per object, 0.5 or :data:`BODY_LIGHTNESS_QUANTILE` for bodies (step 4).
+    """
     k, s = rgb.shape[:2]
     lin = linear_rgb(rgb)
     if gains is not None:
         lin = np.clip(lin * gains, 0.0, 1.0)
     lab = lab_from_linear(lin)
+    if tone is not None:
+        lab = tone.apply(lab)
     if s == 0:
         rep, chromatic, certainty = np.zeros((k, 3)), np.zeros(k, dtype=bool), np.ones(k)
     else:
-        rep, chromatic, certainty = representative(lab)
+        rep, chromatic, certainty = representative(lab, lightness_quantile)
     p = probabilities(name_distances(rep, chromatic, certainty))
     order = np.argsort(-p, axis=1, kind="stable")[:, :TOP]
     rows = np.arange(k)[:, None]
@@ -284,8 +370,13 @@ def name_samples(rgb: NDArray[np.uint8], gains: Floats | None = None) -> Naming:
     )
 
 
-def name_pixels(rgb_pixels: NDArray[np.uint8], gains: Floats | None = None) -> Naming | None:
+def name_pixels(
+    rgb_pixels: NDArray[np.uint8],
+    gains: Floats | None = None,
+    tone: FrameTone | None = None,
+    lightness_quantile: float = 0.5,
+) -> Naming | None:
     """The :class:`Naming` of one object from its sRGB pixels (N×3); None without pixels."""
     if len(rgb_pixels) == 0:
         return None
-    return name_samples(np.asarray(rgb_pixels, dtype=np.uint8)[None, :, :], gains)
+    return name_samples(np.asarray(rgb_pixels, dtype=np.uint8)[None, :, :], gains, tone, lightness_quantile)

@@ -4,7 +4,8 @@ Every object arrives as an upright polygon on the canvas with its size, long axi
 sample points. Points go canvas → frame pixels (the canvas affine) → world (one call of
 ``shared.geometry.image_to_world`` for every point of the frame); colours are sampled from the
 full-resolution frame, normalised by the frame's grey-world gains (:func:`colors.grey_world_gains`)
-and named in one batch (:func:`colors.name_samples`), embeddings likewise (:func:`features.embed_batch`).
+and lightness anchors (:func:`colors.frame_tone`) and named in one batch (:func:`colors.name_samples`),
+embeddings likewise (:func:`features.embed_batch`).
 
 Detections are built with ``model_construct``: every field is computed here from finite arrays
 and clipped to its declared range, and validating a hundred objects a frame would cost more than
@@ -21,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.perception.backends.canvas import Canvas
-from services.perception.colors import grey_world_gains, name_samples
+from services.perception.colors import BODY_LIGHTNESS_QUANTILE, frame_tone, grey_world_gains, name_samples
 from services.perception.features import embed_batch
 from services.perception.projection import FrameGeometry
 from shared.geometry import Point2D
@@ -30,6 +31,8 @@ from shared.schemas.vocab import ObjectClass
 
 FloatArray = NDArray[np.float64]
 SAMPLES = 48  # colour samples per object
+#: objects whose colour is read from their lit upper part (:data:`colors.BODY_LIGHTNESS_QUANTILE`)
+_BODIES = frozenset({ObjectClass.CAR, ObjectClass.VAN_TRUCK})
 
 
 @dataclass(frozen=True)
@@ -100,7 +103,9 @@ def build_detections(
     light = np.array([o.light for o in objects])
     if np.any(light < 1.0):
         rgb = np.clip(rgb / light[:, None, None], 0, 255).astype(np.uint8)
-    naming = name_samples(rgb, grey_world_gains(frame))
+    gains = grey_world_gains(frame)
+    bodies = np.array([o.label in _BODIES for o in objects])
+    naming = name_samples(rgb, gains, frame_tone(frame, gains), np.where(bodies, BODY_LIGHTNESS_QUANTILE, 0.5))
     labels = [o.label for o in objects]
     length_m = np.array([o.length_px for o in objects]) * g
     width_m = np.array([o.width_px for o in objects]) * g

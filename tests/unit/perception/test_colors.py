@@ -62,7 +62,7 @@ def _encode(lin: np.ndarray) -> np.ndarray:
 def _light(illuminant: str) -> np.ndarray:
     """Von Kries channel gains of ``illuminant`` relative to D65, at equal luminance."""
     g = np.linalg.solve(_M, np.array(ILLUMINANTS[illuminant])) / np.linalg.solve(_M, np.array(ILLUMINANTS["d65"]))
-    return g / (g @ _M[1])
+    return np.asarray(g / (g @ _M[1]), dtype=np.float64)
 
 
 def _chart(colours: np.ndarray, illuminant: str, shade: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
