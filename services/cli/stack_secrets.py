@@ -59,8 +59,9 @@ class StackSecrets:
     @classmethod
     def generate(cls, layout: StackLayout) -> StackSecrets:
         users = [*SERVICE_ROLES, *(worker_user(w) for w in WORKER_SLOTS)]
+        given = layout.pending_secrets.get("GEONAV_STACK_TOKEN")  # `--env GEONAV_STACK_TOKEN=...` wins
         return cls(
-            stack_token=secrets.token_urlsafe(32),
+            stack_token=given or secrets.token_urlsafe(32),
             passwords={u: secrets.token_urlsafe(24) for u in users},
             env=dict(layout.pending_secrets),
             router_base=layout.env.get("GEONAV_ROUTER_CONFIG_FILE"),

@@ -110,3 +110,10 @@ def test_the_acl_names_every_login_and_gives_a_worker_only_its_own_keys():
         if "put" in rules[rid]["messages"] and "geonav/perception/det/**" in rules[rid]["key_exprs"]
     }
     assert puts_detections == {"perception"}
+
+
+def test_a_stack_token_given_with_env_is_the_stack_token(tmp_path):
+    layout = build_layout(_args(tmp_path, "GEONAV_STACK_TOKEN=mine-0123456789"))
+    secrets = StackSecrets.generate(layout)
+    assert secrets.stack_token == "mine-0123456789"
+    assert secrets.env_for("memory", tmp_path)["GEONAV_STACK_TOKEN"] == "mine-0123456789"
