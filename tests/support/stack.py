@@ -247,8 +247,12 @@ def start(
     env: dict[str, str] | None = None,
     world_dir: Path | None = None,
     timeout: float = 240.0,
+    supervised: bool = False,
 ) -> StackHarness:
-    """Router, five services and ``workers`` perception workers on free ports under ``root``."""
+    """Router, five services and ``workers`` perception workers on free ports under ``root``.
+
+    ``supervised`` adds `geonav up`'s supervisor; off by default, since most fault tests restart by hand.
+    """
     merged = {**FAST_FAILOVER_ENV, **(env or {})}
     if world_dir is not None:
         merged.setdefault("GEONAV_SIMULATOR_WORLD_DIR", str(world_dir))
@@ -264,7 +268,7 @@ def start(
     layout = build_layout(args)
     started = time.monotonic()
     with open(os.devnull, "w") as quiet:
-        start_stack(layout, timeout=timeout, out=quiet)
+        start_stack(layout, timeout=timeout, out=quiet, supervised=supervised)
     harness = StackHarness(layout, root, started_s=time.monotonic() - started)
     harness.wait_workers(layout.workers, timeout)
     return harness
