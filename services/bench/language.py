@@ -313,10 +313,12 @@ def _filter_key(op: Operation) -> str:
     return f"object:{rel_key}"
 
 
-def _ordinal_facts(op: Operation, primary: str | None) -> set[Expressed]:
+def _ordinal_facts(op: Operation, primary: str | None, lines: Iterable[str] = ()) -> set[Expressed]:
+    """A count is about its origin, its line, its viewer, the chain's anchor and ``lines``: the
+    landmarks the candidates were kept for fronting or standing in (the count runs along them)."""
     pos = _kw(op, "position") if "position" in op.kwargs else (op.args[0] if op.args else None)
     kinds = OP_KINDS["select_ordinal:end" if pos in (1, "first", "last") else "select_ordinal"]
-    anchors = {_kw(op, "from_landmark"), _kw(op, "along"), _kw(op, "viewer"), primary, None}
+    anchors = {_kw(op, "from_landmark"), _kw(op, "along"), _kw(op, "viewer"), primary, None, *lines}
     out = {Expressed(k, a if a is None else str(a)) for k in kinds for a in anchors}
     if _kw(op, "travel_side") and _kw(op, "along"):
         out.add(Expressed(K.SIDE_OF_ROAD, str(_kw(op, "along"))))
@@ -334,6 +336,7 @@ def expressed(chain: Sequence[Operation], roads: Iterable[str] = ()) -> set[Expr
     """Every (relation kind, anchor) the chain expresses, by :data:`OP_KINDS` (``roads``: the
     landmark names that are roads, for ``side_of_road``)."""
     road_names = {r.casefold() for r in roads}
+    lines: list[str] = []  # landmarks the candidates front or stand in, so far
     out: set[Expressed] = set()
     primary: str | None = None
     current: str | None = None  # the landmark the next get_child_nodes starts from
@@ -355,10 +358,12 @@ def expressed(chain: Sequence[Operation], roads: Iterable[str] = ()) -> set[Expr
         elif m is OpMethod.FILTER_BY_RELATION:
             key = _filter_key(op)
             anchor = _kw(op, "landmark")
+            if anchor and _kw(op, "relation") in ("fronts", "inside"):
+                lines.append(str(anchor))
             if _kw(op, "other_landmark"):
                 out.add(Expressed(K.BETWEEN, str(_kw(op, "other_landmark"))))
         elif m is OpMethod.SELECT_ORDINAL:
-            out |= _ordinal_facts(op, primary)
+            out |= _ordinal_facts(op, primary, lines)
         elif m is OpMethod.NEAREST_TO and _kw(op, "other"):
             out |= {Expressed(K.CORNER, _arg(op)), Expressed(K.CORNER, str(_kw(op, "other")))}
         if key is not None:

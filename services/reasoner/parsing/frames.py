@@ -95,6 +95,7 @@ _OPPOSITE = {
     "east": "west",
     "west": "east",
 }
+_ORIGIN_LINKS = frozenset({"faces", "facing", "fronting", "fronts", "overlooking", "with"})
 _FROM_HOUSE = frozenset({"houses", "buildings", "homes", "doors", "properties", "plots", "cars"})
 _UNCOUNTABLE_ORIGINS = frozenset({"edge", "end", "beginning", "start", "border", "map"})
 
@@ -143,6 +144,9 @@ def _origin(words: Sequence[str], a: int, b: int, landmark_at: LandmarkAt) -> tu
             moving = moving or any(x in MOTION for x in after)
             if moving and origin is None:
                 origin, towards = name, w != "from"
+        elif w in ("after", "past") and k + 1 < b and (name := landmark_at(_skip_det(words, k + 1, b))) is not None:
+            if origin is None or towards:
+                origin, towards = name, False  # "the second house on the right after X": counted on from X
         elif w in INTO and k + 1 < b:
             name = landmark_at(_skip_det(words, k + 1, b))
             if name is not None and along is None and name != origin:
@@ -204,8 +208,12 @@ def extreme(words: Sequence[str]) -> Ordinal | None:
             side = _side_after_superlative(words, i + 1, n, 0 if w in ("extreme", "very") else 3)
             if side is not None:
                 return Ordinal(_count_before(words, i), side)
+        if w in ORDINALS and nxt == "-" and nxt2 in ("top", "bottom"):
+            nxt, nxt2 = nxt2, words[i + 3] if i + 3 < n else ""  # "second-bottom"
         if w in ORDINALS and nxt in ("top", "bottom") and ORDINALS[w] > 1 and nxt2 not in ("of", "row"):
             return Ordinal(ORDINALS[w], _EXTREME_SIDES[nxt])
+        if w == "at" and nxt == "the" and nxt2 in ("top", "bottom") and _of_a_lot_or_row(words, i + 3):
+            return Ordinal(1, _EXTREME_SIDES[nxt2])  # "parked at the top of the car park"
         if w in ORDINALS and nxt in ("to", "from") and nxt2 == "last":
             return Ordinal(ORDINALS[w], "right")  # counted from the other end than "from the left"
         if w == "last" and nxt == "but" and nxt2 in ("one", "two"):
@@ -213,6 +221,12 @@ def extreme(words: Sequence[str]) -> Ordinal | None:
         if w == "penultimate":
             return Ordinal(2, "right")
     return None
+
+
+def _of_a_lot_or_row(words: Sequence[str], k: int) -> bool:
+    """ "of the parking lot / car park / row / line" from ``k``."""
+    tail = [w for w in words[k : k + 4] if w not in ("the", "a", "its", "this")]
+    return len(tail) >= 2 and tail[0] == "of" and tail[1] in ("parking", "lot", "car", "carpark", "row", "line")
 
 
 def _side_after_superlative(words: Sequence[str], i: int, n: int, head_words: int) -> str | None:
@@ -244,11 +258,24 @@ def from_house(words: Sequence[str], landmark_at: LandmarkAt) -> Ordinal | None:
         window = words[i + 2 : i + 16]
         if not any(x in ("of", "from", "past", "after") for x in window[:6]):
             continue
-        for k in range(i + 2, min(n, i + 18)):
-            name = landmark_at(k)
-            if name is not None:
-                return Ordinal(count + 1, from_landmark=name)
+        named = [(k, name) for k in range(i + 2, min(n, i + 24)) if (name := landmark_at(k)) is not None]
+        if named:
+            return Ordinal(count + 1, from_landmark=_count_origin(words, named))
     return None
+
+
+def _count_origin(words: Sequence[str], named: Sequence[tuple[int, str]]) -> str:
+    """The landmark a count "N houses from the house …" starts at: the one that house faces or is at
+    the corner with ("the house on X that faces Y": Y; "at the intersection of X and Y": the second
+    road, the first being the road counted along), else the first named."""
+    for k, name in named:
+        if k > 0 and words[k - 1] in _ORIGIN_LINKS:
+            return name
+    if len(named) >= 2 and any(
+        w in ("intersection", "corner", "junction") for w in words[named[0][0] - 4 : named[0][0]]
+    ):
+        return named[1][1]
+    return named[0][1]
 
 
 def uncountable(words: Sequence[str]) -> str | None:

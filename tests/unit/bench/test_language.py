@@ -232,3 +232,15 @@ def test_the_cli_refuses_a_texts_path_it_cannot_read_in_one_line(tmp_path, capsy
     assert main(["bench", "language", "--texts", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "no descriptions file" in err[0] and "cannot be read" in err[1]
+
+
+def test_a_count_is_about_the_line_its_candidates_front():
+    chain = [
+        op("get_geonode_by_name", "NCF Distribution"),
+        op("get_child_nodes", relation_type=["adjacent_to"]),
+        op("filter_by_relation", relation="fronts", landmark="Walsall Road"),
+        op("select_ordinal", 1, "right", "object"),
+    ]
+    assert carried(rel(K.ORDINAL, anchor="Walsall Road", index=1), expressed(chain))
+    unfronted = [c for c in chain if c.method != "filter_by_relation"]
+    assert not carried(rel(K.ORDINAL, anchor="Walsall Road", index=1), expressed(unfronted))

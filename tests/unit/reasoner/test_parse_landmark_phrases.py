@@ -165,3 +165,40 @@ def end_of(text: str) -> set[str]:
 )
 def test_at_the_end_of_a_road(text: str, ends: set[str]) -> None:
     assert end_of(text) == ends
+
+
+@pytest.mark.parametrize(
+    ("text", "want"),
+    [
+        ("The red car by the second-bottom grey house along Hollybush Lane.", (2, "bottom")),
+        ("The grey car parked at the top of the car park of Greggs.", (1, "top")),
+        ("The grey car at the bottom of the row of cars in front of Greggs.", (1, "bottom")),
+    ],
+)
+def test_counts_from_a_side_in_other_words(text: str, want: tuple[int, str]) -> None:
+    assert [(c["position"], c["from_side"]) for c in counts(text)] == [want]
+
+
+@pytest.mark.parametrize(
+    ("text", "origin"),
+    [
+        (
+            "The blue house on Hollybush Lane that is 3 houses to the right of the house on Hollybush Lane"
+            " that faces Greggs.",
+            "Greggs",
+        ),
+        (
+            "The blue house on Hollybush Lane, 4 houses along from the big house at the corner of Hollybush Lane"
+            " and Fenwick Street.",
+            "Fenwick Street",
+        ),
+    ],
+)
+def test_a_count_from_a_house_starts_where_that_house_stands(text: str, origin: str) -> None:
+    assert [c.get("from_landmark") for c in counts(text)] == [origin]
+
+
+def test_the_nth_house_after_a_road_is_counted_on_from_it() -> None:
+    text = "Driving down Hollybush Lane towards Greggs, it is the second house on the right after Fenwick Street."
+    (c,) = counts(text)
+    assert (c["position"], c["from_landmark"], c.get("travel_side")) == (2, "Fenwick Street", "right")
