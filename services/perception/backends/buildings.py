@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from services.perception.backends.boxes import BoxSums
 from services.perception.backends.canvas import Canvas
-from services.perception.backends.masks import Masks
+from services.perception.backends.masks import Masks, component_areas
 
 Mask = NDArray[np.uint8]
 FloatArray = NDArray[np.float64]
@@ -278,8 +278,8 @@ def _fill_holes(mask: Mask, max_px: float) -> Mask:
     holes = np.ascontiguousarray(1 - reach[1:-1, 1:-1])
     if not holes.any():
         return mask
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(holes, connectivity=4)
-    small = (stats[:, 4] <= max_px).astype(np.uint8)
+    labels, count = component_areas(holes)
+    small = (count <= max_px).astype(np.uint8)
     small[0] = 0
     return np.asarray(mask | small[labels], dtype=np.uint8)
 
@@ -345,16 +345,24 @@ def find_small_roofs(canvas: Canvas, masks: Masks, p: SmallRoofParams) -> SmallR
     """Garden sheds and other small roofs: compact non-vegetation blobs standing in vegetation."""
     g = canvas.gsd
     veg = masks.vegetation
-    m = cv2.bitwise_and(canvas.valid, 1 - veg)
-    _, _, stats, cents = cv2.connectedComponentsWithStats(m, connectivity=4)
-    st = stats[1:].astype(np.float64)
-    x0, y0, w, h, area = st[:, 0], st[:, 1], st[:, 2], st[:, 3], st[:, 4]
+    labels, count = component_areas(np.asarray(cv2.bitwise_and(canvas.valid, 1 - veg), dtype=np.uint8))
+    count_m2 = count * g * g
+    sized = (count_m2 >= p.area_m2[0]) & (count_m2 <= p.area_m2[1])
+    sized[0] = False
+    if not sized.any():
+        return SmallRoofs(*([np.zeros(0)] * 7))
+    # boxes and centroids of the shed-sized blobs only, from their own pixels
+    ids = np.flatnonzero(sized)
+    ys, xs = np.nonzero(sized[labels])
+    lab = np.searchsorted(ids, labels[ys, xs])
+    k = len(ids)
+    x0, y0 = _lowest(lab, xs, k), _lowest(lab, ys, k)
+    w, h = _lowest(lab, -xs, k) * -1.0 - x0 + 1.0, _lowest(lab, -ys, k) * -1.0 - y0 + 1.0
+    area = count[ids].astype(np.float64)
+    cx, cy = np.bincount(lab, weights=xs, minlength=k) / area, np.bincount(lab, weights=ys, minlength=k) / area
     long_m, short_m = np.maximum(w, h) * g, np.minimum(w, h) * g
-    area_m2 = area * g * g
     ok = (
-        (area_m2 >= p.area_m2[0])
-        & (area_m2 <= p.area_m2[1])
-        & (long_m <= p.max_side_m)
+        (long_m <= p.max_side_m)
         & (short_m >= p.min_side_m)
         & (long_m <= p.max_aspect * short_m)
         & (area >= p.min_fill * w * h)
@@ -369,5 +377,11 @@ def find_small_roofs(canvas: Canvas, masks: Masks, p: SmallRoofParams) -> SmallR
     ring = (outer - inner) / np.maximum(outer_area - inner_area, 1.0)
     ok &= ring >= p.min_ring_vegetation
     i = np.nonzero(ok)[0]
-    c = np.asarray(cents[1:], dtype=np.float64)
-    return SmallRoofs(x0[i], y0[i], x1[i], y1[i], c[i, 0], c[i, 1], area[i])
+    return SmallRoofs(x0[i], y0[i], x1[i], y1[i], cx[i], cy[i], area[i])
+
+
+def _lowest(lab: IntArray, v: NDArray[np.intp], n: int) -> FloatArray:
+    """Per label 0 … n − 1, the smallest of the values ``v`` of its pixels."""
+    out = np.full(n, np.iinfo(np.int64).max)
+    np.minimum.at(out, lab, v)
+    return out.astype(np.float64)

@@ -71,6 +71,15 @@ def edges(rgb: NDArray[np.uint8]) -> NDArray[np.int16]:
     return np.asarray(np.maximum(np.maximum(m[..., 0], m[..., 1]), m[..., 2]), dtype=np.int16)
 
 
+def _extent(lab: NDArray[np.int32], v: NDArray[np.intp], n: int) -> NDArray[np.float64]:
+    """Per label, max − min + 1 of the coordinates ``v`` of its pixels (0 for labels without any)."""
+    lo = np.full(n, np.iinfo(np.int64).max)
+    hi = np.full(n, -1)
+    np.minimum.at(lo, lab, v)
+    np.maximum.at(hi, lab, v)
+    return np.asarray(np.where(hi >= 0, hi - lo + 1, 0), dtype=np.float64)
+
+
 def long_runs(rgb: NDArray[np.uint8], run_px: int, tolerance: int) -> Mask:
     """Pixels on a straight horizontal or vertical run of ``run_px`` pixels of one colour (0/1)."""
     out = np.zeros(rgb.shape[:2], np.uint8)
@@ -83,15 +92,31 @@ def long_runs(rgb: NDArray[np.uint8], run_px: int, tolerance: int) -> Mask:
     return out
 
 
+def component_areas(mask: Mask) -> tuple[NDArray[np.int32], NDArray[np.int64]]:
+    """4-connected components of a 0/1 mask: (labels, pixel count per label).
+
+    OpenCV's per-component statistics cost twice the labelling; a pixel count is one histogram.
+    """
+    n, labels = cv2.connectedComponents(mask, connectivity=4)
+    lab = np.asarray(labels, dtype=np.int32)
+    return lab, np.bincount(lab.ravel(), minlength=n)
+
+
 def ground_surfaces(canvas: Canvas, masks: Masks, p: MaskParams) -> Mask:
     """Large uniform patches and long uniform runs (0/1): the ground a vehicle stands on."""
     g = canvas.gsd
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(masks.flat, connectivity=4)
-    st = stats.astype(np.float64)
-    short = np.minimum(st[:, 2], st[:, 3]) * g
-    area = st[:, 4] * g * g
-    big = ((area >= p.surface_area_m2) | ((short >= p.surface_side_m) & (area >= 2.0))).astype(np.uint8)
-    big[0] = 0
-    surf = big[labels]
+    labels, count = component_areas(masks.flat)
+    area = count * g * g
+    big = area >= p.surface_area_m2
+    # the side test only decides the patches between 2 m² and the area test: their boxes from their pixels
+    mid = (area >= 2.0) & ~big
+    mid[0] = False
+    if mid.any():
+        ys, xs = np.nonzero(mid[labels])
+        lab = labels[ys, xs]
+        short = np.minimum(_extent(lab, xs, len(count)), _extent(lab, ys, len(count))) * g
+        big |= mid & (short >= p.surface_side_m)
+    big[0] = False
+    surf = big.astype(np.uint8)[labels]
     strips = long_runs(canvas.rgb, max(5, round(p.run_m / g)), p.run_tolerance)
     return u8(cv2.bitwise_or(surf, strips))

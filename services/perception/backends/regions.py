@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from services.perception.arrays import i32, u8
 from services.perception.backends.canvas import Canvas
-from services.perception.backends.masks import Masks
+from services.perception.backends.masks import Masks, component_areas
 from shared.schemas.vocab import ObjectClass
 
 Mask = NDArray[np.uint8]
@@ -165,8 +165,8 @@ def _paved(
 ) -> list[Region]:
     px2 = g * g
     base = u8(cv2.bitwise_and(base, 1 - roofs))
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(base, connectivity=4)
-    big = (stats[:, 4] * px2 >= p.paved_min_patch_m2).astype(np.uint8)
+    labels, count = component_areas(base)
+    big = (count * px2 >= p.paved_min_patch_m2).astype(np.uint8)
     big[0] = 0
     paved = cv2.bitwise_or(big[labels], vehicles)
     paved = u8(cv2.morphologyEx(paved, cv2.MORPH_CLOSE, _kernel(p.paved_close_m, g)))

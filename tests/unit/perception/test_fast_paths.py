@@ -10,6 +10,7 @@ from services.perception.backends import buildings
 from services.perception.backends.boxes import BoxSums
 from services.perception.backends.buildings import RoofParams, _adjacent, _merge_facets, _outermost
 from services.perception.backends.canvas import block_extremes
+from services.perception.backends.masks import _extent, component_areas
 from services.perception.backends.regions import _contour_areas
 from services.perception.backends.vehicles import VehicleBoxes, _both_sides
 from shared.schemas.vocab import ObjectClass
@@ -113,3 +114,17 @@ def test_adjacent_pairs_dense_and_sorted_counts_agree(monkeypatch: pytest.Monkey
     monkeypatch.setattr(buildings, "_DENSE_PAIRS", 0)
     assert np.array_equal(dense, _adjacent(labels, alive, 5))
     assert {(int(a), int(b)) for a, b, _ in dense} == {(1, 2), (1, 3), (2, 3)}
+
+
+def test_component_areas_are_the_opencv_statistics() -> None:
+    rng = np.random.default_rng(5)
+    mask = (rng.random((90, 70)) > 0.5).astype(np.uint8)
+    labels, count = component_areas(mask)
+    n, want_labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=4)
+    assert np.array_equal(labels, want_labels) and np.array_equal(count, stats[:, 4]) and len(count) == n
+
+
+def test_extent_is_the_bounding_box_side() -> None:
+    lab = np.array([1, 1, 1, 3, 3])
+    xs = np.array([4, 9, 6, 2, 2])
+    assert _extent(lab, xs, 4).tolist() == [0.0, 6.0, 0.0, 1.0]
