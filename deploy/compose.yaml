@@ -1,8 +1,14 @@
 # GeoNav on one Docker host: the Zenoh router, the five services and scalable perception workers.
 #
-#   export GEONAV_API_TOKEN=$(openssl rand -hex 32) GEONAV_STACK_TOKEN=$(openssl rand -hex 32)
-#   docker compose -f deploy/compose.yaml up -d --build --scale perception-worker=4
-#   curl -H "Authorization: Bearer $GEONAV_API_TOKEN" http://127.0.0.1:8105/v1/episodes
+#   geonav secrets --out deploy/secrets          # tokens + a Zenoh login per role, once (git-ignored)
+#   docker compose -f deploy/compose.yaml --env-file deploy/secrets/compose.env up -d --build \
+#       --scale perception-worker=4
+#   curl -H "Authorization: Bearer $(grep -Po '^GEONAV_API_TOKEN=\K.*' deploy/secrets/compose.env)" \
+#       http://127.0.0.1:8105/v1/episodes
+#
+# The bus is authenticated: the router loads deploy/secrets/router-acl.json5 (the per-role ACL of
+# deploy/zenoh/auth/router-acl.json5) and each process logs in as its role with its
+# ZENOH_PASSWORD_<ROLE>; a session without a login is refused (docs/reliability.md, "Trust model").
 #
 # GPU workers (NVIDIA container toolkit; model directories under ${MODELS_DIR:-./models}):
 #   docker compose -f deploy/compose.yaml --profile gpu up -d --scale perception-worker=0 --scale perception-worker-gpu=2
@@ -16,7 +22,7 @@
 # 0.0.0.0 inside its container and reaches the router at tcp/router:7447; only the orchestrator's
 # API (and the router, for linking other hosts) is published, on 127.0.0.1 unless you say otherwise.
 # Interpolated variables that are not GEONAV settings: IMAGE, GPU_IMAGE, API_PUBLISH, ROUTER_PUBLISH,
-# MODELS_DIR, VLLM_IMAGE.
+# MODELS_DIR, VLLM_IMAGE, and ZENOH_PASSWORD_<ROLE> (GEONAV_ZENOH_PASSWORD of that role's processes).
 
 name: geonav
 
@@ -48,8 +54,11 @@ services:
     command: ["serve", "router"]
     environment:
       GEONAV_ROUTER_LISTEN: '["tcp/0.0.0.0:7447"]'
-      GEONAV_ROUTER_CONFIG_FILE: /etc/geonav/zenoh/router.json5
+      GEONAV_ROUTER_CONFIG_FILE: /run/geonav/router-acl.json5
       GEONAV_ROUTER_INSTANCE_ID: router
+    volumes:  # made by `geonav secrets`; read-only, outside the image
+      - ./secrets/router-acl.json5:/run/geonav/router-acl.json5:ro
+      - ./secrets/zenoh-users.txt:/run/geonav/zenoh-users.txt:ro
     ports:
       # Published for routers on other hosts (deploy/README.md, multi-host); loopback by default.
       - "${ROUTER_PUBLISH:-127.0.0.1:7447}:7447"
@@ -64,6 +73,8 @@ services:
     environment:
       <<: *bus
       GEONAV_SIMULATOR_HOST: 0.0.0.0
+      GEONAV_ZENOH_USER: simulator
+      GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_SIMULATOR:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
       GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_SIMULATOR_DATA_DIR: /var/lib/geonav/data
     volumes:
@@ -80,6 +91,8 @@ services:
     environment:
       <<: *bus
       GEONAV_PERCEPTION_HOST: 0.0.0.0
+      GEONAV_ZENOH_USER: perception
+      GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_PERCEPTION:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
       GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_PERCEPTION_DATA_DIR: /var/lib/geonav/data
     volumes:
@@ -97,6 +110,8 @@ services:
     environment:
       <<: *bus
       GEONAV_MEMORY_HOST: 0.0.0.0
+      GEONAV_ZENOH_USER: memory
+      GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_MEMORY:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
       GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_MEMORY_DATA_DIR: /var/lib/geonav/data
       GEONAV_MEMORY_DB_PATH: /var/lib/geonav/state/memory.sqlite
@@ -115,6 +130,8 @@ services:
     environment:
       <<: *bus
       GEONAV_REASONER_HOST: 0.0.0.0
+      GEONAV_ZENOH_USER: reasoner
+      GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_REASONER:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
       GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_REASONER_DATA_DIR: /var/lib/geonav/data
       GEONAV_REASONER_BACKEND: ${GEONAV_REASONER_BACKEND:-offline}
@@ -136,6 +153,8 @@ services:
     environment:
       <<: *bus
       GEONAV_ORCHESTRATOR_HOST: 0.0.0.0
+      GEONAV_ZENOH_USER: orchestrator
+      GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_ORCHESTRATOR:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
       GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       # Required: the orchestrator refuses a non-loopback bind without a token.
       GEONAV_API_TOKEN: ${GEONAV_API_TOKEN:?set GEONAV_API_TOKEN to a long random string, e.g. the output of openssl rand -hex 32}
@@ -170,6 +189,8 @@ services:
     environment:
       <<: *bus
       GEONAV_WORKER_BACKEND: classical
+      GEONAV_ZENOH_USER: perception-worker
+      GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_PERCEPTION_WORKER:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
       GEONAV_WORKER_HOST: 0.0.0.0  # /health, /live, /metrics inside the compose network only
       GEONAV_WORKER_PORT: "8110"
       GEONAV_WORKER_TORCH_THREADS: "1"
@@ -192,6 +213,8 @@ services:
     environment:
       <<: *bus
       GEONAV_WORKER_BACKEND: gdino_sam
+      GEONAV_ZENOH_USER: perception-worker
+      GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_PERCEPTION_WORKER:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
       GEONAV_WORKER_DEVICE: cuda
       GEONAV_WORKER_REQUIRE_CUDA: "true"
       GEONAV_WORKER_GDINO_DIR: /models/grounding-dino

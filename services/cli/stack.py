@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from services.cli import supervise
+from services.cli import deploy_secrets, supervise
 from services.cli.stack_layout import (
     HTTP_ORDER,
     MARKER,
@@ -103,6 +103,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     sc.set_defaults(handler=_scale)
 
     supervise.register(sub)
+    deploy_secrets.register(sub)
 
 
 # --- commands -----------------------------------------------------------------------------

@@ -82,11 +82,29 @@ def variables(value: Any) -> Iterator[str]:
 
 
 RAW = yaml.safe_load(COMPOSE.read_text())
+#: What `geonav secrets` writes to compose.env (services/cli/deploy_secrets.py), with fixed values.
+SECRETS = {
+    "GEONAV_API_TOKEN": "t0ken",
+    "GEONAV_STACK_TOKEN": "st4ck",
+    **{
+        f"ZENOH_PASSWORD_{role.upper().replace('-', '_')}": f"pw-{role}"
+        for role in (
+            "simulator",
+            "perception",
+            "memory",
+            "reasoner",
+            "orchestrator",
+            "cli",
+            "perception-worker",
+            "router",
+        )
+    },
+}
 
 
 @pytest.fixture(scope="module")
 def compose() -> dict[str, Any]:
-    doc: dict[str, Any] = interpolate(RAW, {"GEONAV_API_TOKEN": "t0ken", "GEONAV_STACK_TOKEN": "st4ck"})
+    doc: dict[str, Any] = interpolate(RAW, SECRETS)
     return doc
 
 
@@ -129,12 +147,33 @@ def test_workers_scale_no_fixed_names_or_host_ports(compose):
 
 
 def test_the_api_token_is_required():
+    without = {k: v for k, v in SECRETS.items() if k != "GEONAV_API_TOKEN"}
     with pytest.raises(MissingVariable, match="GEONAV_API_TOKEN"):
-        interpolate(RAW, {"GEONAV_STACK_TOKEN": "st4ck"})
+        interpolate(RAW, without)
     with pytest.raises(MissingVariable):
-        interpolate(RAW, {"GEONAV_API_TOKEN": "", "GEONAV_STACK_TOKEN": "st4ck"})
-    with pytest.raises(MissingVariable, match="GEONAV_STACK_TOKEN"):  # the internal APIs' bearer
-        interpolate(RAW, {"GEONAV_API_TOKEN": "t0ken"})
+        interpolate(RAW, {**without, "GEONAV_API_TOKEN": ""})
+    for required in ("GEONAV_STACK_TOKEN", "ZENOH_PASSWORD_MEMORY"):  # the internal bearer, a bus login
+        with pytest.raises(MissingVariable, match=required):
+            interpolate(RAW, {k: v for k, v in SECRETS.items() if k != required})
+
+
+def test_every_process_logs_in_to_the_bus_as_its_role(compose):
+    """The router loads the per-role ACL made by `geonav secrets`; each process has its role's login."""
+    from services.cli.deploy_secrets import env_name
+
+    for name, svc in services(compose).items():
+        process = served(svc)
+        env = environment(svc)
+        if process == "router":
+            assert env["GEONAV_ROUTER_CONFIG_FILE"] == "/run/geonav/router-acl.json5"
+            mounts = {v.split(":")[1]: v.split(":")[0] for v in svc["volumes"]}
+            assert mounts == {
+                "/run/geonav/router-acl.json5": "./secrets/router-acl.json5",
+                "/run/geonav/zenoh-users.txt": "./secrets/zenoh-users.txt",
+            }
+            continue
+        assert env["GEONAV_ZENOH_USER"] == process, name
+        assert env["GEONAV_ZENOH_PASSWORD"] == SECRETS[env_name(process)], name
 
 
 def test_variables_are_settings_the_process_reads(compose, monkeypatch):
@@ -285,8 +324,8 @@ def test_images_build_from_the_repository(compose):
         context = (COMPOSE.parent / build["context"]).resolve()
         assert context == REPO, name
         assert (context / build["dockerfile"]).is_file(), name
-    router_conf = environment(services(compose)["router"])["GEONAV_ROUTER_CONFIG_FILE"]
-    assert router_conf == "/etc/geonav/zenoh/router.json5"  # baked into the image by deploy/Dockerfile
+    # the image bakes in the plain router config (for `docker run` without secrets); compose mounts the
+    # per-role ACL that `geonav secrets` made instead (test_every_process_logs_in_to_the_bus_as_its_role)
     assert (
         "COPY deploy/zenoh/router.json5 /etc/geonav/zenoh/router.json5" in (REPO / "deploy" / "Dockerfile").read_text()
     )
@@ -296,8 +335,9 @@ def test_the_host_b_override_makes_the_router_dial_host_a(monkeypatch):
     override = yaml.safe_load((REPO / "deploy" / "compose.host-b.yaml").read_text())
     assert set(override["services"]) == {"router"}
     with pytest.raises(MissingVariable, match="ROUTER_A"):
-        interpolate(override, {})
-    env = environment(interpolate(override, {"ROUTER_A": "host-a.example.org:7447"})["services"]["router"])
+        interpolate(override, SECRETS)
+    env = environment(interpolate(override, {**SECRETS, "ROUTER_A": "host-a.example.org:7447"})["services"]["router"])
+    assert env["GEONAV_ZENOH_USER"] == "router" and env["GEONAV_ZENOH_PASSWORD"] == "pw-router"
     assert set(env) <= table.env_names("router")
     for var in list(os.environ):
         if var.startswith("GEONAV_"):

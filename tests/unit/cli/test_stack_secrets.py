@@ -117,3 +117,28 @@ def test_a_stack_token_given_with_env_is_the_stack_token(tmp_path):
     secrets = StackSecrets.generate(layout)
     assert secrets.stack_token == "mine-0123456789"
     assert secrets.env_for("memory", tmp_path)["GEONAV_STACK_TOKEN"] == "mine-0123456789"
+
+
+def test_geonav_secrets_writes_what_compose_interpolates(tmp_path):
+    """compose.env holds every variable compose.yaml requires; the router files load in zenoh."""
+    import re
+
+    from services.cli.deploy_secrets import USERS_IN_CONTAINER, write_deploy_secrets
+    from services.cli.stack_layout import StackError
+
+    out = tmp_path / "secrets"
+    variables = write_deploy_secrets(out)
+    compose = (Path(__file__).resolve().parents[3] / "deploy" / "compose.yaml").read_text()
+    required = set(re.findall(r"\$\{([A-Z0-9_]+):\?", compose))
+    assert required <= set(variables), required - set(variables)
+    env = dict(line.split("=", 1) for line in (out / "compose.env").read_text().splitlines())
+    assert env == variables and len(set(variables.values())) == len(variables)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o700
+    assert stat.S_IMODE((out / "compose.env").stat().st_mode) == 0o600
+    conf = zenoh.Config.from_file(str(out / "router-acl.json5"))
+    assert json.loads(conf.get_json("transport/auth/usrpwd/dictionary_file")) == USERS_IN_CONTAINER
+    users = dict(line.split(":", 1) for line in (out / "zenoh-users.txt").read_text().splitlines())
+    assert users["memory"] == variables["ZENOH_PASSWORD_MEMORY"]
+    with pytest.raises(StackError, match="--force"):
+        write_deploy_secrets(out)
+    assert write_deploy_secrets(out, force=True)["GEONAV_STACK_TOKEN"] != variables["GEONAV_STACK_TOKEN"]
