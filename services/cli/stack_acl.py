@@ -162,11 +162,15 @@ DEPLOY_HEADER = """\
 """
 
 
-def deploy_config() -> dict[str, Any]:
-    """The whole router configuration of deploy/zenoh/auth/router-acl.json5."""
+#: Where the Kubernetes router reads the usrpwd dictionary (the Secret's ``zenoh-users`` key).
+K8S_USERS_FILE = "/etc/geonav/secrets/zenoh-users.txt"
+
+
+def deploy_config(users_file: str = "/etc/geonav/zenoh/auth/users.txt") -> dict[str, Any]:
+    """The whole router configuration of deploy/zenoh/auth/router-acl.json5 (``users_file`` elsewhere)."""
     return {
         "mode": "router",
-        "transport": {"auth": {"usrpwd": {"dictionary_file": "/etc/geonav/zenoh/auth/users.txt"}}},
+        "transport": {"auth": {"usrpwd": {"dictionary_file": users_file}}},
         "access_control": access_control([], roles=DEPLOY_ROLES, shared_worker=True, link_router=True),
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
     }

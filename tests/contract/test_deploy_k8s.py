@@ -286,16 +286,24 @@ def test_secrets_are_referenced_never_shipped(manifests):
     example = yaml.safe_load((K8S / "secret.example.yaml").read_text())
     assert all(v.startswith("REPLACE-ME") for v in example["stringData"].values())
     refs = {}
-    for d in deployments(objs).values():
+    logins = {}
+    for name, d in deployments(objs).items():
         for e in pod_containers(d)[0].get("env", []):
             if "valueFrom" in e:
                 ref = e["valueFrom"]["secretKeyRef"]
                 assert ref["name"] == example["metadata"]["name"]
+                assert ref.get("optional") or ref["key"] in example["stringData"], (name, ref)
                 refs[e["name"]] = ref
-    assert set(refs) == {"GEONAV_API_TOKEN", "GEONAV_STACK_TOKEN", "GEONAV_REASONER_LLM_API_KEY"}
-    for required in ("GEONAV_API_TOKEN", "GEONAV_STACK_TOKEN"):
+                if e["name"] == "GEONAV_ZENOH_PASSWORD":
+                    logins[name] = ref["key"]
+    assert set(refs) == {
+        "GEONAV_API_TOKEN",
+        "GEONAV_STACK_TOKEN",
+        "GEONAV_ZENOH_PASSWORD",
+        "GEONAV_REASONER_LLM_API_KEY",
+    }
+    for required in ("GEONAV_API_TOKEN", "GEONAV_STACK_TOKEN", "GEONAV_ZENOH_PASSWORD"):
         assert refs[required]["optional"] is False
-        assert refs[required]["key"] in example["stringData"]
     assert refs["GEONAV_REASONER_LLM_API_KEY"]["optional"] is True
 
 
@@ -366,6 +374,38 @@ def test_pods_are_bounded_unprivileged_and_their_claims_exist(manifests):
             for v in spec["volumes"]
         ):
             assert d["spec"]["strategy"]["type"] == "Recreate", f"{name}: a ReadWriteOnce claim needs Recreate"
+
+
+def test_every_process_logs_in_to_the_bus_as_its_role(manifests):
+    """The router runs the per-role ACL with the Secret's dictionary; each pod has its role's login."""
+    from services.cli.stack_acl import DEPLOY_HEADER, K8S_USERS_FILE, deploy_config
+
+    _, objs = manifests
+    cm = next(o for o in objs if o["kind"] == "ConfigMap" and o["metadata"]["name"] == "zenoh-router")
+    assert cm["data"]["router-acl.json5"] == DEPLOY_HEADER + json.dumps(deploy_config(K8S_USERS_FILE), indent=2) + "\n"
+    for name, d in deployments(objs).items():
+        c = pod_containers(d)[0]
+        if c["command"][-1] == "router":
+            env = {e["name"]: e.get("value") for e in c["env"]}
+            assert env["GEONAV_ROUTER_CONFIG_FILE"] == "/etc/geonav/zenoh/router-acl.json5"
+            vols = {v["name"]: v for v in d["spec"]["template"]["spec"]["volumes"]}
+            mounts = {m["name"]: m["mountPath"] for m in c["volumeMounts"]}
+            assert vols["logins"]["secret"]["items"] == [{"key": "zenoh-users", "path": "zenoh-users.txt"}]
+            assert f"{mounts['logins']}/zenoh-users.txt" == K8S_USERS_FILE
+            continue
+        if c["command"][-1] not in (
+            "simulator",
+            "perception",
+            "memory",
+            "reasoner",
+            "orchestrator",
+            "perception-worker",
+        ):
+            continue  # vLLM: not on the bus
+        role = c["command"][-1]
+        env = {e["name"]: e for e in c["env"]}
+        assert env["GEONAV_ZENOH_USER"]["value"] == role, name
+        assert env["GEONAV_ZENOH_PASSWORD"]["valueFrom"]["secretKeyRef"]["key"] == f"zenoh-{role}", name
 
 
 def test_the_router_configmap_is_deploy_zenoh_router_json5(manifests):

@@ -37,6 +37,10 @@ spec:
             - {name: GEONAV_MEMORY_HOST, value: 0.0.0.0}
             - {name: GEONAV_MEMORY_DATA_DIR, value: /var/lib/geonav/data}
             - {name: GEONAV_MEMORY_DB_PATH, value: /var/lib/geonav/state/memory.sqlite}
+            - {name: GEONAV_ZENOH_USER, value: memory}  # its bus login (docs/reliability.md, "Trust model")
+            - name: GEONAV_ZENOH_PASSWORD
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: zenoh-memory, optional: false}
           ports:
             - {name: http, containerPort: 8103, protocol: TCP}
           # /live answers once the app is up; start-up (router connection, world generation, models)

@@ -44,6 +44,10 @@ spec:
             - name: GEONAV_API_TOKEN
               valueFrom:
                 secretKeyRef: {name: geonav-secrets, key: api-token, optional: false}
+            - {name: GEONAV_ZENOH_USER, value: orchestrator}  # its bus login (docs/reliability.md, "Trust model")
+            - name: GEONAV_ZENOH_PASSWORD
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: zenoh-orchestrator, optional: false}
           ports:
             - {name: http, containerPort: 8105, protocol: TCP}
           # /live answers once the app is up; start-up (router connection, world generation, models)

@@ -47,6 +47,10 @@ spec:
             - {name: GEONAV_WORKER_TORCH_THREADS, value: "2"}
             - {name: GEONAV_WORKER_HOST, value: 0.0.0.0}
             - {name: GEONAV_WORKER_PORT, value: "8110"}  # /live, /health, /metrics
+            - {name: GEONAV_ZENOH_USER, value: perception-worker}  # its bus login (docs/reliability.md, "Trust model")
+            - name: GEONAV_ZENOH_PASSWORD
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: zenoh-perception-worker, optional: false}
           ports:
             - {name: http, containerPort: 8110, protocol: TCP}
           # Loading two models onto the GPU: up to 10 minutes before /live answers.

@@ -37,6 +37,10 @@ spec:
                 secretKeyRef: {name: geonav-secrets, key: stack-token, optional: false}
             - {name: GEONAV_PERCEPTION_HOST, value: 0.0.0.0}
             - {name: GEONAV_PERCEPTION_DATA_DIR, value: /var/lib/geonav/data}
+            - {name: GEONAV_ZENOH_USER, value: perception}  # its bus login (docs/reliability.md, "Trust model")
+            - name: GEONAV_ZENOH_PASSWORD
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: zenoh-perception, optional: false}
           ports:
             - {name: http, containerPort: 8102, protocol: TCP}
           # /live answers once the app is up; start-up (router connection, world generation, models)

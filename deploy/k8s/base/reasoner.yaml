@@ -41,6 +41,10 @@ spec:
             - name: GEONAV_REASONER_LLM_API_KEY
               valueFrom:
                 secretKeyRef: {name: geonav-secrets, key: llm-api-key, optional: true}
+            - {name: GEONAV_ZENOH_USER, value: reasoner}  # its bus login (docs/reliability.md, "Trust model")
+            - name: GEONAV_ZENOH_PASSWORD
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: zenoh-reasoner, optional: false}
           ports:
             - {name: http, containerPort: 8104, protocol: TCP}
           # /live answers once the app is up; start-up (router connection, world generation, models)

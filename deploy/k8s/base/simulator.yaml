@@ -37,6 +37,10 @@ spec:
                 secretKeyRef: {name: geonav-secrets, key: stack-token, optional: false}
             - {name: GEONAV_SIMULATOR_HOST, value: 0.0.0.0}
             - {name: GEONAV_SIMULATOR_DATA_DIR, value: /var/lib/geonav/data}
+            - {name: GEONAV_ZENOH_USER, value: simulator}  # its bus login (docs/reliability.md, "Trust model")
+            - name: GEONAV_ZENOH_PASSWORD
+              valueFrom:
+                secretKeyRef: {name: geonav-secrets, key: zenoh-simulator, optional: false}
           ports:
             - {name: http, containerPort: 8101, protocol: TCP}
           # /live answers once the app is up; start-up (router connection, world generation, models)

@@ -20,6 +20,10 @@ patches:
           - {name: GEONAV_WORKER_TORCH_THREADS, value: "1"}
           - {name: GEONAV_WORKER_HOST, value: 0.0.0.0}
           - {name: GEONAV_WORKER_PORT, value: "8110"}
+          - {name: GEONAV_ZENOH_USER, value: perception-worker}  # its bus login (docs/reliability.md, "Trust model")
+          - name: GEONAV_ZENOH_PASSWORD
+            valueFrom:
+              secretKeyRef: {name: geonav-secrets, key: zenoh-perception-worker, optional: false}
       - op: replace
         path: /spec/template/spec/containers/0/resources
         value:
