@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from services.perception.backends.boxes import BoxSums
 from services.perception.backends.canvas import Canvas
-from services.perception.backends.masks import Masks, component_areas
+from services.perception.backends.masks import Masks, component_areas, nonzero
 
 Mask = NDArray[np.uint8]
 FloatArray = NDArray[np.float64]
@@ -353,7 +353,7 @@ def find_small_roofs(canvas: Canvas, masks: Masks, p: SmallRoofParams) -> SmallR
         return SmallRoofs(*([np.zeros(0)] * 7))
     # boxes and centroids of the shed-sized blobs only, from their own pixels
     ids = np.flatnonzero(sized)
-    ys, xs = np.nonzero(sized[labels])
+    ys, xs = nonzero(sized[labels])
     lab = np.searchsorted(ids, labels[ys, xs])
     k = len(ids)
     x0, y0 = _lowest(lab, xs, k), _lowest(lab, ys, k)

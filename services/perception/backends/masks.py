@@ -71,6 +71,17 @@ def edges(rgb: NDArray[np.uint8]) -> NDArray[np.int16]:
     return np.asarray(np.maximum(np.maximum(m[..., 0], m[..., 1]), m[..., 2]), dtype=np.int16)
 
 
+def nonzero(mask: NDArray[np.bool_] | Mask) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """``np.nonzero`` of a 2-D 0/1 or boolean mask (rows, cols in row-major order), through OpenCV's scan."""
+    m = mask.view(np.uint8) if mask.dtype == np.bool_ else mask
+    pts = cv2.findNonZero(np.ascontiguousarray(m))
+    if pts is None:
+        empty = np.zeros(0, np.intp)
+        return empty, empty
+    xy = np.asarray(pts, dtype=np.intp).reshape(-1, 2)
+    return xy[:, 1], xy[:, 0]
+
+
 def _extent(lab: NDArray[np.int32], v: NDArray[np.intp], n: int) -> NDArray[np.float64]:
     """Per label, max − min + 1 of the coordinates ``v`` of its pixels (0 for labels without any)."""
     lo = np.full(n, np.iinfo(np.int64).max)
@@ -112,7 +123,7 @@ def ground_surfaces(canvas: Canvas, masks: Masks, p: MaskParams) -> Mask:
     mid = (area >= 2.0) & ~big
     mid[0] = False
     if mid.any():
-        ys, xs = np.nonzero(mid[labels])
+        ys, xs = nonzero(mid[labels])
         lab = labels[ys, xs]
         short = np.minimum(_extent(lab, xs, len(count)), _extent(lab, ys, len(count))) * g
         big |= mid & (short >= p.surface_side_m)

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from services.perception.backends.boxes import BoxSums
 from services.perception.backends.canvas import Canvas
+from services.perception.backends.masks import nonzero
 from shared.schemas.vocab import ObjectClass
 
 Mask = NDArray[np.uint8]
@@ -143,7 +144,7 @@ def _seeds(f: NDArray[np.float32], g: float, p: VehicleParams) -> tuple[FloatArr
         np.multiply(cs, np.float32(0.5), out=cs)
         np.subtract(inside, cs, out=cs)
         # candidates by threshold first (few), the 3 × 3 maximum test only at them
-        ys, xs = np.nonzero((cs >= p.seed_min) & (inside >= p.min_inside))
+        ys, xs = _at_least_both(cs, p.seed_min, np.asarray(inside, dtype=np.float32), p.min_inside)
         top = cv2.dilate(cs, _SEED_NMS)
         peak = cs[ys, xs] >= top[ys, xs]
         xs, ys = xs[peak], ys[peak]
@@ -155,6 +156,20 @@ def _seeds(f: NDArray[np.float32], g: float, p: VehicleParams) -> tuple[FloatArr
         np.concatenate(out_y).astype(np.float64),
         np.concatenate(out_h).astype(np.bool_),
     )
+
+
+def _at_least_both(
+    a: NDArray[np.float32], a_min: float, b: NDArray[np.float32], b_min: float
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(rows, cols) where a ≥ a_min and b ≥ b_min, in row-major order (``np.nonzero`` of the two tests).
+
+    OpenCV thresholds are strict (>), so each bound is moved one float32 step down.
+    """
+    below = np.float32(-np.inf)
+    ta = float(np.nextafter(np.float32(a_min), below))
+    tb = float(np.nextafter(np.float32(b_min), below))
+    both = cv2.bitwise_and(cv2.threshold(a, ta, 1, cv2.THRESH_BINARY)[1], cv2.threshold(b, tb, 1, cv2.THRESH_BINARY)[1])
+    return nonzero(np.asarray(both, dtype=np.uint8))
 
 
 def _both_sides(a: NDArray[np.float32], off: int, axis: int) -> NDArray[np.float32]:

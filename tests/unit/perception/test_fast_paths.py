@@ -10,9 +10,9 @@ from services.perception.backends import buildings
 from services.perception.backends.boxes import BoxSums
 from services.perception.backends.buildings import RoofParams, _adjacent, _merge_facets, _outermost
 from services.perception.backends.canvas import block_extremes
-from services.perception.backends.masks import _extent, component_areas
+from services.perception.backends.masks import _extent, component_areas, nonzero
 from services.perception.backends.regions import _contour_areas
-from services.perception.backends.vehicles import VehicleBoxes, _both_sides
+from services.perception.backends.vehicles import VehicleBoxes, _at_least_both, _both_sides
 from shared.schemas.vocab import ObjectClass
 
 
@@ -128,3 +128,20 @@ def test_extent_is_the_bounding_box_side() -> None:
     lab = np.array([1, 1, 1, 3, 3])
     xs = np.array([4, 9, 6, 2, 2])
     assert _extent(lab, xs, 4).tolist() == [0.0, 6.0, 0.0, 1.0]
+
+
+@pytest.mark.parametrize("fill", [0.0, 0.05, 0.6])
+def test_nonzero_is_numpys(fill: float) -> None:
+    mask = np.random.default_rng(9).random((37, 41)) < fill
+    for m in (mask, mask.astype(np.uint8)):
+        rows, cols = nonzero(m)
+        want = np.nonzero(m)
+        assert np.array_equal(rows, want[0]) and np.array_equal(cols, want[1])
+
+
+def test_seed_thresholds_include_the_bounds(image: np.ndarray) -> None:
+    a = np.round(image / 10).astype(np.float32)  # many values exactly on the bound
+    b = np.round(image.T.copy().T / 7).astype(np.float32)
+    rows, cols = _at_least_both(a, 13.0, b, 20.0)
+    want = np.nonzero((a >= 13.0) & (b >= 20.0))
+    assert len(rows) and np.array_equal(rows, want[0]) and np.array_equal(cols, want[1])
