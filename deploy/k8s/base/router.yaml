@@ -584,7 +584,7 @@ spec:
           secret:
             secretName: geonav-secrets
             items: [{key: zenoh-users, path: zenoh-users.txt}]
-            defaultMode: 0400
+            defaultMode: 0440  # root:fsGroup (10001), so the router can read it and no one else
         - name: tmp
           emptyDir: {}
 ---
