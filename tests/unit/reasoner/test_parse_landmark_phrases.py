@@ -202,3 +202,30 @@ def test_the_nth_house_after_a_road_is_counted_on_from_it() -> None:
     text = "Driving down Hollybush Lane towards Greggs, it is the second house on the right after Fenwick Street."
     (c,) = counts(text)
     assert (c["position"], c["from_landmark"], c.get("travel_side")) == (2, "Fenwick Street", "right")
+
+
+def with_vehicle(text: str) -> list[dict[str, Any]]:
+    return [kw for m, kw in ops(text) if m == "filter_by_relation" and kw.get("relation") == "with"]
+
+
+@pytest.mark.parametrize(
+    ("text", "colour"),
+    [
+        ("The grey house on Hollybush Lane. It has a blue car in front.", "blue"),
+        (
+            "The grey house on Hollybush Lane. There are two cars, one blue and one white, in front of this building.",
+            None,
+        ),
+        ("The grey house on Hollybush Lane with a blue car parked in the front yard.", "blue"),
+        ("The grey house on Hollybush Lane, with a blue car facing it.", "blue"),
+        ("The grey house on Hollybush Lane. A blue car is parked at the front.", "blue"),
+    ],
+)
+def test_a_vehicle_at_the_front_of_a_house_is_the_houses(text: str, colour: str | None) -> None:
+    (got,) = with_vehicle(text)
+    assert got["object_class"] == "vehicle" and got.get("color") == colour
+
+
+def test_a_vehicle_in_front_of_another_building_is_not_the_targets() -> None:
+    text = "The grey house on Hollybush Lane. There is a blue car in front of the building next to this building."
+    assert with_vehicle(text) == []
