@@ -34,6 +34,7 @@ from services.bench.probe import Record
 from services.bench.stats import summary_ms
 from services.orchestrator.backends import Backends, StepTiming
 from services.orchestrator.runner.episode import EpisodeRunner, RunTimings
+from services.orchestrator.waiting import OnHold
 from shared.bus import Bus
 from shared.schemas import (
     Action,
@@ -77,9 +78,11 @@ class TimedBackends(Backends):
         self.calls: dict[str, list[float]] = {}
         self.labels: dict[str, list[str]] = {}
 
-    async def step(self, episode_id: str, step: int, action: Action) -> tuple[StepResult, StepTiming]:
+    async def step(
+        self, episode_id: str, step: int, action: Action, on_hold: OnHold | None = None
+    ) -> tuple[StepResult, StepTiming]:
         send = time.time_ns()
-        result, timing = await super().step(episode_id, step, action)
+        result, timing = await super().step(episode_id, step, action, on_hold)
         self.stamps[(episode_id, step)] = StepStamp(send, send + int(timing.rpc_s * 1e9), time.time_ns())
         return result, timing
 

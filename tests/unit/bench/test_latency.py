@@ -79,3 +79,16 @@ def test_probe_records_from_bus_messages() -> None:
     assert ack == Record("ack", "e", 4, 400)
     assert record_of("obs", BusMessage("k", b"x", None), 1) is None
     assert record_of("det", BusMessage("k", b"not json", env), 1) is None
+
+
+def test_timed_backends_take_every_argument_the_runner_passes() -> None:
+    """The runner calls ``step(..., on_hold)``; a timed override with fewer parameters failed every episode."""
+    import inspect
+
+    from services.bench.latency import TimedBackends
+    from services.orchestrator.backends import Backends
+
+    for name in ("step", "configure_perception", "query", "scm_layers", "scm_png", "decide"):
+        mine = list(inspect.signature(getattr(TimedBackends, name)).parameters)
+        theirs = list(inspect.signature(getattr(Backends, name)).parameters)
+        assert mine == theirs, name
