@@ -98,8 +98,10 @@ def block_extremes(crop: NDArray[np.uint8], k: int) -> tuple[NDArray[np.uint8], 
         lo_rows = u8(cv2.min(lo_rows, crop[i::k]))
         hi_rows = u8(cv2.max(hi_rows, crop[i::k]))
     line = np.ones((1, k), np.uint8)  # anchor k // 2: the window of column c is c − k // 2 … c − k // 2 + k − 1
-    lo = np.ascontiguousarray(u8(cv2.erode(lo_rows, line))[:, k // 2 :: k][:m, :m])
-    hi = np.ascontiguousarray(u8(cv2.dilate(hi_rows, line))[:, k // 2 :: k][:m, :m])
+    # column k·j + k // 2 of each row, j < m: the nearest-exact resize reads floor((j + ½)·k), a
+    # strided numpy copy of 3-byte pixels costs several times more
+    lo = u8(cv2.resize(cv2.erode(lo_rows, line), (m, m), interpolation=cv2.INTER_NEAREST_EXACT))
+    hi = u8(cv2.resize(cv2.dilate(hi_rows, line), (m, m), interpolation=cv2.INTER_NEAREST_EXACT))
     return lo, hi
 
 
