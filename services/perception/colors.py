@@ -221,8 +221,20 @@ def frame_tone(frame: NDArray[np.uint8], gains: Floats | None = None, stride: in
     y = np.clip(lin @ _LUMA.astype(np.float32), 0.0, 1.0)
     d = 6.0 / 29.0
     f = np.where(y > d**3, np.cbrt(y), y / (3.0 * d * d) + 4.0 / 29.0)
-    p50, p95 = np.percentile(116.0 * f - 16.0, [50.0, 95.0])
-    return FrameTone(median=float(p50), span=float(p95 - p50))
+    p50, p95 = _percentiles(116.0 * f - 16.0, (0.5, 0.95))
+    return FrameTone(median=p50, span=p95 - p50)
+
+
+def _percentiles(v: NDArray[np.floating], qs: tuple[float, ...]) -> list[float]:
+    """``np.percentile`` (linear interpolation) of a 1-D array at the fractions ``qs``, by one partial sort."""
+    n = len(v)
+    if n == 0:
+        return [0.0] * len(qs)
+    pos = [q * (n - 1) for q in qs]
+    lo = [int(np.floor(x)) for x in pos]
+    hi = [min(i + 1, n - 1) for i in lo]
+    part = np.partition(v, sorted(set(lo + hi)))
+    return [float(part[a] + (part[b] - part[a]) * (x - a)) for a, b, x in zip(lo, hi, pos, strict=True)]
 
 
 def _centroids() -> tuple[Floats, Floats, NDArray[np.intp], NDArray[np.intp]]:
