@@ -82,7 +82,7 @@ def nonzero(mask: NDArray[np.bool_] | Mask) -> tuple[NDArray[np.intp], NDArray[n
     return xy[:, 1], xy[:, 0]
 
 
-def _extent(lab: NDArray[np.int32], v: NDArray[np.intp], n: int) -> NDArray[np.float64]:
+def extent(lab: NDArray[np.int32], v: NDArray[np.intp], n: int) -> NDArray[np.float64]:
     """Per label, max − min + 1 of the coordinates ``v`` of its pixels (0 for labels without any)."""
     lo = np.full(n, np.iinfo(np.int64).max)
     hi = np.full(n, -1)
@@ -125,7 +125,7 @@ def ground_surfaces(canvas: Canvas, masks: Masks, p: MaskParams) -> Mask:
     if mid.any():
         ys, xs = nonzero(mid[labels])
         lab = labels[ys, xs]
-        short = np.minimum(_extent(lab, xs, len(count)), _extent(lab, ys, len(count))) * g
+        short = np.minimum(extent(lab, xs, len(count)), extent(lab, ys, len(count))) * g
         big |= mid & (short >= p.surface_side_m)
     big[0] = False
     surf = big.astype(np.uint8)[labels]

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from services.perception.arrays import i32, u8
 from services.perception.backends.canvas import Canvas
-from services.perception.backends.masks import Masks, component_areas
+from services.perception.backends.masks import Masks, component_areas, extent, nonzero
 from shared.schemas.vocab import ObjectClass
 
 Mask = NDArray[np.uint8]
@@ -177,12 +177,14 @@ def _paved(
     for shape in ((line, 1), (1, line)):
         band = u8(cv2.morphologyEx(paved, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, shape)))
         # a band is a street if it is street-wide across its direction
-        _, lab, st, _ = cv2.connectedComponentsWithStats(band, connectivity=4)
-        w_m = (st[:, 3] if shape[0] > 1 else st[:, 2]) * g
-        keep = (
-            (w_m >= p.street_width_m[0]) & (w_m <= p.street_width_m[1]) & (st[:, 4] * px2 >= p.street_min_m2)
-        ).astype(np.uint8)
-        keep[0] = 0
+        lab, count = component_areas(band)
+        large = count * px2 >= p.street_min_m2
+        large[0] = False
+        keep = np.zeros(len(count), np.uint8)
+        if large.any():  # the width across the band's direction, of the large components only
+            ys, xs = nonzero(large[lab])
+            w_m = extent(lab[ys, xs], ys if shape[0] > 1 else xs, len(count)) * g
+            keep[(w_m >= p.street_width_m[0]) & (w_m <= p.street_width_m[1]) & large] = 1
         street = keep[lab]
         streets = u8(cv2.bitwise_or(streets, u8(street)))
         if ObjectClass.ROAD in wanted:

@@ -10,7 +10,7 @@ from services.perception.backends import buildings
 from services.perception.backends.boxes import BoxSums
 from services.perception.backends.buildings import RoofParams, _adjacent, _merge_facets, _outermost
 from services.perception.backends.canvas import block_extremes
-from services.perception.backends.masks import _extent, component_areas, nonzero
+from services.perception.backends.masks import component_areas, extent, nonzero
 from services.perception.backends.regions import _contour_areas
 from services.perception.backends.vehicles import VehicleBoxes, _at_least_both, _both_sides
 from shared.schemas.vocab import ObjectClass
@@ -124,10 +124,10 @@ def test_component_areas_are_the_opencv_statistics() -> None:
     assert np.array_equal(labels, want_labels) and np.array_equal(count, stats[:, 4]) and len(count) == n
 
 
-def test_extent_is_the_bounding_box_side() -> None:
+def testextent_is_the_bounding_box_side() -> None:
     lab = np.array([1, 1, 1, 3, 3])
     xs = np.array([4, 9, 6, 2, 2])
-    assert _extent(lab, xs, 4).tolist() == [0.0, 6.0, 0.0, 1.0]
+    assert extent(lab, xs, 4).tolist() == [0.0, 6.0, 0.0, 1.0]
 
 
 @pytest.mark.parametrize("fill", [0.0, 0.05, 0.6])
