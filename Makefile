@@ -63,11 +63,11 @@ status: install  ## health of each service and the workers seen through liveline
 e2e: install  ## full stack, a fixed set of >= 12 episodes through the REST API, non-zero exit on any failure
 	$(GEONAV) e2e
 
-bench: install  ## docs/benchmarks.md and docs/img/bench_*.png from scratch, then the load test (about 25 min on 2 cores)
-	$(GEONAV) bench all
+bench: install  ## docs/benchmarks.md (tables, matrix on fresh seeds, pages), README's headline, then the load test (<= 60 min on 2 cores)
+	$(GEONAV) bench all --budget-s 3600
 	$(GEONAV) bench load --json .geonav/bench/load.json
 
-bench-quick: install  ## the same machinery on a tiny plan, written to .geonav/bench/quick/ (under 3 min)
+bench-quick: install  ## the same machinery on the required sections of a tiny world, into .geonav/bench/quick/
 	$(GEONAV) bench all --quick
 
 gpu-bench: install  ## real-size Grounding DINO + SAM on CUDA (exits 0 with a note on a machine without CUDA)

@@ -135,7 +135,6 @@ def navigation(nav: Mapping[str, Any] | None, rows: Sequence[Row], written: Sequ
     counts = nav.get("world_episodes", {})
     world_rows = [[s, *(str(counts.get(f"{s}/{d}", 0)) for d in DIFFICULTIES)] for s in SPLITS]
     agents = _agents(nav)
-    sizes = nav.get("sizes", {})
     parts = [
         "### Set-up",
         f"- **World**: synthetic, seed {w.get('seed')}, {w.get('blocks')} blocks of 400 m "
@@ -154,20 +153,21 @@ def navigation(nav: Mapping[str, Any] | None, rows: Sequence[Row], written: Sequ
             else "GeoNav with the LLM backend was **not run**: `GEONAV_REASONER_LLM_BASE_URL` was not set "
             "(set it and re-run to add the `geonav llm` rows)."
         ),
-        "- **Repeats**: each cell is the mean ± std over repeats (seeds 0, 1, …) of the per-repeat mean over "
-        "its episodes. The seed drives the simulator's per-frame sensor noise and the random agent; "
-        "the std therefore shows the sensitivity to sensor noise, not the sampling error of a small "
-        "episode sample. Greedy ignores the camera, so its repeats are identical by construction: it runs "
-        f"{sizes.get('deterministic_repeats')} (its std of 0 is measured, not assumed).",
-        f"- **Samples, sized to the time budget**: the planner (`services/bench/budget.py`) scales the "
-        f"samples to fit {_f(nav.get('budget_s'), 0)} s of stack time under a measured cost model; it "
-        f"planned {nav.get('runs')} runs (estimated {_f(nav.get('estimate_s'), 0)} s), which took "
-        f"{_f(nav.get('wall_s'), 0)} s ({_f(nav.get('episodes_per_min'))} episodes/min, "
-        f"{_f(nav.get('steps_per_s'))} steps/s)"
-        + (f"; **{nav.get('cancelled')} queued runs were cut at the deadline**" if nav.get("cancelled") else "")
-        + ". Every table gives each cell's `episodes × repeats`. Samples are nested prefixes of one seeded "
-        "shuffle per split and difficulty, so the plain GeoNav runs on val_seen are also Table 3's last row "
-        "and Table 5's 50 m row.",
+        "- **Intervals**: each figure is the mean over the cell's episodes (an episode counted once, by its "
+        "mean over repeats) with a 95 % interval over episodes: Wilson for SR, percentile bootstrap for NE, "
+        "OSR and SPL. The *SR noise spread* column is the std of the per-repeat SR where sensor-noise "
+        "repeats ran (seeds 0, 1, …: the simulator's per-frame noise and the random agent): the sensitivity "
+        "to sensor noise, not the sampling error.",
+        f"- **Samples, never shrunk**: a cell is its whole split, or a seeded sample of {nav.get('sample', 150)} "
+        "episodes (in proportion per difficulty) where the split is larger (`services/bench/budget.py`). "
+        "The planner (`services/bench/planner.py`) measured the machine first and chose the workers, the "
+        "episodes in flight and which sections run; a section that does not fit is skipped whole and "
+        f"named under *Plan* above. This run: {nav.get('runs')} runs of the sections "
+        f"{', '.join(nav.get('sections') or []) or '?'} in {_f(nav.get('wall_s'), 0)} s "
+        f"({_f(nav.get('episodes_per_min'))} episodes/min, {_f(nav.get('steps_per_s'))} steps/s)"
+        + (f"; **{nav.get('cancelled')} queued runs were cancelled**" if nav.get("cancelled") else "")
+        + ". Every table gives each cell's `episodes × repeats`. Cells of a split share its seeded "
+        "episodes, so the plain GeoNav runs on val_seen are also Table 3's last row and Table 5's 50 m row.",
         "- **Reference column**: the GeoNav paper's numbers, from the real CityNav imagery (Cambridge and "
         "Birmingham) with GPT-4o — a different world and a different reasoner. They show the shape the "
         "tables should have, not a target for these values.",
@@ -473,6 +473,25 @@ def services_section(docs_dir: Path, out_dir: Path) -> str:
 # --- the document -----------------------------------------------------------------------------
 
 
+def plan_text(plan: Mapping[str, Any] | None) -> str:
+    """What the planner measured and kept; every skipped section with what it would have cost."""
+    if not plan:
+        return "(no plan recorded: the results predate the planner)"
+    lines = [
+        f"The planner measured a slowdown of {_f(plan.get('slowdown'), 2)}× against the reference machine on "
+        f"{plan.get('cores')} cores, ran {plan.get('workers')} perception workers and {plan.get('parallel')} "
+        f"episodes in flight, and estimated {_f((plan.get('estimate_s') or 0) / 60, 0)} min of the "
+        f"{_f((plan.get('budget_s') or 0) / 60, 0)} min budget. Sections run: "
+        + ", ".join(f"`{k['name']}`" for k in plan.get("kept", []))
+        + "."
+    ]
+    skipped = plan.get("skipped") or []
+    if skipped:
+        lines += ["", "**Skipped** (whole; their samples are never shrunk to fit):", ""]
+        lines += [f"- {s['title']} (`{s['name']}`, about {_f(s['estimate_s'] / 60, 0)} min)" for s in skipped]
+    return "\n".join(lines)
+
+
 def render(
     payload: Mapping[str, Any],
     rows: Sequence[Row],
@@ -481,6 +500,7 @@ def render(
     out_dir: Path,
     docs_dir: Path = Path("docs"),
     minutes: float | None = None,
+    kept: str = "",
 ) -> str:
     meta = payload.get("meta") or {}
     perf, nav = payload.get("perf"), payload.get("nav")
@@ -513,6 +533,10 @@ def render(
         "",
         headline(perf, nav, rows),
         "",
+        "## Plan",
+        "",
+        plan_text(payload.get("plan")),
+        "",
         "## 1. Navigation on synthetic worlds (`geonav bench report`)",
         "",
         navigation(nav, rows, written),
@@ -521,6 +545,7 @@ def render(
         "",
         matrix_doc.section(out_dir),
         "",
+        *([kept, ""] if kept else []),
         "## 2. Speed (`geonav bench perf`)",
         "",
         speed(perf, written),

@@ -1,7 +1,8 @@
 """``geonav bench matrix``: the generalisation matrix — every world combination, the same agents.
 
-One row per combination (layout family × render style × annotator voice), each on a freshly
-generated world of the same seed, its whole ``test_unseen`` split, through the full stack. A row
+One row per combination (layout family × render style × annotator voice), each on freshly
+generated worlds of the same seeds (several: one world's split is a few dozen episodes), their
+whole ``test_unseen`` splits pooled, through the full stack. A row
 is marked ``training`` when the tuning ledger lists its world, ``tuned`` when none of its parts is
 held out, ``held-out`` for the declared combination,
 and ``untuned`` when it shares a held-out part: those numbers were never tuned on either, but are
@@ -30,6 +31,21 @@ from services.simulator.synth.combos import HELD_OUT, Combination
 from shared.errors import ConfigError
 
 AGENTS = ("geonav", "greedy", "random")
+#: The seeds ``make bench`` runs the matrix on: none is in the tuning ledger, none was looked at.
+BENCH_SEEDS = (61, 67, 71)
+#: test_unseen episodes of one 2-block world (25-30 measured): what the planner prices a world at.
+EPISODES_PER_WORLD = 28
+
+
+def fresh_seeds(seeds: Sequence[int], combos: Sequence[Combination], split: str = "test_unseen") -> None:
+    """Refuse a seed the tuning ledger lists for any of these worlds: the bench's figures are held-out."""
+    for seed in seeds:
+        for c in combos:
+            trained = tuned_on(seed, c, split)
+            if trained:
+                raise ConfigError(
+                    f"seed {seed} is in the tuning ledger for {c.label} ({trained[0].what}): not a fresh seed"
+                )
 
 
 def default_combinations() -> list[Combination]:
@@ -63,14 +79,17 @@ def role_of(c: Combination, seed: int, split: str) -> str:
 
 @dataclass
 class MatrixPlan:
-    seed: int
+    seeds: tuple[int, ...]
     blocks: int
     combos: list[Combination] = field(default_factory=default_combinations)
     agents: Sequence[str] = AGENTS
     split: str = "test_unseen"
     out: Path = Path(".geonav/bench/matrix")
-    #: Episodes per difficulty for rows other than the headline ones (None: the whole split everywhere).
+    #: Episodes per difficulty for rows other than the headline ones (None: the whole split everywhere;
+    #: what ``make bench`` uses — a cap is for wiring checks only).
     per_difficulty: int | None = None
+    max_steps: int = 200
+    difficulties: tuple[str, ...] = ("easy", "medium", "hard")
 
     def sample_of(self, c: Combination, role: str) -> int | None:
         """The headline rows (held-out, and the tuned reference ``grid/classic/plain``) always take the
@@ -78,41 +97,55 @@ class MatrixPlan:
         return None if role == "held-out" or c == Combination() else self.per_difficulty
 
 
-def _rows_path(plan: MatrixPlan, c: Combination, per_difficulty: int | None) -> Path:
+def _rows_path(plan: MatrixPlan, c: Combination, seed: int, per_difficulty: int | None) -> Path:
     cap = f"-n{per_difficulty}" if per_difficulty is not None else ""
-    return plan.out / f"seed{plan.seed}-b{plan.blocks}" / f"{c.family}-{c.style}-{c.voice}{cap}.jsonl"
+    return plan.out / f"seed{seed}-b{plan.blocks}" / f"{c.family}-{c.style}-{c.voice}{cap}.jsonl"
+
+
+def pooled_role(c: Combination, seeds: Sequence[int], split: str) -> str:
+    """A row's role over its seeds: a ledger world among them makes the row ``training``."""
+    roles = {role_of(c, seed, split) for seed in seeds}
+    return "training" if "training" in roles else roles.pop()
 
 
 def run_matrix(plan: MatrixPlan, args: argparse.Namespace) -> dict[str, Any]:
     started = time.monotonic()
     cells = []
-    roles = {c: role_of(c, plan.seed, plan.split) for c in plan.combos}  # refuses before any work
+    roles = {c: pooled_role(c, plan.seeds, plan.split) for c in plan.combos}  # refuses before any work
     for i, c in enumerate(plan.combos, 1):
         cap = plan.sample_of(c, roles[c])
-        path = _rows_path(plan, c, cap)
-        if not path.exists():
-            print(f"matrix {i}/{len(plan.combos)}: {c.label} ({roles[c]})", file=sys.stderr, flush=True)
-            nav = NavPlan(
-                world=world_dir(plan.seed, plan.blocks, c),
-                seed=plan.seed,
-                blocks=plan.blocks,
-                combo=c,
-                split=plan.split,
-                per_difficulty=cap,
-                agents=list(plan.agents),
-            )
-            result = run_nav(nav, _stack_args(args, plan.out / "data"))
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(".partial")
-            tmp.write_text("".join(json.dumps(r) + "\n" for r in result.rows))
-            tmp.replace(path)
-        rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        rows: list[dict[str, Any]] = []
+        per_seed: dict[str, int] = {}
+        for seed in plan.seeds:
+            path = _rows_path(plan, c, seed, cap)
+            if not path.exists():
+                print(f"matrix {i}/{len(plan.combos)}: {c.label} seed {seed} ({roles[c]})", file=sys.stderr, flush=True)
+                nav = NavPlan(
+                    world=world_dir(seed, plan.blocks, c),
+                    seed=seed,
+                    blocks=plan.blocks,
+                    combo=c,
+                    split=plan.split,
+                    difficulties=list(plan.difficulties),
+                    per_difficulty=cap,
+                    agents=list(plan.agents),
+                    max_steps=plan.max_steps,
+                )
+                result = run_nav(nav, _stack_args(args, plan.out / "data"))
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_suffix(".partial")
+                tmp.write_text("".join(json.dumps(r) + "\n" for r in result.rows))
+                tmp.replace(path)
+            mine = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+            per_seed[str(seed)] = len({r["dataset_episode"] for r in mine})
+            rows += mine
         cell = summarise(c, roles[c], rows, plan.agents)
         cell["sample"] = "whole split" if cap is None else f"{cap} per difficulty"
+        cell["episodes_per_seed"] = per_seed
         cells.append(cell)
     return {
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-        "seed": plan.seed,
+        "seeds": list(plan.seeds),
         "blocks": plan.blocks,
         "split": plan.split,
         "held_out": HELD_OUT.label,
@@ -152,6 +185,8 @@ def summarise(c: Combination, role: str, rows: Sequence[dict[str, Any]], agents:
             "spl": round(100 * statistics.fmean(spl), 1) if spl else None,
             "spl_ci": [round(100 * v, 1) for v in bootstrap_mean(spl)] if spl else None,
             "ne_median_m": round(statistics.median(ne), 1) if ne else None,
+            "ne_mean_m": round(statistics.fmean(ne), 1) if ne else None,
+            "ne_ci": [round(v, 1) for v in bootstrap_mean(ne)] if ne else None,
             "failures": dict(sorted(failures.items())),
             "errors": sum(1 for r in rows if r["label"] == agent and not r.get("metrics")),
         }

@@ -1,21 +1,24 @@
 """``geonav bench report``: the paper's tables on a synthetic world, through the full stack.
 
-One stack serves the world; the whole plan (:mod:`services.bench.budget`) is submitted at once
-through the public REST API, repeat by repeat, and the orchestrator runs it first-in first-out. As
-runs finish, the GeoNav ones' traces are read (stage ends for the goal-progress figure) and the
-unsuccessful ones classified (:mod:`services.bench.taxonomy`) while the stack still holds their
-state. Past the deadline, runs still queued are cancelled and the tables say so.
+One stack serves the world; the runs of the sections the planner kept (:mod:`services.bench.budget`,
+:mod:`services.bench.planner`) are submitted at once through the public REST API, repeat by repeat,
+and the orchestrator runs them first-in first-out. As runs finish, the GeoNav ones' traces are read
+(stage ends for the goal-progress figure) and the unsuccessful ones classified
+(:mod:`services.bench.taxonomy`) while the stack still holds their state. Nothing is cut at a
+deadline: the planner chose what fits before the first run, and a cell is whole or absent.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
+import math
 import os
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -47,24 +50,33 @@ class NavSettings:
     """What a navigation report run is made of (full and quick differ only here)."""
 
     world: WorldSpec
-    budget_s: float  # stack time for the episodes (the planner's budget)
-    repeats: int  # Table 1 on test_unseen
-    other_repeats: int  # every other cell
+    noise_repeats: int = budget.NOISE_REPEATS  # runs per test_unseen episode when the noise section runs
     max_steps: int = 200
-    # Runs still queued at budget × grace are cancelled. 1.1 cut 12 hard runs when the shared machine
-    # ran 13 % slower than the cost model (2026-12-13); a whole table is worth a few more minutes.
-    grace: float = 1.4
     sample_seed: int = 0
     difficulties: tuple[str, ...] = budget.DIFFICULTIES  # the quick run keeps only "easy"
 
 
-#: Seed 11 with 12 blocks has 154 test_unseen episodes (157 val_unseen, 74 val_seen).
-#: 20 min of stack time: Table 1 on test_unseen 5 per difficulty × 5 repeats (180 runs on test episodes),
-#: every other cell 1 per difficulty × 2 repeats, at the calibrated cost (about 19 min); see the report.
-FULL = NavSettings(WorldSpec(seed=11, blocks=12), budget_s=1200.0, repeats=5, other_repeats=2)
-QUICK = NavSettings(
-    WorldSpec(seed=5, blocks=2), budget_s=50.0, repeats=2, other_repeats=2, max_steps=60, difficulties=("easy",)
-)
+#: Seed 11 with 12 blocks has 154 test_unseen episodes (157 val_unseen, 74 val_seen): a 150-episode
+#: sample of each unseen split and the whole val_seen. The tuning ledger lists it (test_unseen), so
+#: its tables are training numbers; the held-out figures are the matrix's.
+FULL = NavSettings(WorldSpec(seed=11, blocks=12))
+QUICK = NavSettings(WorldSpec(seed=5, blocks=2), noise_repeats=2, max_steps=60, difficulties=("easy",))
+
+
+def counts_order(world: Path, difficulties: Sequence[str]) -> dict[tuple[str, str], list[str]]:
+    """Placeholder ids with the world's episode counts per (split, difficulty), read from its files:
+    what the planner needs to price the sections before a stack is up."""
+    out = {}
+    for s in budget.SPLITS:
+        for d in difficulties:
+            path = world / "citynav" / f"citynav_{s}_{d}.json"
+            n = len(json.loads(path.read_text())) if path.exists() else 0
+            out[(s, d)] = [f"{s}/{d}/{i}" for i in range(n)]
+    return out
+
+
+def planned_sections(nav: NavSettings, *, llm: bool) -> list[budget.NavSection]:
+    return budget.sections(llm=llm, noise_repeats=nav.noise_repeats)
 
 
 async def episode_order(
@@ -84,12 +96,14 @@ async def episode_order(
     return budget.sample(grouped, seed), index
 
 
-def tags(plan: budget.Plan, order: dict[tuple[str, str], list[str]]) -> dict[tuple[str, str, int], list[str]]:
+def tags(
+    specs: Sequence[budget.CellSpec], order: dict[tuple[str, str], list[str]]
+) -> dict[tuple[str, str, int], list[str]]:
     """The cells that read each run."""
     out: dict[tuple[str, str, int], list[str]] = {}
-    for c in plan.specs:
+    for c in specs:
         for eid, _ in budget.cell_episodes(c, order):
-            for repeat in range(c.repeats):
+            for repeat in range(c.first_repeat, c.first_repeat + c.repeats):
                 out.setdefault((c.variant.label, eid, repeat), []).append(cell_id(c.table, c.split, c.variant.label))
     return out
 
@@ -196,14 +210,18 @@ def llm_configured(env: Sequence[str] = ()) -> bool:
 
 
 async def campaign(
-    url: str, nav: NavSettings, world: Path, parallel: int, *, llm: bool = False, quiet: bool = False
+    url: str, nav: NavSettings, world: Path, parallel: int, kept: Sequence[str], *, quiet: bool = False
 ) -> dict[str, Any]:
+    """The runs of the ``kept`` sections, whole; ``kept`` comes from the planner."""
     client = OrchestratorClient(url, timeout=60.0)
+    model = budget.CostModel()
     try:
         everything, index = await episode_order(client, nav.sample_seed)
         order = {k: v for k, v in everything.items() if k[1] in nav.difficulties}
-        plan = budget.plan(order, nav.budget_s, repeats=nav.repeats, other_repeats=nav.other_repeats, llm=llm)
-        cells_of = tags(plan, order)
+        chosen = [s for s in planned_sections(nav, llm="llm" in kept) if s.name in kept]
+        specs = [c for s in chosen for c in s.specs]
+        planned = budget.runs_of(specs, order)
+        cells_of = tags(specs, order)
         runs = [
             Run(
                 p.variant.request(p.dataset_episode, p.repeat, nav.max_steps),
@@ -211,12 +229,13 @@ async def campaign(
                 index[p.dataset_episode],
                 p.repeat,
             )
-            for p in plan.runs
+            for p in planned
         ]
+        estimate = sum(model.run_s(p.variant) for p in planned)
         if not quiet:
             print(
-                f"navigation report: {len(runs)} runs planned, estimated {plan.estimate_s / 60:.1f} min "
-                f"(budget {nav.budget_s / 60:.1f} min); sizes {asdict(plan.sizes)}",
+                f"navigation report: sections {', '.join(s.name for s in chosen)}: {len(runs)} runs "
+                f"({estimate / 60:.1f} min at the reference speed)",
                 file=sys.stderr,
             )
         started = time.monotonic()
@@ -226,7 +245,7 @@ async def campaign(
             client,
             runs,
             window=parallel + 2,
-            deadline=started + nav.budget_s * nav.grace,
+            deadline=math.inf,
             artifacts=artifacts,
             progress=None if quiet else Progress(),
         )
@@ -243,10 +262,11 @@ async def campaign(
             row["stage_ends"] = {k: round(v, 2) for k, v in artifacts.stage_ends[run.episode_id].items()}
     steps = sum(r["metrics"]["steps"] for r in rows if r.get("metrics"))
     return {
-        "plan": budget.describe(plan),
-        "sizes": asdict(plan.sizes),
-        "estimate_s": round(plan.estimate_s, 1),
-        "budget_s": nav.budget_s,
+        "plan": budget.describe(specs, order),
+        "sections": [s.name for s in chosen],
+        "sample": budget.SAMPLE,
+        "noise_repeats": nav.noise_repeats if "noise" in kept else 1,
+        "estimate_s": round(estimate, 1),
         "runs": len(runs),
         "cancelled": cancelled,
         "artifact_errors": artifacts.errors,
@@ -254,7 +274,7 @@ async def campaign(
         "steps": steps,
         "episodes_per_min": round(60.0 * sum(1 for r in runs if r.ok) / wall, 2) if wall > 0 else None,
         "steps_per_s": round(steps / wall, 2) if wall > 0 else None,
-        "llm": llm,
+        "llm": "llm" in kept,
         "world_episodes": {
             f"{s}/{d}": len(everything.get((s, d), [])) for s in budget.SPLITS for d in budget.DIFFICULTIES
         },
@@ -263,18 +283,14 @@ async def campaign(
     }
 
 
-def run(nav: NavSettings, opts: StackOptions, *, quiet: bool = False) -> dict[str, Any]:
-    """Generate (or reuse) the world, start a stack on it, run the plan, stop the stack."""
+def run(nav: NavSettings, opts: StackOptions, kept: Sequence[str], *, quiet: bool = False) -> dict[str, Any]:
+    """Generate (or reuse) the world, start a stack on it, run the kept sections, stop the stack."""
     world = ensure_world(NavPlan(world=nav.world.path, seed=nav.world.seed, blocks=nav.world.blocks))
     started = time.monotonic()
     with running(world, opts) as layout:
-        result = asyncio.run(
-            campaign(layout.url("orchestrator"), nav, world, opts.parallel, llm=llm_configured(opts.env), quiet=quiet)
-        )
+        result = asyncio.run(campaign(layout.url("orchestrator"), nav, world, opts.parallel, kept, quiet=quiet))
     result["world"] = {"seed": nav.world.seed, "blocks": nav.world.blocks, "path": str(world)}
     result["max_steps"] = nav.max_steps
-    result["repeats"] = nav.repeats
-    result["other_repeats"] = nav.other_repeats
     result["stack"] = {"workers": opts.workers, "parallel": opts.parallel}
     result["total_wall_s"] = round(time.monotonic() - started, 1)
     return result

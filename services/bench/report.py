@@ -1,8 +1,10 @@
-"""``geonav bench perf | report | all``: the speed report and the navigation report, one document.
+"""``geonav bench perf | report | all``: the speed report, the navigation report, the matrix, one document.
 
+- :func:`plan` measures the machine and decides which sections run (:mod:`services.bench.planner`);
 - :func:`perf` measures the stack's speed (:mod:`services.bench.perf`);
 - :func:`navigation` runs the paper's tables on a synthetic world (:mod:`services.bench.navreport`);
-- :func:`write` turns both into ``docs/benchmarks.md`` and ``docs/img/bench_*.png``.
+- :func:`matrix` runs the generalisation matrix on the fresh seeds (:mod:`services.bench.matrix`);
+- :func:`write` turns them into ``docs/benchmarks.md`` and ``docs/img/bench_*.png``.
 
 The figures are kept as JSON beside the document (``benchmarks/bench_results.json`` and the
 per-episode ``benchmarks/nav_episodes.jsonl``), so running one half keeps the other half's last
@@ -15,11 +17,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Any
 
-from services.bench import document, figures, tables
+from services.bench import document, figures, planner, tables
 from services.bench.stackrun import StackOptions
 
 QUICK_OUT = Path(".geonav/bench/quick")
@@ -27,6 +30,9 @@ RESULTS = "benchmarks/bench_results.json"
 EPISODES = "benchmarks/nav_episodes.jsonl"
 EPISODES_FALLBACK = Path(".geonav/bench/nav_episodes.jsonl")
 MAX_JSONL_BYTES = 2_000_000
+QUICK_BUDGET_S = 150.0
+#: Section 1c (language on the real texts) is written by its own bench; a re-render carries it over.
+KEPT_SECTION = re.compile(r"^## 1c\..*?(?=^## )", re.S | re.M)
 
 
 def out_dir(args: argparse.Namespace) -> Path:
@@ -35,12 +41,15 @@ def out_dir(args: argparse.Namespace) -> Path:
     return QUICK_OUT if args.quick else Path("docs")
 
 
-def stack_options(args: argparse.Namespace, *, workers: int | None = None, parallel: int | None = None) -> StackOptions:
+def stack_options(args: argparse.Namespace, machine: planner.Machine | None = None) -> StackOptions:
+    """The stack flags; workers and episodes in flight come from the machine unless given."""
+    workers = args.perception_workers or (machine.workers if machine else 2)
+    parallel = args.parallel or (machine.parallel if machine else 8)
     return StackOptions(
         run_dir=Path(args.run_dir),
         data_dir=Path(args.data_dir),  # the stack puts each start in its own timestamped folder
-        workers=workers if workers is not None else args.perception_workers,
-        parallel=parallel if parallel is not None else args.parallel,
+        workers=workers,
+        parallel=parallel,
         base_port=args.base_port,
         endpoint=args.endpoint,
         timeout=args.timeout,
@@ -48,25 +57,73 @@ def stack_options(args: argparse.Namespace, *, workers: int | None = None, paral
     )
 
 
-def perf(args: argparse.Namespace) -> dict[str, Any]:
+def plan(args: argparse.Namespace) -> planner.Schedule:
+    """Measure the machine, price every section of ``args.what``, keep what the budget holds."""
+    from services.bench import fullplan
+    from services.bench.navbench import NavPlan, ensure_world
+    from services.bench.navreport import FULL, QUICK, llm_configured
+
+    nav = QUICK if args.quick else FULL
+    world = ensure_world(NavPlan(world=nav.world.path, seed=nav.world.seed, blocks=nav.world.blocks))
+    m = fullplan.QUICK_MATRIX if args.quick else fullplan.FULL_MATRIX
+    sections = fullplan.sections(nav, world, m, quick=args.quick, llm=llm_configured(args.env))
+    wanted = {"perf": {"perf"}, "report": {s.name for s in sections} - {"perf", "pages"}}.get(args.what)
+    if wanted is not None:
+        sections = planner.only(wanted, sections)
+    budget_s = args.budget_s or (QUICK_BUDGET_S if args.quick else planner.DEFAULT_BUDGET_S)
+    machine = planner.measure()
+    schedule = planner.schedule(sections, budget_s, machine)
+    print(
+        f"bench plan: slowdown {machine.slowdown:.2f}× on {machine.cores} cores, {machine.workers} workers, "
+        f"{machine.parallel} in flight; estimate {schedule.estimate_s / 60:.1f} min of {budget_s / 60:.0f}; "
+        f"running {', '.join(schedule.kept)}"
+        + (f"; skipped {', '.join(n for n, _, _ in schedule.skipped)}" if schedule.skipped else ""),
+        file=sys.stderr,
+    )
+    return schedule
+
+
+def perf(args: argparse.Namespace, machine: planner.Machine | None = None) -> dict[str, Any]:
     from services.bench import perf as perfmod
     from services.bench.navbench import NavPlan, ensure_world
     from services.bench.navreport import FULL, QUICK
 
     nav = QUICK if args.quick else FULL
     world = ensure_world(NavPlan(world=nav.world.path, seed=nav.world.seed, blocks=nav.world.blocks))
-    return perfmod.run(world, stack_options(args), quick=args.quick)
+    return perfmod.run(world, stack_options(args, machine), quick=args.quick)
 
 
-def navigation(args: argparse.Namespace) -> dict[str, Any]:
+def navigation(args: argparse.Namespace, schedule: planner.Schedule) -> dict[str, Any]:
     from services.bench.navreport import FULL, QUICK, run
 
     nav = QUICK if args.quick else FULL
-    if args.nav_budget_s is not None:
-        from dataclasses import replace
+    return run(nav, stack_options(args, schedule.machine), schedule.kept)
 
-        nav = replace(nav, budget_s=float(args.nav_budget_s))
-    return run(nav, stack_options(args))
+
+def matrix(args: argparse.Namespace, schedule: planner.Schedule, out: Path) -> Path:
+    """The matrix rows the schedule kept, on the fresh seeds; its results file beside the document."""
+    from services.bench import fullplan
+    from services.bench.matrix import MatrixPlan, run_matrix
+    from services.bench.matrix_doc import RESULTS
+
+    m = fullplan.QUICK_MATRIX if args.quick else fullplan.FULL_MATRIX
+    mplan = MatrixPlan(
+        seeds=m.seeds,
+        blocks=m.blocks,
+        combos=fullplan.matrix_combos(schedule.kept),
+        out=(QUICK_OUT if args.quick else Path(".geonav/bench")) / "matrix",
+        max_steps=m.max_steps,
+        difficulties=m.difficulties,
+    )
+    opts = stack_options(args, schedule.machine)
+    margs = argparse.Namespace(**{**vars(args), "perception_workers": opts.workers, "parallel": opts.parallel})
+    result = run_matrix(mplan, margs)
+    result["command"] = "make bench" + ("-quick" if args.quick else "")
+    result["label"] = "this make bench" + (" (quick)" if args.quick else "")
+    path = out / RESULTS
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=1) + "\n")
+    return path
 
 
 def write(out: Path, results: dict[str, Any], *, quick: bool) -> Path:
@@ -85,7 +142,9 @@ def write(out: Path, results: dict[str, Any], *, quick: bool) -> Path:
         rows = _load_rows(out, nav_result)
     # A re-render (nothing run) keeps the machine and date the numbers were measured on.
     meta = saved["meta"] if not results and saved.get("meta") else {"quick": quick, **document.machine_meta()}
-    payload = {"meta": meta, "perf": perf_result, "nav": nav_result}
+    plan_result = results.get("plan", saved.get("plan"))
+    payload = {"meta": meta, "perf": perf_result, "nav": nav_result, "plan": plan_result}
+    kept = _kept_section(out)
     (out / RESULTS).parent.mkdir(parents=True, exist_ok=True)
     (out / RESULTS).write_text(json.dumps(payload, indent=1, sort_keys=True, default=str) + "\n")
     progress = tables.progress(
@@ -95,7 +154,7 @@ def write(out: Path, results: dict[str, Any], *, quick: bool) -> Path:
     minutes = (
         (perf_result or {}).get("phases_s", {}).get("total", 0.0) + (nav_result or {}).get("total_wall_s", 0.0)
     ) / 60.0
-    text = document.render(payload, rows, written=written, out_dir=out, minutes=minutes or None)
+    text = document.render(payload, rows, written=written, out_dir=out, minutes=minutes or None, kept=kept)
     path = out / "benchmarks.md"
     path.write_text(text)
     print(f"wrote {path}", file=sys.stderr)
@@ -105,6 +164,13 @@ def write(out: Path, results: dict[str, Any], *, quick: bool) -> Path:
         if readme.update(out):
             print(f"updated the headline block of {readme.README}", file=sys.stderr)
     return path
+
+
+def _kept_section(out: Path) -> str:
+    """Section 1c of the document on disk (another bench writes it), to carry into the re-render."""
+    path = out / "benchmarks.md"
+    m = KEPT_SECTION.search(path.read_text()) if path.exists() else None
+    return m.group(0).rstrip() if m else ""
 
 
 def _load(out: Path) -> dict[str, Any]:

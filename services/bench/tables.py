@@ -2,8 +2,11 @@
 
 A row is one finished (or failed, or cancelled) episode run: ``campaign.result_rows`` plus the ids
 of the cells that read it (``cells``) and, for GeoNav, the distance to the target at the end of each
-stage (``stage_ends``). Every cell is mean ± std over repeats of the per-repeat mean over its
-episodes, the paper's way; the paper's own numbers sit in a reference column.
+stage (``stage_ends``). A cell's figure is the mean over its episodes (each episode counted once,
+by its mean over repeats) with a 95 % interval over episodes — Wilson for SR, percentile bootstrap
+for NE and SPL — because the sample of episodes is what the figure's error comes from. Repeats over
+sensor noise, where they ran, give their own column: the std of the per-repeat SR. The paper's own
+numbers sit in a reference column.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from typing import Any
 
 from services.bench import paper
 from services.bench.budget import ABLATION_ROWS, ALTITUDES, DIFFICULTIES, SPLITS, altitude_variant
-from services.bench.stats import mean_std
+from services.bench.stats import bootstrap_mean, mean_std, wilson
 from services.bench.taxonomy import MODES
 
 Row = Mapping[str, Any]
@@ -40,6 +43,27 @@ class CellStats:
     runs: int = 0  # finished runs
     failed: int = 0  # runs that ended in an error
     cancelled: int = 0  # runs cancelled at the deadline (left out of the means)
+    #: per dataset episode, its runs' (ne, success, oracle success, spl) over the repeats
+    by_episode: dict[str, list[tuple[float, bool, bool, float]]] = field(default_factory=dict)
+
+    def _per_episode(self, i: int) -> list[float]:
+        return [sum(float(m[i]) for m in ms) / len(ms) for ms in self.by_episode.values()]
+
+    def sr_ci(self) -> tuple[float, float] | None:
+        """Wilson 95 % (in %) over distinct episodes, each counted by its mean success over repeats."""
+        if not self.by_episode:
+            return None
+        lo, hi = wilson(round(sum(self._per_episode(1))), len(self.by_episode))
+        return 100.0 * lo, 100.0 * hi
+
+    def mean_ci(self, metric: str) -> tuple[float, float, float] | None:
+        """Mean over episodes and its bootstrap 95 % interval, for ``ne`` (m) or ``spl`` / ``osr`` (%)."""
+        i, scale = {"ne": (0, 1.0), "osr": (2, 100.0), "spl": (3, 100.0)}[metric]
+        values = self._per_episode(i)
+        if not values:
+            return None
+        lo, hi = bootstrap_mean(values)
+        return scale * sum(values) / len(values), scale * lo, scale * hi
 
     @property
     def size(self) -> str:
@@ -69,6 +93,9 @@ def aggregate(rows: Iterable[Row]) -> CellStats:
             continue
         by_repeat.setdefault(int(r["repeat"]), []).append(m)
         episodes.add(str(r["dataset_episode"]))
+        stats.by_episode.setdefault(str(r["dataset_episode"]), []).append(
+            (float(m["ne"]), bool(m["success"]), bool(m["oracle_success"]), float(m["spl"]))
+        )
     for repeat in sorted(by_repeat):
         ms = by_repeat[repeat]
         stats.ne.append(sum(float(m["ne"]) for m in ms) / len(ms))
@@ -91,8 +118,31 @@ def fmt(values: Sequence[float], digits: int = 1) -> str:
     return f"{m:.{digits}f} ± {s:.{digits}f}" if len(values) > 1 else f"{m:.{digits}f}"
 
 
+def _with_ci(v: tuple[float, float, float] | None, digits: int = 1) -> str:
+    return "–" if v is None else f"{v[0]:.{digits}f} [{v[1]:.{digits}f}–{v[2]:.{digits}f}]"
+
+
+def sr_text(c: CellStats) -> str:
+    """SR over episodes with its Wilson interval, e.g. ``52.0 [44–60]``."""
+    ci = c.sr_ci()
+    if ci is None:
+        return "–"
+    return f"{100.0 * sum(c._per_episode(1)) / len(c.by_episode):.1f} [{ci[0]:.0f}–{ci[1]:.0f}]"
+
+
+def noise_text(c: CellStats) -> str:
+    """The std of the per-repeat SR where more than one repeat ran (sensor noise), else ``–``."""
+    return f"± {mean_std(c.sr)[1]:.1f}" if len(c.sr) > 1 else "–"
+
+
 def _metric_cells(c: CellStats) -> list[str]:
-    return [fmt(c.ne), fmt(c.sr), fmt(c.osr), fmt(c.spl)]
+    return [
+        _with_ci(c.mean_ci("ne")),
+        sr_text(c),
+        _with_ci(c.mean_ci("osr")),
+        _with_ci(c.mean_ci("spl")),
+        noise_text(c),
+    ]
 
 
 def _md(header: Sequence[str], body: Iterable[Sequence[str]]) -> str:
@@ -101,7 +151,7 @@ def _md(header: Sequence[str], body: Iterable[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
-METRICS = ("NE (m)", "SR (%)", "OSR (%)", "SPL (%)")
+METRICS = ("NE (m) [95 % CI]", "SR (%) [95 % CI]", "OSR (%) [95 % CI]", "SPL (%) [95 % CI]", "SR noise spread (pp)")
 REF = f"reference: {paper.SOURCE} — NE / SR / OSR / SPL"
 
 

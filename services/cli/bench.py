@@ -110,12 +110,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     mx = bsub.add_parser(
         "matrix",
         help="the generalisation matrix: every family × style × voice, GeoNav/greedy/random on test_unseen",
-        description="Generates one world per combination from the same seed and runs the agents on its whole "
-        "test_unseen split through the full stack; rows are marked tuned / untuned / held-out. Finished "
-        "combinations are kept under --out and skipped by a rerun.",
+        description="Generates one world per combination and seed and runs the agents on each whole "
+        "test_unseen split through the full stack, pooled per combination; rows are marked tuned / untuned / "
+        "held-out. Finished worlds are kept under --out and skipped by a rerun.",
     )
-    mx.add_argument("--seed", type=int, default=31, help="world seed (default 31, never used for tuning)")
-    mx.add_argument("--blocks", type=int, default=4, help="blocks per world (default 4: one test_unseen block)")
+    mx.add_argument("--seeds", default="61,67,71", help="comma list of world seeds (default: make bench's fresh seeds)")
+    mx.add_argument("--blocks", type=int, default=2, help="blocks per world (default 2: one test_unseen block)")
     mx.add_argument(
         "--combos", default="default", help="'default' or comma list of family/style/voice, e.g. grid/summer/plain"
     )
@@ -156,10 +156,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "--out", type=Path, default=None, help="docs directory (default docs; .geonav/bench/quick with --quick)"
         )
         p.add_argument(
-            "--nav-budget-s", type=float, default=None, help="stack seconds for the navigation episodes (planner)"
+            "--budget-s",
+            type=float,
+            default=None,
+            help="wall seconds the planner may fill with optional sections (default 3600; 150 with --quick)",
         )
         _report_stack_flags(p)
-        p.set_defaults(handler=_report, what=name)
+        # 0: from the machine the planner measured (one worker per core, four episodes in flight per core)
+        p.set_defaults(handler=_report, what=name, perception_workers=0, parallel=0)
 
 
 def _world_source_flags(p: argparse.ArgumentParser, *, split: str, what: str) -> None:
@@ -390,8 +394,12 @@ def _matrix(args: argparse.Namespace) -> int:
     from services.bench.matrix_doc import RESULTS, markdown
     from services.simulator.synth.combos import Combination
 
-    if args.seed < 0:
-        raise ConfigError("--seed must be ≥ 0")
+    try:
+        seeds = tuple(int(v) for v in _csv(args.seeds))
+    except ValueError:
+        raise ConfigError("--seeds must be a comma list of integers") from None
+    if not seeds or any(v < 0 for v in seeds):
+        raise ConfigError("--seeds must name at least one seed, each ≥ 0")
     if not 2 <= args.blocks <= 64:
         raise ConfigError("--blocks must be between 2 and 64 (one block has no unseen split)")
     if args.combos == "default":
@@ -406,7 +414,7 @@ def _matrix(args: argparse.Namespace) -> int:
     if args.per_difficulty is not None and args.per_difficulty < 1:
         raise ConfigError("--per-difficulty must be ≥ 1")
     plan = MatrixPlan(
-        seed=args.seed,
+        seeds=seeds,
         blocks=args.blocks,
         combos=combos,
         agents=_csv(args.agents),
@@ -451,17 +459,26 @@ def _readme(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from services.bench import report
 
-    if args.nav_budget_s is not None and not 10.0 <= args.nav_budget_s <= 86_400.0:
-        raise ConfigError("--nav-budget-s must be between 10 and 86400")
-    if not 1 <= args.parallel <= 64:
-        raise ConfigError("--parallel must be between 1 and 64")
+    if args.budget_s is not None and not 10.0 <= args.budget_s <= 86_400.0:
+        raise ConfigError("--budget-s must be between 10 and 86400")
+    if not 0 <= args.parallel <= 64:
+        raise ConfigError("--parallel must be between 0 (from the machine) and 64")
     out: dict[str, Any] = {}
     started = time.monotonic()
-    if args.what in ("perf", "all"):
-        out["perf"] = report.perf(args)
-    if args.what in ("report", "all"):
-        out["nav"] = report.navigation(args)
-    path = report.write(report.out_dir(args), out, quick=args.quick)
+    schedule = report.plan(args)
+    out["plan"] = schedule.describe()
+    target = report.out_dir(args)
+    if schedule.runs("perf"):
+        out["perf"] = report.perf(args, schedule.machine)
+    if schedule.runs("t1_test"):
+        out["nav"] = report.navigation(args, schedule)
+    if schedule.runs("headline"):
+        report.matrix(args, schedule, target)
+    if schedule.runs("pages"):
+        from services.bench import pages
+
+        pages.run(target, quick=args.quick)
+    path = report.write(target, out, quick=args.quick)
     print(f"bench {args.what}: {path} in {(time.monotonic() - started) / 60:.1f} min", file=sys.stderr)
     return 0
 

@@ -118,9 +118,9 @@ def test_every_run_is_tagged_with_the_cells_that_read_it() -> None:
     order = budget.sample(
         {(s, d): [f"{s}{d}{i}" for i in range(5)] for s in budget.SPLITS for d in budget.DIFFICULTIES}
     )
-    p = budget.plan(order, 1.0)
-    t = tags(p, order)
-    assert set(t) == {r.key for r in p.runs}
+    specs = [c for s in budget.sections() for c in s.specs]
+    t = tags(specs, order)
+    assert set(t) == {r.key for r in budget.runs_of(specs, order)}
     shared = [cells for (label, eid, _), cells in t.items() if label == "geonav" and eid.startswith("val_seen")]
     assert all(set(c) == {"t1|val_seen|geonav", "t3|val_seen|geonav", "t5|val_seen|geonav"} for c in shared)
 

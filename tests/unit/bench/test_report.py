@@ -160,10 +160,10 @@ def test_large_jsonl_goes_under_geonav(tmp_path: Path, monkeypatch: pytest.Monke
 def test_cli_rejects_bad_budgets_with_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     from services.cli.main import main
 
-    assert main(["bench", "report", "--nav-budget-s", "1", "--out", "/nonexistent"]) == 1
-    assert "--nav-budget-s must be between" in capsys.readouterr().err
-    assert main(["bench", "perf", "--parallel", "0"]) == 1
-    assert "--parallel must be between 1 and 64" in capsys.readouterr().err
+    assert main(["bench", "report", "--budget-s", "1", "--out", "/nonexistent"]) == 1
+    assert "--budget-s must be between" in capsys.readouterr().err
+    assert main(["bench", "perf", "--parallel", "65"]) == 1
+    assert "--parallel must be between 0 (from the machine) and 64" in capsys.readouterr().err
 
 
 def test_quick_output_goes_under_geonav() -> None:

@@ -87,7 +87,7 @@ def test_table2_reads_table1_test_runs_by_difficulty() -> None:
     text = tables.table2(rows, ["geonav"])
     easy = next(ln for ln in text.splitlines() if ln.startswith("| geonav | easy"))
     hard = next(ln for ln in text.splitlines() if ln.startswith("| geonav | hard"))
-    assert "| 100.0 |" in easy and "| 0.0 |" in hard
+    assert "| 100.0 [21–100] |" in easy and "| 0.0 [0–79] |" in hard
 
 
 def test_table3_rows_follow_the_paper_with_module_marks() -> None:
@@ -172,3 +172,19 @@ def test_failure_counts_per_variant() -> None:
     text = tables.failure_table(counts)
     assert text.splitlines()[2].startswith("| geonav | 0 | 0 | 0 | 0 | 0 | 0 | 0 | 2 |")
     assert tables.failure_table({}) == "(no unsuccessful GeoNav run)"
+
+
+def test_cells_give_intervals_over_episodes_and_the_noise_spread_of_repeats() -> None:
+    rows = [
+        row(T1, rep, f"e{i}", success=i < 6, ne=float(i), spl=0.5 if i < 6 else 0.0)
+        for i in range(10)
+        for rep in (0, 1)
+    ]
+    rows.append(row(T1, 2, "e9", success=True))  # a third repeat of one episode
+    c = aggregate(rows)
+    lo, hi = c.sr_ci() or (0.0, 0.0)
+    assert round(lo) == 31 and round(hi) == 83  # Wilson(6, 10): ten episodes, whatever the repeats
+    ne = c.mean_ci("ne")
+    assert ne is not None and ne[1] <= ne[0] <= ne[2]
+    assert tables.noise_text(c).startswith("± ")
+    assert tables.noise_text(aggregate([row(T1, 0, "a")])) == "–"  # one repeat: no noise column figure
