@@ -133,6 +133,9 @@ class SceneGraph:
         self._small_max_radius = 0.0
         self._small_max_length = 0.0
         self.version = 0
+        #: The version at which an object of each class last appeared or changed shape: what a
+        #: derivation over one class (a road's front row of buildings) is valid for across steps.
+        self.shape_version: dict[ObjectClass, int] = {}
         self._static_edges()
 
     # --- construction ----------------------------------------------------------------------
@@ -243,6 +246,8 @@ class SceneGraph:
                 log.warning("step %d: skipped a %s detection with unusable geometry: %s", step, s.object_class, exc)
         self._refresh(touched)
         self.version += 1
+        for node in touched:
+            self.shape_version[node.object_class] = self.version
         return stats
 
     def _roof_on_road(self, s: Sighting) -> bool:

@@ -56,13 +56,17 @@ class GridIndex:
         j0, j1 = math.floor((y - r) / c), math.floor((y + r) / c)
         r2 = r * r
         cells = self._cells
-        for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
-                bucket = cells.get((i, j))
-                if not bucket:
-                    continue
-                for key, (px, py, pr) in bucket.items():
-                    dx, dy = px - x, py - y
-                    d2 = dx * dx + dy * dy
-                    if d2 <= r2:
-                        yield key, px, py, pr, math.sqrt(d2)
+        if (i1 - i0 + 1) * (j1 - j0 + 1) > len(cells):
+            # A window wider than the occupied cells (a road's reach spans hundreds of metres): walk
+            # the occupied cells instead of probing thousands of empty ones, in the same cell order
+            # as the probe below, so every caller sees the same points in the same order.
+            inside = sorted(ij for ij in cells if i0 <= ij[0] <= i1 and j0 <= ij[1] <= j1)
+            buckets = [cells[ij] for ij in inside]
+        else:
+            buckets = [b for i in range(i0, i1 + 1) for j in range(j0, j1 + 1) if (b := cells.get((i, j)))]
+        for bucket in buckets:
+            for key, (px, py, pr) in bucket.items():
+                dx, dy = px - x, py - y
+                d2 = dx * dx + dy * dy
+                if d2 <= r2:
+                    yield key, px, py, pr, math.sqrt(d2)

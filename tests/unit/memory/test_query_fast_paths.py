@@ -132,3 +132,33 @@ def test_a_scored_query_answers_as_with_exhaustive_searches(chain, hs, cs):
     fast = QueryExecutor(build(dets)).run(req)
     slow = QueryExecutor(scan_graph(dets)).run(req)
     assert outcome(fast) == outcome(slow)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(houses, cars, st.sampled_from([0.0, 5.0, 20.0, 150.0]))
+def test_buildings_near_equals_a_scan_of_every_building(hs, cs, r):
+    g = build(scene(hs, cs))
+    ctx = Context(g, g.rules, None)
+    for geom in [n.geom for n in g.objects.values()] + [lm.geom for lm in g.landmark_nodes()]:
+        want = {
+            n.id
+            for n in [*g.objects.values(), *g.landmark_nodes()]
+            if n.object_class is ObjectClass.BUILDING and float(shapely.distance(geom, n.geom)) <= r
+        }
+        assert {n.id for n in ctx.buildings_near(geom, r)} == want
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(houses, cars, houses)
+def test_what_is_kept_across_steps_answers_as_a_fresh_graph(first, more_cars, more_houses):
+    """The buildings' derivations (front rows, their tree) outlive a step that adds only cars and are
+    rebuilt when a building appears: each step's answer equals that of a graph queried only then."""
+    steps = [scene(first, []), [car(x, y, c) for x, y, c, _ in more_cars], scene(more_houses, [])]
+    req = QueryRequest(chain=CHAINS[1], relax=True)
+    kept = SceneGraph(priors(*ROADS, size=200.0))
+    for i, dets in enumerate(steps):
+        kept.apply(dets, i)
+        fresh = SceneGraph(priors(*ROADS, size=200.0))
+        for j, earlier in enumerate(steps[: i + 1]):
+            fresh.apply(earlier, j)
+        assert outcome(QueryExecutor(kept).run(req)) == outcome(QueryExecutor(fresh).run(req))

@@ -29,13 +29,27 @@ Ids = list[str]
 
 
 @dataclass
+class _BuildingCache:
+    """What depends on the buildings alone (and the static landmarks): kept across steps until a
+    building appears or changes shape. A step mostly adds cars, and recomputing every road's front
+    row after each one made a query's first run cost ten times its later ones."""
+
+    shapes: int  # the graph's shape_version of buildings
+    frontages: dict[str, dict[str, Frontage]] = field(default_factory=dict)  # _frontage(road id)
+    fronting: dict[tuple[str, str], bool] = field(default_factory=dict)  # fronts(building id, landmark id)
+    radius: float | None = None  # max_radius(BUILDING)
+    tree: shapely.STRtree | None = None  # over the building objects' outlines (buildings_near)
+    nodes: list[ObjectNode] = field(default_factory=list)  # the tree's nodes, by index
+
+
+@dataclass
 class _GraphCache:
     """What the landmark predicates derive from a graph state (kept while its version holds)."""
 
     version: int
     rules: RelationParams
+    buildings: _BuildingCache
     radius: dict[ObjectClass, float] = field(default_factory=dict)
-    frontages: dict[str, dict[str, Frontage]] = field(default_factory=dict)
     near: dict[tuple[str, float], frozenset[str]] = field(default_factory=dict)  # near_nodes(id, r)
     facades: dict[str, NDArray[np.float64] | None] = field(default_factory=dict)  # facade(landmark id)
     owners: dict[tuple[str, ObjectClass], Node | None] = field(default_factory=dict)  # owner_of(id, class)
@@ -48,7 +62,9 @@ _CACHES: weakref.WeakKeyDictionary[SceneGraph, _GraphCache] = weakref.WeakKeyDic
 def graph_cache(graph: SceneGraph, rules: RelationParams) -> _GraphCache:
     c = _CACHES.get(graph)
     if c is None or c.version != graph.version or c.rules != rules:
-        c = _GraphCache(graph.version, rules)
+        shapes = graph.shape_version.get(ObjectClass.BUILDING, 0)
+        kept = c is not None and c.rules == rules and c.buildings.shapes == shapes
+        c = _GraphCache(graph.version, rules, c.buildings if c is not None and kept else _BuildingCache(shapes))
         _CACHES[graph] = c
     return c
 
@@ -103,7 +119,8 @@ class Context:
         """Does x front the landmark: a building of its front row, or a vehicle at such a building (in
         its driveway) — a vehicle at no building fronts it when nothing stands in between (cached
         for the graph's version: the relaxed readings ask again)."""
-        cache = graph_cache(self.graph, self.rules).fronting
+        c = graph_cache(self.graph, self.rules)
+        cache = c.buildings.fronting if x.object_class is ObjectClass.BUILDING else c.fronting
         key = (x.id, lm.id)
         if key not in cache:
             cache[key] = self._fronts(x, lm)
@@ -133,7 +150,7 @@ class Context:
         return True
 
     def _frontage(self, road: LandmarkNode) -> dict[str, Frontage]:
-        cache = graph_cache(self.graph, self.rules).frontages
+        cache = graph_cache(self.graph, self.rules).buildings.frontages
         f = cache.get(road.id)
         if f is None:
             reach = self.rules.landmark_adjacent_m
@@ -163,28 +180,36 @@ class Context:
     def max_radius(self, cls: ObjectClass) -> float:
         """The largest radius of an object of this class (search reaches per class: a road seen as
         an object is hundreds of metres long, a house is not)."""
-        radius = graph_cache(self.graph, self.rules).radius
+        c = graph_cache(self.graph, self.rules)
+        if cls is ObjectClass.BUILDING:
+            if c.buildings.radius is None:
+                c.buildings.radius = max(
+                    (o.radius for o in self.graph.objects.values() if o.object_class is cls), default=0.0
+                )
+            return c.buildings.radius
+        radius = c.radius
         if cls not in radius:
             radius[cls] = max((o.radius for o in self.graph.objects.values() if o.object_class is cls), default=0.0)
         return radius[cls]
 
     def buildings_near(self, geom: shapely.Geometry, r: float) -> list[Node]:
-        """Building objects and landmarks within ``r`` metres of ``geom`` (what can stand in between)."""
-        c = geom.centroid
-        bound = float(shapely.minimum_bounding_radius(geom))
-        reach = r + bound + self.max_radius(ObjectClass.BUILDING)
-        # every building within r of geom has its centroid within r + 2·bound + its radius of c (the
-        # centroid and the outline lie in the bounding circle); the reach above is kept as it was
-        near = [
-            o
-            for o in self.graph.objects_reaching(c.x, c.y, r + 2.0 * bound)
-            if o.object_class is ObjectClass.BUILDING
-            and (o.centroid[0] - c.x) ** 2 + (o.centroid[1] - c.y) ** 2 <= reach * reach
-        ]
+        """Building objects and landmarks within ``r`` metres of ``geom`` (what can stand in between).
+
+        The objects come from a tree over the buildings alone (kept until a building changes): a
+        grid search around a road's reach walked every car and cell of hundreds of metres, once per
+        building of its front row. The tree's candidates are tested by the exact distance as before.
+        """
+        cache = graph_cache(self.graph, self.rules).buildings
+        if cache.tree is None:
+            cache.nodes = [o for o in self.graph.objects.values() if o.object_class is ObjectClass.BUILDING]
+            cache.tree = shapely.STRtree(np.array([o.geom for o in cache.nodes], dtype=object))
         out: list[Node] = []
-        if near:
-            gaps = shapely.distance(geom, np.array([o.geom for o in near], dtype=object))
-            out = [o for o, d in zip(near, gaps.tolist(), strict=True) if d <= r]
+        if cache.nodes:
+            idx = cache.tree.query(geom, predicate="dwithin", distance=r + 1e-6)
+            near = [cache.nodes[i] for i in sorted(idx.tolist())]
+            if near:
+                gaps = shapely.distance(geom, np.array([o.geom for o in near], dtype=object))
+                out = [o for o, d in zip(near, gaps.tolist(), strict=True) if d <= r]
         out += [lm for lm in self.graph.landmarks_within(geom, r) if lm.object_class is ObjectClass.BUILDING]
         return out
 
