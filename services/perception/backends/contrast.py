@@ -93,14 +93,13 @@ def surface_contrast(canvas: Canvas, surface: Mask, zone: Mask, p: ContrastParam
     ratios = [cv2.divide(lo[c], rf[c], dtype=cv2.CV_32F) for c in range(3)]
     rmax = cv2.max(cv2.max(ratios[0], ratios[1]), ratios[2])
     rmin = cv2.min(cv2.min(ratios[0], ratios[1]), ratios[2])
-    shade = u8(
-        ((rmax <= p.shadow_ratio[1]) & (rmin >= p.shadow_ratio[0]) & ((rmax - rmin) <= p.shadow_chroma)).astype(
-            np.uint8
-        )
-        * 255
+    # inclusive float32 range tests (0/255), as numpy compares float32 with a Python bound
+    shade = cv2.bitwise_and(
+        cv2.bitwise_and(cv2.inRange(rmax, -np.inf, p.shadow_ratio[1]), cv2.inRange(rmin, p.shadow_ratio[0], np.inf)),
+        cv2.inRange(cv2.subtract(rmax, rmin), -np.inf, p.shadow_chroma),
     )
     dark = cv2.bitwise_and(dark, cv2.bitwise_not(shade))
     light = cv2.morphologyEx(light, cv2.MORPH_OPEN, _SQUARE3)
     d = cv2.max(light, dark)
-    keep = u8(((zone > 0) & (surface == 0) & (some > 0)).astype(np.uint8))
+    keep = u8(cv2.bitwise_and(cv2.bitwise_and(zone, some), 1 - surface))  # all three are 0/1
     return Contrast(u8(cv2.bitwise_and(d, d, mask=keep)), ref8, far8)
