@@ -62,7 +62,7 @@ class Contrast:
 
 
 def surface_contrast(canvas: Canvas, surface: Mask, zone: Mask, p: ContrastParams) -> Contrast:
-    """Contrast against the nearest ground (see the module docstring)."""
+    """Contrast against the nearest ground (see the module docstring); ``surface`` and ``zone`` are 0/1."""
     # the reference is smooth: it is averaged at half resolution and interpolated back
     size = canvas.size
     half = (max(1, size // 2), max(1, size // 2))
