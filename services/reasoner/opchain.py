@@ -355,14 +355,20 @@ def _neighbour_ops(neighbours: Sequence[tuple[Relation, ObjectClass, Color | Non
     usable = [
         (rel, cls, col) for rel, cls, col in neighbours if rel in NEIGHBOUR_RELATIONS and cls in _NEIGHBOUR_CLASSES
     ]
-    # A coloured neighbour pins the target down better than "near a building".
+    # A coloured neighbour pins the target down better than "near a building"; one building and one
+    # vehicle neighbour each ("in front of the grey house, a red car parked next to it"): two kinds of
+    # evidence, where two of one kind would mostly repeat it.
     usable.sort(key=lambda n: n[2] is None)
-    for rel, cls, col in usable[:1]:
-        kw = {"relation": NEIGHBOUR_RELATIONS[rel].value, "object_class": cls.value}
-        if col is not None:
-            kw["color"] = col.value
-        return [_op(OpMethod.FILTER_BY_RELATION, **kw)]
-    return []
+    out: list[Operation] = []
+    for vehicle in (False, True):
+        for rel, cls, col in usable:
+            if (cls in VEHICLE_CLASSES) is vehicle:
+                kw = {"relation": NEIGHBOUR_RELATIONS[rel].value, "object_class": cls.value}
+                if col is not None:
+                    kw["color"] = col.value
+                out.append(_op(OpMethod.FILTER_BY_RELATION, **kw))
+                break
+    return out
 
 
 def _has_ops(spec: ChainSpec) -> list[Operation]:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from services.reasoner.parsing.colors import ColorGroup, groups
 from services.reasoner.parsing.landmarks import Mention
 from services.reasoner.parsing.lexicon import (
+    COLORS,
     COMPOUNDS,
     NOUNS,
     NUMBER_WORDS,
@@ -101,7 +102,18 @@ def premodifier_start(words: Sequence[str], m: ObjMention, floor: int, heads: se
         if w in LEFT_BOUNDARY or (j - 1) in heads:
             break
         j -= 1
+        if w in _PHRASE_OPENERS and not _elliptic_conjunct(words, j, floor):
+            break  # an article opens the noun phrase: what is left of it ("… Lane, a red car") is another
     return j
+
+
+_PHRASE_OPENERS = frozenset({"a", "an", "the", "this", "that", "these", "those", "another"})
+
+
+def _elliptic_conjunct(words: Sequence[str], j: int, floor: int) -> bool:
+    """ "a dark blue and a white truck": the first conjunct's noun is the second's, so its colour
+    words belong to this phrase too."""
+    return j - 2 >= floor and words[j - 1] == "and" and words[j - 2] in COLORS
 
 
 def right_extent(words: Sequence[str], m: ObjMention, ceiling: int, heads: set[int]) -> int:

@@ -178,3 +178,42 @@ def side_before(words: Sequence[str], index: int, floor: int) -> str | None:
     if w in ("top", "bottom", "left", "right") and "of" not in skipped:
         return None
     return _SIDES[w]
+
+
+#: Words between a neighbour and the relation that follows it ("a red car parked diagonally next to it").
+_PARTICIPLES = frozenset(
+    {
+        "parked",
+        "sitting",
+        "standing",
+        "stopped",
+        "is",
+        "are",
+        "diagonally",
+        "vertically",
+        "horizontally",
+        "right",
+        "just",
+    }
+)
+_BACK = frozenset({"it", "them", "this", "the", "its"})
+
+
+def cue_after(words: Sequence[str], end: int, stop: int) -> Relation | None:
+    """A neighbour's relation said after it, pointing back at the target: "a red car parked next to
+    it", "a black car on its left", "a white car to the left", "a van behind it" (the target is next
+    to / near that neighbour)."""
+    k = end
+    while k < stop and k - end < 4 and words[k] in _PARTICIPLES:
+        k += 1
+    tail = words[k : k + 5]
+    for phrase, rel in _CUES:
+        n = len(phrase)
+        if tuple(tail[:n]) == phrase and rel in _BACK_RELATIONS and n < len(tail) and tail[n] in _BACK:
+            return Relation.NEXT_TO if rel is Relation.NEXT_TO else Relation.NEAR
+    if len(tail) >= 3 and tail[0] in ("on", "at", "to") and tail[1] in ("its", "the") and tail[2] in ("left", "right"):
+        return Relation.NEXT_TO  # "a black car on its left (side)"
+    return None
+
+
+_BACK_RELATIONS = frozenset({Relation.NEXT_TO, Relation.BEHIND, Relation.IN_FRONT_OF, Relation.NEAR})

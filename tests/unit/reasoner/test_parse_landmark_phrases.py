@@ -229,3 +229,31 @@ def test_a_vehicle_at_the_front_of_a_house_is_the_houses(text: str, colour: str 
 def test_a_vehicle_in_front_of_another_building_is_not_the_targets() -> None:
     text = "The grey house on Hollybush Lane. There is a blue car in front of the building next to this building."
     assert with_vehicle(text) == []
+
+
+def neighbours(text: str) -> list[dict[str, Any]]:
+    return [
+        kw
+        for m, kw in ops(text)
+        if m == "filter_by_relation" and kw.get("object_class") in ("car", "van_truck", "building", "vehicle")
+    ]
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "The white car on Hollybush Lane, a red car parked diagonally next to it.",
+        "The white car on Hollybush Lane. There is a red car parked on its left.",
+        "The white car on Hollybush Lane with a red car in the same driveway.",
+        "The white car on Hollybush Lane, with a red car parked behind it.",
+    ],
+)
+def test_a_vehicle_said_beside_the_target_vehicle_is_its_neighbour(text: str) -> None:
+    got = [kw for kw in neighbours(text) if kw.get("object_class") == "car"]
+    assert len(got) == 1 and got[0]["color"] == "red" and got[0]["relation"] in ("adjacent_to", "near")
+
+
+def test_a_building_neighbour_and_a_vehicle_neighbour_are_both_kept() -> None:
+    text = "The white car parked in front of the grey house on Hollybush Lane, a red car parked next to it."
+    got = {(kw["relation"], kw["object_class"], kw.get("color")) for kw in neighbours(text)}
+    assert ("adjacent_to", "car", "red") in got and any(c == "building" for _, c, _ in got)
