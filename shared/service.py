@@ -37,6 +37,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from shared import logs, topics
 from shared.bus import Bus, wait_for_router
 from shared.errors import ConfigError, GeoNavError, TooManyRequests, Unauthorized
+from shared.looplag import LoopLagMonitor
 from shared.settings import ServiceSettings
 
 log = logging.getLogger("geonav.service")
@@ -296,6 +297,7 @@ def create_service_app(
     (``GEONAV_API_TOKEN``); it still checks that the stack token it sends on is not empty.
     """
     metrics_registry = registry or CollectorRegistry()
+    lag = LoopLagMonitor(metrics_registry)  # geonav_loop_lag_seconds in /metrics: what stalls the loop
     token = settings.stack_bearer()
     check_token(token, "GEONAV_STACK_TOKEN")
     if stack_auth and token is None and not is_loopback(settings.host):
@@ -318,6 +320,7 @@ def create_service_app(
         log.info("%s stopped", service)
 
     async def _start(app: FastAPI, stack: AsyncExitStack) -> None:
+        await stack.enter_async_context(lag.running())
         if use_bus:
             bus = await wait_for_router(settings.bus, service, timeout=settings.bus.open_timeout_s)
             stack.push_async_callback(bus.close)
