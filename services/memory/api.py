@@ -29,8 +29,10 @@ EpisodeIdPath = Annotated[str, Path(min_length=1, max_length=128, pattern=r"^[A-
 
 
 async def get_loaded(episode_id: EpisodeIdPath, manager: ManagerDep) -> EpisodeManager:
-    """The manager, with the path's episode rebuilt from the store if a restart left it unloaded."""
+    """The manager, with the path's episode rebuilt from the store if a restart left it unloaded and
+    every acknowledged step folded in (a read never sees the state before an ack it followed)."""
     await manager.ensure(episode_id)
+    await manager.settled(episode_id)
     return manager
 
 
@@ -119,7 +121,8 @@ async def run_query(episode_id: EpisodeIdPath, body: QueryRequest, manager: Load
     responses={202: {"model": AppliedAck, "description": "a future step, held until the earlier ones arrive"}},
 )
 async def apply_detections(episode_id: EpisodeIdPath, body: DetectionBatch, manager: ManagerDep) -> JSONResponse:
-    """Apply one batch synchronously (committed before the reply); the ack also goes out on the bus."""
+    """Apply one batch synchronously (logged before the ack, applied before the reply); the ack also
+    goes out on the bus."""
     if body.episode_id != episode_id:
         raise InvalidInput(f"the batch is for episode {body.episode_id!r}, the path names {episode_id!r}")
     ack = await manager.submit(body)

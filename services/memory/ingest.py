@@ -42,7 +42,7 @@ async def consume(sub: Subscription, manager: EpisodeManager, metrics: MemoryMet
             log.warning("dropped detections of %s published on %s", batch.episode_id, msg.key)
             continue
         try:
-            await manager.submit(batch)
+            await manager.submit(batch, msg.payload)
         except NotFound:
             metrics.dropped.labels("unknown_episode").inc()
             log.warning("dropped detections for unknown episode %s (step %d)", batch.episode_id, batch.step)

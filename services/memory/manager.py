@@ -1,14 +1,20 @@
 """Episodes, step ordering and durability: the memory service's core loop.
 
-Per episode, batches are applied strictly in step order: the batch of ``next_step`` is applied,
-committed to SQLite, and only then acknowledged (``AppliedAck`` on the bus, BLOCK put); a batch of
-an earlier step is a duplicate (re-acknowledged with ``duplicate=True``, nothing changes); a later
-step is held until the steps before it arrive (a bounded buffer). A failed commit or apply reloads
-the episode from the store, so the in-memory state never runs ahead of what a restart would rebuild.
+Per episode, batches are taken strictly in step order: the batch of ``next_step`` is appended to the
+log (one small SQLite write), acknowledged at once (``AppliedAck`` on the bus, BLOCK put), and then
+folded into the SCM and HSG off the event loop; a read of the episode (query, layers, summary…) waits
+until every acknowledged step is folded in (:meth:`EpisodeManager.settled`), so no reader sees the
+state before an acknowledged step. The apply (milliseconds) overlaps the orchestrator's next step
+instead of sitting between the detections and the ack. A batch of an earlier step is a duplicate
+(re-acknowledged with ``duplicate=True``, nothing changes); a later step is held until the steps
+before it arrive (a bounded buffer). A failed append changes nothing (the batch was not taken); a
+batch the graph cannot take after its ack is kept, and replayed, without its detections.
 
-After a restart an episode is rebuilt (snapshot + replay) when it is first used, not at start-up:
-rebuilding every episode ever stored before turning ready made the restart time grow with the
-history (about a second per episode here) until it outlasted the orchestrator's retry window.
+Recovery is snapshot + replay: a snapshot is written every ``snapshot_every`` steps after the apply,
+and a restart rebuilds an episode from its latest snapshot and the logged batches after it, when it
+is first used, not at start-up: rebuilding every episode ever stored before turning ready made the
+restart time grow with the history (about a second per episode here) until it outlasted the
+orchestrator's retry window. A ``kill -9`` at any point loses no acknowledged step.
 """
 
 from __future__ import annotations
@@ -192,8 +198,19 @@ class EpisodeManager:
 
     # --- batches ---------------------------------------------------------------------------
 
-    async def submit(self, batch: DetectionBatch) -> AppliedAck:
-        """Apply (in order), buffer (future step) or re-acknowledge (duplicate) one batch."""
+    async def settled(self, episode_id: str) -> None:
+        """Wait until every acknowledged step of the episode is folded in (reads call this first)."""
+        slot = self._slots.get(episode_id)
+        if slot is not None and slot.lock.locked():
+            async with slot.lock:
+                pass
+
+    async def submit(self, batch: DetectionBatch, raw: bytes | None = None) -> AppliedAck:
+        """Log, acknowledge and apply (in order), buffer (future step) or re-acknowledge (duplicate).
+
+        ``raw`` is the batch as it arrived (stored as is, not serialised again). The returned ack is
+        the one published, with ``objects_total`` counted after the step's own detections.
+        """
         await self.ensure(batch.episode_id)
         slot = self.get(batch.episode_id)
         if batch.pose.z - batch.ground_level <= 0:
@@ -205,13 +222,7 @@ class EpisodeManager:
             mem = slot.memory
             if batch.step < mem.next_step:
                 self.metrics.batches.labels("duplicate").inc()
-                ack = AppliedAck(
-                    episode_id=batch.episode_id,
-                    step=batch.step,
-                    detections=len(batch.detections),
-                    objects_total=len(mem.graph.objects),
-                    duplicate=True,
-                )
+                ack = self._ack(slot, batch, duplicate=True)
                 await self.acks.publish(ack)
                 return ack
             if batch.step > mem.next_step:
@@ -223,53 +234,67 @@ class EpisodeManager:
                     )
                 slot.pending.setdefault(batch.step, batch)
                 self.metrics.batches.labels("buffered").inc()
-                return AppliedAck(
-                    episode_id=batch.episode_id,
-                    step=batch.step,
-                    detections=len(batch.detections),
-                    objects_total=len(mem.graph.objects),
-                    buffered=True,
-                )
-            first = await self._commit(slot, batch)
-            await self.acks.publish(first)
+                return self._ack(slot, batch, buffered=True)
+            first = await self._take(slot, batch, raw)
             while True:
                 slot = self.get(batch.episode_id)
                 nxt = slot.pending.pop(slot.memory.next_step, None)
                 if nxt is None:
                     break
-                await self.acks.publish(await self._commit(slot, nxt))
+                await self._take(slot, nxt, None)
         self._gauges()
-        return first
+        return first.model_copy(update={"objects_total": len(self.get(batch.episode_id).memory.graph.objects)})
 
-    async def _commit(self, slot: Slot, batch: DetectionBatch) -> AppliedAck:
-        mem = slot.memory
-        t0 = time.perf_counter()
-        try:
-            mem.apply(batch)
-        except Exception:
-            log.exception("applying step %d of %s failed; reloading the episode", batch.step, batch.episode_id)
-            await self._reload(batch.episode_id)
-            self.metrics.dropped.labels("apply_error").inc()
-            raise
-        t1 = time.perf_counter()
-        self.metrics.apply_seconds.observe(t1 - t0)
-        snap = mem.snapshot() if slot.since_snapshot + 1 >= self.settings.snapshot_every else None
-        try:
-            await self.store.run(self.store.store.append_batch, batch.episode_id, batch.step, batch.to_bytes(), snap)
-        except GeoNavError:
-            log.exception("committing step %d of %s failed; reloading the episode", batch.step, batch.episode_id)
-            await self._reload(batch.episode_id)
-            self.metrics.dropped.labels("store_error").inc()
-            raise
-        self.metrics.commit_seconds.observe(time.perf_counter() - t1)
-        slot.since_snapshot = 0 if snap is not None else slot.since_snapshot + 1
-        self.metrics.batches.labels("applied").inc()
+    def _ack(self, slot: Slot, batch: DetectionBatch, **flags: bool) -> AppliedAck:
         return AppliedAck(
             episode_id=batch.episode_id,
             step=batch.step,
             detections=len(batch.detections),
-            objects_total=len(mem.graph.objects),
+            objects_total=len(slot.memory.graph.objects),
+            **flags,
         )
+
+    async def _take(self, slot: Slot, batch: DetectionBatch, raw: bytes | None) -> AppliedAck:
+        """Append to the log, acknowledge, then apply (the caller holds the slot's lock)."""
+        t0 = time.perf_counter()
+        blob = raw if raw is not None else batch.to_bytes()
+        try:
+            await self.store.run(self.store.store.append_batch, batch.episode_id, batch.step, blob)
+        except GeoNavError:
+            log.exception("logging step %d of %s failed; the batch was not taken", batch.step, batch.episode_id)
+            self.metrics.dropped.labels("store_error").inc()
+            raise
+        self.metrics.commit_seconds.observe(time.perf_counter() - t0)
+        ack = self._ack(slot, batch)
+        await self.acks.publish(ack)
+        await self._apply(slot, batch)
+        self.metrics.batches.labels("applied").inc()
+        return ack
+
+    async def _apply(self, slot: Slot, batch: DetectionBatch) -> None:
+        """Fold a logged batch in (worker thread), then snapshot every ``snapshot_every`` steps."""
+        mem = slot.memory
+        t0 = time.perf_counter()
+        try:
+            await asyncio.to_thread(mem.apply, batch)
+        except Exception:
+            # Acknowledged already: keep the step, without the detections the graph could not take,
+            # in the log and in memory alike, so a replay rebuilds exactly this state.
+            log.exception("applying step %d of %s failed; kept without its detections", batch.step, batch.episode_id)
+            self.metrics.dropped.labels("apply_error").inc()
+            empty = batch.model_copy(update={"detections": []})
+            await self.store.run(self.store.store.replace_batch, batch.episode_id, batch.step, empty.to_bytes())
+            await self._reload(batch.episode_id)
+            return
+        self.metrics.apply_seconds.observe(time.perf_counter() - t0)
+        slot.since_snapshot += 1
+        if slot.since_snapshot >= self.settings.snapshot_every:
+            try:
+                snap = await asyncio.to_thread(mem.snapshot)
+                await self.store.run(self.store.store.put_snapshot, batch.episode_id, batch.step, snap)
+                slot.since_snapshot = 0
+            except GeoNavError:  # the log still holds every batch: recovery replays a little more
+                log.exception("snapshot of %s after step %d failed", batch.episode_id, batch.step)
 
     # --- queries ---------------------------------------------------------------------------
 

@@ -1,9 +1,10 @@
 """Durable state of the memory service: SQLite in WAL mode under the data directory.
 
-Tables: ``episodes`` (the init body and its hash), ``batches`` (every applied DetectionBatch,
-append-only, keyed (episode, step)) and ``snapshots`` (the latest state per episode, written in the
-same transaction as the batch it follows). A batch is committed before its ack is published, so an
-acknowledged step survives ``kill -9`` (and, with ``synchronous=FULL``, power loss).
+Tables: ``episodes`` (the init body and its hash), ``batches`` (every accepted DetectionBatch,
+append-only, keyed (episode, step): the log) and ``snapshots`` (the latest state per episode, written
+after the batch it follows). A batch is committed before its ack is published, so an acknowledged
+step survives ``kill -9`` (and, with ``synchronous=FULL``, power loss); recovery is the snapshot plus
+the batches after it.
 
 All calls run on one dedicated thread (:class:`AsyncStore`): SQLite connections are not shared
 across threads, and the event loop never waits on an fsync.
@@ -109,7 +110,7 @@ class Store:
     def delete_episode(self, episode_id: str) -> None:
         self._tx(lambda db: db.execute("DELETE FROM episodes WHERE episode_id=?", (episode_id,)))
 
-    def append_batch(self, episode_id: str, step: int, batch_json: bytes, snapshot: bytes | None) -> None:
+    def append_batch(self, episode_id: str, step: int, batch_json: bytes, snapshot: bytes | None = None) -> None:
         """The batch and (optionally) the snapshot taken after it, in one transaction."""
 
         def write(db: sqlite3.Connection) -> None:
@@ -118,6 +119,20 @@ class Store:
                 db.execute("INSERT OR REPLACE INTO snapshots VALUES (?, ?, ?)", (episode_id, step, snapshot))
 
         self._tx(write)
+
+    def put_snapshot(self, episode_id: str, step: int, snapshot: bytes) -> None:
+        """The state after ``step`` (its batch is already stored): recovery replays only what follows."""
+        self._tx(
+            lambda db: db.execute("INSERT OR REPLACE INTO snapshots VALUES (?, ?, ?)", (episode_id, step, snapshot))
+        )
+
+    def replace_batch(self, episode_id: str, step: int, batch_json: bytes) -> None:
+        """Overwrite a stored batch (one the graph could not take is kept as what was applied)."""
+        self._tx(
+            lambda db: db.execute(
+                "UPDATE batches SET batch_json=? WHERE episode_id=? AND step=?", (batch_json, episode_id, step)
+            )
+        )
 
     # --- reads -----------------------------------------------------------------------------
 

@@ -31,7 +31,10 @@ class MemoryEpisodeInit(Message):
 
 
 class AppliedAck(Message):
-    """Published by memory once a step's detections are durably applied (the step is then complete)."""
+    """Published by memory once a step's detections are durably logged (the step is then complete):
+    every read of the episode after the ack sees them applied. ``objects_total`` counts the object
+    nodes when the ack was made: on the bus that is before the step's own detections are folded in
+    (the ack does not wait for the apply), in an HTTP reply after them."""
 
     schema_name = "applied"
 

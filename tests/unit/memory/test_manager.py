@@ -1,6 +1,8 @@
-"""Step ordering, duplicates, buffering, durability before the ack, and recovery from a failed commit."""
+"""Step ordering, duplicates, buffering, durability before the ack, the apply after it, and recovery."""
 
 from __future__ import annotations
+
+import asyncio
 
 import pytest
 from prometheus_client import CollectorRegistry
@@ -27,12 +29,14 @@ class RecordingAcks:
     def __init__(self) -> None:
         self.acks: list[AppliedAck] = []
         self.store: AsyncStore | None = None
+        self.event = asyncio.Event()
 
     async def publish(self, ack: AppliedAck) -> None:
         if self.store is not None and not ack.duplicate:
             steps = [DetectionBatch.from_bytes(raw).step for raw in self.store.store.batches(ack.episode_id)]
             assert ack.step in steps, "acknowledged before the commit"
         self.acks.append(ack)
+        self.event.set()
 
 
 def b(step: int, episode: str = "e1"):
@@ -163,4 +167,57 @@ async def test_a_new_manager_restores_every_episode(tmp_path):
     assert {e: m2.get(e).memory.hsg(polygons=True).model_dump_json() for e in ("e1", "e2")} == views
     assert m2.get("e1").memory.layers(2.0) == layers
     assert m2.summary("e1").next_step == 5
+    await store2.close()
+
+
+async def test_the_ack_goes_out_before_the_apply_and_reads_wait_for_it(tmp_path):
+    m, acks, store = await make(tmp_path)
+    await m.create("e1", INIT)
+    await m.submit(b(0))
+    acks.event.clear()
+    task = asyncio.create_task(m.submit(b(1)))
+    await acks.event.wait()  # step 1 acknowledged (and logged): a read now must see it applied
+    await m.settled("e1")
+    assert m.summary("e1").last_applied_step == 1
+    ack = await task
+    assert ack.objects_total == len(m.get("e1").memory.graph.objects)
+    await store.close()
+
+
+async def test_a_batch_the_graph_cannot_take_is_kept_without_its_detections(tmp_path, monkeypatch):
+    m, acks, store = await make(tmp_path)
+    await m.create("e1", INIT)
+    await m.submit(b(0))
+    mem = m.get("e1").memory
+    real = mem.graph.apply
+
+    def broken(*args: object) -> None:
+        raise RuntimeError("a bug in the merge")
+
+    monkeypatch.setattr(mem.graph, "apply", broken)
+    await m.submit(b(1))  # acknowledged, so kept: the episode goes on
+    assert [a.step for a in acks.acks] == [0, 1]
+    assert m.summary("e1").next_step == 2
+    monkeypatch.setattr(mem.graph, "apply", real)
+    await m.submit(b(2))
+    view = m.get("e1").memory.hsg(polygons=True).model_dump_json()
+    await store.close()
+    m2, _, store2 = await make(tmp_path)
+    assert m2.get("e1").memory.hsg(polygons=True).model_dump_json() == view  # the replay agrees
+    assert m2.summary("e1").next_step == 3
+    await store2.close()
+
+
+async def test_snapshots_follow_the_apply_and_recovery_replays_the_rest(tmp_path):
+    m, _, store = await make(tmp_path, snapshot_every=3)
+    await m.create("e1", INIT)
+    for k in range(7):
+        await m.submit(b(k))
+    row = store.store.episode("e1")
+    assert row is not None and row.snapshot_step == 5  # after steps 2 and 5
+    view = m.get("e1").memory.hsg(polygons=True).model_dump_json()
+    await store.close()
+    m2, _, store2 = await make(tmp_path, snapshot_every=3)
+    assert m2.get("e1").memory.hsg(polygons=True).model_dump_json() == view
+    assert m2.summary("e1").next_step == 7
     await store2.close()
