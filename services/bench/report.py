@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -32,7 +31,6 @@ EPISODES_FALLBACK = Path(".geonav/bench/nav_episodes.jsonl")
 MAX_JSONL_BYTES = 2_000_000
 QUICK_BUDGET_S = 150.0
 #: Section 1c (language on the real texts) is written by its own bench; a re-render carries it over.
-KEPT_SECTION = re.compile(r"^## 1c\..*?(?=^## )", re.S | re.M)
 
 
 def out_dir(args: argparse.Namespace) -> Path:
@@ -167,10 +165,10 @@ def write(out: Path, results: dict[str, Any], *, quick: bool) -> Path:
 
 
 def _kept_section(out: Path) -> str:
-    """Section 1c of the document on disk (another bench writes it), to carry into the re-render."""
-    path = out / "benchmarks.md"
-    m = KEPT_SECTION.search(path.read_text()) if path.exists() else None
-    return m.group(0).rstrip() if m else ""
+    """Section 1c, rendered from the language results files beside the document."""
+    from services.bench import language_doc
+
+    return language_doc.section(out).rstrip() if language_doc.results(out) else ""
 
 
 def _load(out: Path) -> dict[str, Any]:

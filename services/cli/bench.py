@@ -78,6 +78,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     lang.add_argument("--no-semantic", action="store_true", help="parse without MiniLM (unknown nouns stay unknown)")
     lang.add_argument("--misses", default=None, metavar="KIND", help="list the ids and chains that miss KIND")
     lang.add_argument("--json", dest="json_out", type=Path, default=None, help="write the summary and rows here")
+    lang.add_argument(
+        "--docs",
+        type=Path,
+        default=None,
+        help="write DOCS/benchmarks/language-TAG.json and re-render section 1c of DOCS/benchmarks.md",
+    )
+    lang.add_argument("--tag", default="latest", help="name of the results file with --docs (default latest)")
+    lang.add_argument("--label", default=None, help="what the run measures, shown in the section")
     lang.set_defaults(handler=_language)
 
     para = bsub.add_parser(
@@ -237,12 +245,32 @@ def _language(args: argparse.Namespace) -> int:
         for r in result.rows:
             if any(x["kind"] == args.misses and not x["carried"] for x in r.relations):
                 print(f"{r.episode_id}: {r.chain}")
-    if args.json_out:
-        args.json_out.parent.mkdir(parents=True, exist_ok=True)
-        doc = {"summary": result.summary, "rows": [r.row() for r in result.rows]}
-        args.json_out.write_text(json.dumps(doc, indent=1))
-        print(f"wrote {len(result.rows)} rows to {args.json_out}", file=sys.stderr)
+    doc = {"summary": result.summary, "rows": [r.row() for r in result.rows], "meta": _language_meta(args)}
+    outs = [args.json_out] if args.json_out else []
+    if args.docs is not None:
+        outs.append(args.docs / "benchmarks" / f"language-{args.tag}.json")
+    for out in outs:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(doc, indent=1))
+        print(f"wrote {len(result.rows)} rows to {out}", file=sys.stderr)
+    if args.docs is not None:
+        from services.bench import language_doc
+
+        print(f"rendered section 1c of {language_doc.write_section(args.docs)}", file=sys.stderr)
     return 0
+
+
+def _language_meta(args: argparse.Namespace) -> dict[str, str]:
+    from datetime import UTC, datetime
+
+    command = "geonav bench language"
+    if args.docs is not None:
+        command += f" --docs {args.docs} --tag {args.tag}" + (f" --label {args.label!r}" if args.label else "")
+    return {
+        "command": command,
+        "label": args.label or args.tag,
+        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+    }
 
 
 def _paraphrase(args: argparse.Namespace) -> int:
