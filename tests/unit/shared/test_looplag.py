@@ -30,7 +30,7 @@ async def test_a_blocked_loop_shows_as_lag() -> None:
         hold_the_loop(0.08)  # so it wakes at least 70 ms late
         while registry.get_sample_value(f"{HISTOGRAM}_count") in (None, 0.0):
             await asyncio.sleep(0.005)
-    assert registry.get_sample_value(MAX_GAUGE) >= 0.07
+    assert (registry.get_sample_value(MAX_GAUGE) or 0.0) >= 0.07
     assert registry.get_sample_value(f"{HISTOGRAM}_bucket", {"le": "0.05"}) == 0.0
 
 
