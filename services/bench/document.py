@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from services.bench import figures, machine, matrix_doc, tables
+from services.bench import figures, loopstats, machine, matrix_doc, tables
 from services.bench.budget import DIFFICULTIES, SPLITS
 from services.bench.latency import COMPONENTS
 
@@ -26,7 +26,8 @@ WHAT = {
     "transport": "observation stamped → detections published, minus the worker's time: the frame's hops "
     "(simulator → router → dispatcher → router → worker), queueing, the reply",
     "perception": "the worker's queue + classical detect (`DetectionBatch.latency_ms`)",
-    "memory": "detections published → ack received: the batch's hop, SCM + HSG update, SQLite commit, the ack",
+    "memory": "detections published → ack received: the batch's hop, its SQLite log append, the ack (the SCM + "
+    "HSG apply follows the ack; a read of the episode waits for it)",
     "decision": "the agent's `next_action`: the reasoner/memory calls on the steps that make them, else a queue pop",
     "orchestration": "ack at the probe → the runner's step call returned (the ack's delivery and wake-up; "
     "slightly negative when the runner gets the ack before the probe)",
@@ -258,6 +259,7 @@ def speed(perf: Mapping[str, Any] | None, written: Sequence[str]) -> str:
             "",
             _md(["call", "median / p99 (ms)", "calls"], [[k, _ms(v), str(v.get("n"))] for k, v in calls.items()]),
         ]
+    parts += ["", "Event-loop lag per service:", "", loopstats.text(perf)]
     fl = perf.get("floor") or {}
     parts += [
         "",

@@ -10,8 +10,8 @@ batch and the applied ack of every step. Per step, on one host clock (``time.tim
 - ``transport``: observation stamped → detections published by the dispatcher, minus the worker's
   own time: the frame's hops (simulator → router → dispatcher → router → worker), queueing, the reply;
 - ``perception``: the worker's queue + detect time (``DetectionBatch.latency_ms``);
-- ``memory``: detections published → ack received by the probe (the batch's hop, SCM + HSG update,
-  SQLite commit, the ack);
+- ``memory``: detections published → ack received by the probe (the batch's hop, its SQLite log
+  append, the ack; the SCM + HSG apply follows the ack, and a read of the episode waits for it);
 - ``decision``: the agent's ``next_action`` (reasoner and memory calls on the steps that make them);
 - ``orchestration``: ack received by the probe → the runner's step call returned (the ack's delivery
   to the runner and its wake-up);

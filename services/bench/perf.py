@@ -3,10 +3,11 @@
 On one stack (router, five services, perception workers as processes):
 
 1. resident memory of every process, idle;
-2. the per-step latency breakdown (:mod:`services.bench.latency`), one episode at a time;
+2. the per-step latency breakdown (:mod:`services.bench.latency`), one episode at a time, with each
+   service's event-loop lag over it (:mod:`services.bench.loopstats`);
 3. episodes per minute (:mod:`services.bench.throughput`) with 2 workers at 8 and 1 episode(s) in
    flight, then 1 and 4 workers at 8 — the worker count changed with ``geonav scale``; resident
-   memory is sampled all along (under load);
+   memory is sampled all along (under load), the loop lag read per configuration;
 
 then, without the stack: the in-process floor on the same steps (:mod:`services.bench.floor`), the
 512×512 frame over Zenoh vs HTTP (:mod:`services.bench.transport`) and the HSG sweep at 1k, 10k and
@@ -25,7 +26,7 @@ from typing import Any
 
 from pydantic import SecretStr
 
-from services.bench import floor, hsg_scaling, latency, machine, probe, procstat, throughput, transport
+from services.bench import floor, hsg_scaling, latency, loopstats, machine, probe, procstat, throughput, transport
 from services.bench.budget import DIFFICULTIES
 from services.bench.navreport import episode_order
 from services.bench.stackrun import StackOptions, describe, pids, running, scale_workers
@@ -97,7 +98,9 @@ def _latency(layout: StackLayout, ids: Sequence[str], s: PerfSettings) -> tuple[
     requests = [(f"bench-lat-{i}-{int(time.time())}", r) for i, r in enumerate(_requests(ids, s.latency_max_steps))]
     probe_env = secrets.env_for("bench", layout.run_dir)
     with probe.running(layout.endpoint, latency.probe_path(layout.run_dir), env=probe_env) as records:
+        lag_before = loopstats.scrape(layout.url)
         driven, backends = asyncio.run(latency.drive(settings, requests, parallel=1))
+        lag = loopstats.over(lag_before, loopstats.scrape(layout.url))
     parts = latency.breakdown(driven, backends.stamps, records)
     replays = [
         floor.Replay(
@@ -118,6 +121,7 @@ def _latency(layout: StackLayout, ids: Sequence[str], s: PerfSettings) -> tuple[
         "steps": sum(d.steps for d in driven),
         "workers": len(layout.workers),
         "in_flight": 1,
+        "loop_lag": lag,
     }
     return result, replays
 
@@ -130,7 +134,9 @@ def _throughput(layout: StackLayout, ids: Sequence[str], s: PerfSettings) -> lis
             scale_workers(layout, workers)
         cfg = throughput.Config(workers, concurrency)
         print(f"bench perf: throughput, {cfg.name} …", file=sys.stderr, flush=True)
-        out.append(throughput.measure(layout, requests, cfg))
+        before = loopstats.scrape(layout.url)
+        out.append(throughput.measure(layout, requests, cfg) | {"loop_lag": {}})
+        out[-1]["loop_lag"] = loopstats.over(before, loopstats.scrape(layout.url))
     return out
 
 
