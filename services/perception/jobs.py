@@ -55,7 +55,27 @@ def parse_job(payload: bytes, attachment: bytes | None, *, need_labels: bool = F
         return ParsedJob(job, header, None, exc.message)
     if frame.dtype != np.uint8 or frame.shape != (header.image_size, header.image_size, 3):
         return ParsedJob(job, header, None, f"frame must be {header.image_size}²×3 uint8, got {frame.shape}")
+    blank = blank_frame(frame)
+    if blank is not None:
+        return ParsedJob(job, header, None, blank)
     return ParsedJob(job, header, frame)
+
+
+#: A frame whose every pixel lies within this many levels of one value shows nothing to detect.
+BLANK_RANGE = 2
+
+
+def blank_frame(frame: np.ndarray) -> str | None:
+    """Why a frame shows nothing (all black, saturated, one flat colour), or None. A strided sample
+    is read first, so an ordinary frame costs a few microseconds."""
+    sample = frame[::16, ::16]
+    if int(sample.max()) - int(sample.min()) > BLANK_RANGE:
+        return None
+    lo, hi = int(frame.min()), int(frame.max())
+    if hi - lo > BLANK_RANGE:
+        return None
+    what = "black" if hi <= 10 else "saturated" if lo >= 245 else f"one flat level ({lo})"
+    return f"blank frame: every pixel is {what} (camera off, covered or overexposed); nothing to detect"
 
 
 def _header_problem(job: DetectJob, header: ObservationHeader) -> str | None:

@@ -27,8 +27,12 @@ def _job(step=0, labels=("car",)):
     return DetectJob(envelope=Envelope(episode_id="e", step=step), labels=list(labels)).to_bytes()
 
 
+def _textured(n):
+    return (np.arange(n * n * 3, dtype=np.uint32).reshape(n, n, 3) % 251).astype(np.uint8)
+
+
 def _payload(header, frame=None, encoding=FrameEncoding.RAW):
-    frame = np.zeros((header.image_size, header.image_size, 3), np.uint8) if frame is None else frame
+    frame = _textured(header.image_size) if frame is None else frame
     return pack_observation(header.model_copy(update={"encoding": encoding}), encode_frame(frame, encoding))
 
 
@@ -51,6 +55,22 @@ def test_a_good_job_parses():
 def test_bad_frames_become_errors(payload, attachment, need_labels, words):
     job = parse_job(payload, attachment, need_labels=need_labels)
     assert job.frame is None and job.error is not None and words in job.error
+
+
+@pytest.mark.parametrize(
+    ("level", "words"), [(0, "black"), (255, "saturated"), (128, "flat level (128)"), (1, "black")]
+)
+def test_a_blank_frame_is_an_error_batch_with_the_reason(level, words):
+    frame = np.full((32, 32, 3), level, np.uint8)
+    frame[5, 7] = min(level + 2, 255)  # sensor noise within the blank range
+    job = parse_job(_payload(_header(), frame), _job())
+    assert job.frame is None and job.error is not None and "blank frame" in job.error and words in job.error
+
+
+def test_a_frame_with_anything_in_it_is_not_blank():
+    frame = np.zeros((32, 32, 3), np.uint8)
+    frame[31, 31] = 40  # one lit pixel that the strided sample misses
+    assert parse_job(_payload(_header(), frame), _job()).error is None
 
 
 @pytest.mark.parametrize("attachment", [None, b"", b"{}", b"nonsense"])
