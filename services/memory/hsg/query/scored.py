@@ -72,7 +72,9 @@ class ScoredRun:
         self.score = dict.fromkeys(start, 0.0)
         out = Scored(self.score, list(start), [], 0)
         for i, step in enumerate(self.steps):
-            front = self.front()
+            # Every start node scores 0 and the start comes in graph order, so the first front is the
+            # start itself: sorting every node of a 10k graph for it was most of a chain's time.
+            front = list(start) if i == 0 else self.front()
             if isinstance(step, (NameStep, ChildStep)):
                 ev = self._generate(i, step, front)
             elif isinstance(step, ClassStep):
@@ -135,7 +137,7 @@ class ScoredRun:
     def _generate(self, i: int, step: Step, front: Ids) -> dict[str, Evidence]:
         """A new pool from the front: the strict reading, else the first rung of the ladder that
         yields anything (its factor on every node it yields). A name never widens to every landmark."""
-        base = max((self.score[k] for k in front), default=0.0)
+        base = max(map(self.score.__getitem__, front), default=0.0)
         self.stages.append(_Stage(i, front, base))
         out, ev = step.run(self.ctx, front), Evidence(1.0)
         if not out:
