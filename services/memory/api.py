@@ -82,9 +82,8 @@ async def read_scm_png(
     window: Annotated[float | None, Query(gt=1.0, le=20_000.0, description="metres around the UAV")] = None,
 ) -> Response:
     """The SCM as a north-up PNG: the whole block, or a ``window`` (metres) around the UAV."""
-    mem = manager.get(episode_id).memory
     side = size or request.app.state.settings.scm.default_size
-    return Response(content=mem.png(side, window), media_type="image/png")
+    return Response(content=await manager.read(episode_id, lambda m: m.png(side, window)), media_type="image/png")
 
 
 @router.get("/{episode_id}/scm", response_model=ScmLayers)
@@ -94,7 +93,7 @@ async def read_scm_layers(
     cell_m: Annotated[float | None, Query(ge=0.25, le=100.0, description="explored-grid cell size")] = None,
 ) -> Response:
     """The SCM as arrays: the explored grid (np.packbits, row 0 = north) and the object layer."""
-    return _json(manager.get(episode_id).memory.layers(cell_m).model_dump_json(by_alias=True))
+    return _json(await manager.read(episode_id, lambda m: m.layers(cell_m).model_dump_json(by_alias=True)))
 
 
 @router.get("/{episode_id}/hsg", response_model=SceneGraphView)
@@ -105,14 +104,15 @@ async def read_hsg(
     embeddings: bool = False,
 ) -> Response:
     """The HSG as node-link JSON (nodes by layer and creation order, edges sorted)."""
-    view = manager.get(episode_id).memory.hsg(polygons=polygons, embeddings=embeddings)
-    return _json(view.model_dump_json())
+    return _json(
+        await manager.read(episode_id, lambda m: m.hsg(polygons=polygons, embeddings=embeddings).model_dump_json())
+    )
 
 
 @router.post("/{episode_id}/query", response_model=QueryResult)
 async def run_query(episode_id: EpisodeIdPath, body: QueryRequest, manager: LoadedDep) -> Response:
     """Execute an operation chain (with relaxation); a chain that does not bind is a 422 naming the step."""
-    return _json(manager.query(episode_id, body).model_dump_json())
+    return _json((await manager.query(episode_id, body)).model_dump_json())
 
 
 @router.post(

@@ -23,8 +23,9 @@ import asyncio
 import hashlib
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 from services.memory.episode import EpisodeMemory
 from services.memory.metrics import MemoryMetrics
@@ -38,6 +39,8 @@ from shared.schemas.query import QueryRequest, QueryResult
 from shared.settings.memory import MemorySettings
 
 log = logging.getLogger("geonav.memory.manager")
+
+T = TypeVar("T")
 
 
 class AckSink(Protocol):
@@ -298,10 +301,20 @@ class EpisodeManager:
 
     # --- queries ---------------------------------------------------------------------------
 
-    def query(self, episode_id: str, req: QueryRequest) -> QueryResult:
-        mem = self.get(episode_id).memory
-        t0 = time.perf_counter()
-        result = mem.query(req)
-        self.metrics.query_seconds.observe(time.perf_counter() - t0)
+    async def read(self, episode_id: str, fn: Callable[[EpisodeMemory], T]) -> T:
+        """``fn(memory)`` in a worker thread, with no step being applied meanwhile: a query or a
+        render takes milliseconds, and on the event loop it held every other request, bus batch and
+        ack of the service for as long."""
+        async with self.get(episode_id).lock:
+            mem = self.get(episode_id).memory  # a reload may have replaced it while we waited
+            return await asyncio.to_thread(fn, mem)
+
+    async def query(self, episode_id: str, req: QueryRequest) -> QueryResult:
+        def run(mem: EpisodeMemory) -> tuple[QueryResult, float]:
+            t0 = time.perf_counter()
+            return mem.query(req), time.perf_counter() - t0
+
+        result, seconds = await self.read(episode_id, run)
+        self.metrics.query_seconds.observe(seconds)
         self.metrics.queries.labels(str(result.found).lower()).inc()
         return result

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import threading
 
 import pytest
 from prometheus_client import CollectorRegistry
@@ -14,6 +15,7 @@ from services.memory.toyscene import batch, lawnmower, toy_city
 from shared.errors import Conflict, InvalidInput, NotFound, TooManyRequests, Unavailable
 from shared.schemas import AppliedAck, DetectionBatch
 from shared.schemas.memory import MemoryEpisodeInit
+from shared.schemas.query import QueryRequest, QueryResult
 from shared.settings.memory import MemorySettings
 
 pytestmark = pytest.mark.anyio
@@ -221,3 +223,28 @@ async def test_snapshots_follow_the_apply_and_recovery_replays_the_rest(tmp_path
     assert m2.get("e1").memory.hsg(polygons=True).model_dump_json() == view
     assert m2.summary("e1").next_step == 7
     await store2.close()
+
+
+async def test_a_query_runs_off_the_event_loop(tmp_path, monkeypatch):
+    """The loop keeps running while a query computes: here it is what releases the query."""
+    m, _, store = await make(tmp_path)
+    await m.create("e1", INIT)
+    await m.submit(b(0))
+    mem = m.get("e1").memory
+    real, gate, waited = mem.query, threading.Event(), []
+
+    def gated(req: QueryRequest) -> QueryResult:
+        waited.append(gate.wait(5.0))  # False if the loop itself were stuck in here
+        return real(req)
+
+    monkeypatch.setattr(mem, "query", gated)
+    task = asyncio.create_task(
+        m.query(
+            "e1", QueryRequest.model_validate({"chain": [{"method": "get_geonode_by_name", "args": ["Lot A Parking"]}]})
+        )
+    )
+    await asyncio.sleep(0)
+    gate.set()
+    await task
+    assert waited == [True]
+    await store.close()
