@@ -18,6 +18,7 @@ from typing import Any
 from services.bench import figures, loopstats, machine, matrix_doc, tables
 from services.bench.budget import DIFFICULTIES, SPLITS
 from services.bench.latency import COMPONENTS
+from services.bench.stats import mean_std
 
 Row = Mapping[str, Any]
 
@@ -57,6 +58,16 @@ def _md(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
+def _sr_text(c: tables.CellStats) -> str:
+    """SR with its Wilson 95 % interval over episodes; the spread over sensor-noise repeats apart."""
+    ci = c.sr_ci()
+    if ci is None or not c.sr:
+        return f"{tables.fmt(c.sr)} %"
+    mean = sum(c.sr) / len(c.sr)
+    spread = f" (noise spread ± {mean_std(c.sr)[1]:.1f})" if len(c.sr) > 1 else ""
+    return f"{mean:.1f} % [{ci[0]:.0f}–{ci[1]:.0f}]{spread}"
+
+
 def _agents(nav: Mapping[str, Any]) -> list[str]:
     return ["random", "greedy", "geonav", *(["geonav llm"] if nav.get("llm") else [])]
 
@@ -68,7 +79,7 @@ def headline(perf: Mapping[str, Any] | None, nav: Mapping[str, Any] | None, rows
     body: list[list[str]] = []
     if nav:
         for agent, c in tables.headline_sr(rows, _agents(nav)).items():
-            body.append([f"SR on test_unseen, {agent}", f"{tables.fmt(c.sr)} %", f"{c.size} (Table 1)"])
+            body.append([f"SR on test_unseen, {agent}", _sr_text(c), f"{c.size} (Table 1)"])
     if perf:
         comps = (perf.get("latency") or {}).get("components") or {}
         st = comps.get("step_total")

@@ -99,7 +99,7 @@ def test_render_has_headline_tables_and_speed_sections(tmp_path: Path) -> None:
     text = document.render(payload, rows, written=["bench_latency.png"], out_dir=tmp_path, docs_dir=tmp_path)
     assert text == document.render(payload, rows, written=["bench_latency.png"], out_dir=tmp_path, docs_dir=tmp_path)
     head = text.split("## 1.")[0]
-    assert "SR on test_unseen, geonav | 100.0 ± 0.0 %" in head
+    assert "SR on test_unseen, geonav | 100.0 % [" in head
     assert "58.5 ms median" in head and "| 0.33 |" in head
     assert "4-op chain 650.0×" in head and "| 4.00× |" in head
     for section in ("### Table 1", "### Table 2", "### Table 3", "### Table 5", "### Goal progress", "### 2.6"):
@@ -142,7 +142,7 @@ def test_write_keeps_the_other_half(tmp_path: Path) -> None:
     perf["transport"]["ratio_zenoh_over_http_median"] = 0.5
     report.write(tmp_path, {"perf": perf}, quick=False)  # `bench perf` alone
     second = (tmp_path / "benchmarks.md").read_text()
-    assert "| 0.50 |" in second and "SR on test_unseen, geonav | 100.0 ± 0.0 %" in second
+    assert "| 0.50 |" in second and "SR on test_unseen, geonav | 100.0 % [" in second
     assert first.split("## 1.")[1].split("## 2.")[0] == second.split("## 1.")[1].split("## 2.")[0]
 
 
