@@ -95,7 +95,9 @@ async def test_good_reply_with_images_as_data_urls(fake):
     png = base64.b64encode(b"\x89PNG fake").decode()
     jpg = base64.b64encode(b"\xff\xd8 fake").decode()
     d = await decide(app_for(fake), scm_png_b64=png, camera_jpeg_b64=jpg)
-    assert d.backend == "llm" and d.actions == [Action.NORTHEAST] * 4 and d.fallback is None
+    assert d.backend == "llm" and d.fallback is None
+    # the model's 4 moves, continued on their heading to the decision interval (one call per interval)
+    assert d.actions[:4] == [Action.NORTHEAST] * 4 and set(d.actions) == {Action.NORTHEAST} and len(d.actions) == 10
     assert (d.usage.calls, d.usage.prompt_tokens, d.usage.completion_tokens) == (1, 900, 40)
     sent = log(fake)[0]["body"]
     parts = sent["messages"][1]["content"]
@@ -222,7 +224,7 @@ async def test_recorded_script_files_replay(fake):
     script = json.loads((SCRIPTS / "mixed_faults.json").read_text())
     load(fake, script)
     d = await decide(app_for(fake))
-    assert d.backend == "llm" and d.actions == [Action.NORTH, Action.NORTHEAST]
+    assert d.backend == "llm" and d.actions == [Action.NORTH, *[Action.NORTHEAST] * 9]  # its course held
     assert len(log(fake)) == 3  # 500, then malformed, then good
 
 

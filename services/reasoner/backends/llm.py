@@ -24,7 +24,7 @@ from services.reasoner.opchain import ChainSpec, build_chain, validate
 from services.reasoner.parsing import ParseDetail
 from services.reasoner.parsing.landmarks import LandmarkGrounder
 from services.reasoner.planner import check_plan
-from services.reasoner.policies.moves import moves_toward
+from services.reasoner.policies.moves import hold_course, moves_toward
 from shared.errors import InvalidInput
 from shared.schemas.decision import Decision, DecisionRequest, OpChainReply, OpChainRequest, TokenUsage
 from shared.schemas.instruction import ParsedInstruction, ParseRequest, Surrounding, TargetSpec
@@ -169,6 +169,8 @@ class LlmBackend(ReasonerBackend):
         waypoint = (r.waypoint[0], r.waypoint[1]) if r.waypoint is not None else None
         if not actions and waypoint is not None and not r.stage_done:
             actions = moves_toward(req.pose.x, req.pose.y, *waypoint, limit=req.max_actions, bounds=bounds)
+        elif not r.stage_done:
+            actions = hold_course(req.pose.x, req.pose.y, actions, limit=req.max_actions, bounds=bounds)
         return Decision(
             reasoning=r.reasoning[:4000],
             actions=actions,

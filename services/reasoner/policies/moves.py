@@ -63,3 +63,21 @@ def octile_steps(dx: float, dy: float) -> float:
     """Moves needed to cover (dx, dy) with 8-way 5 m moves."""
     ax, ay = abs(dx), abs(dy)
     return (min(ax, ay) * math.sqrt(2) + (max(ax, ay) - min(ax, ay))) / MOVE_STEP_M
+
+
+def hold_course(x: float, y: float, actions: list[Action], *, limit: int, bounds: Bounds | None = None) -> list[Action]:
+    """A plan shorter than the decision interval, continued on its last planar heading (inside ``bounds``).
+
+    The orchestrator asks for a decision when the queue runs out, so a model that answers two moves
+    at a time would be asked five times as often as the paper's one call per interval; a plan that
+    stops, or has no planar move to continue, is left as it is.
+    """
+    heading = next((a for a in reversed(actions) if a in PLANAR_MOVES), None)
+    if heading is None or Action.STOP in actions:
+        return actions
+    out = list(actions)
+    (px, py), (dx, dy) = (replay(x, y, out)[-1] if out else (x, y)), PLANAR_MOVES[heading]
+    while len(out) < limit and (bounds is None or bounds.contains(px + dx, py + dy)):
+        px, py = px + dx, py + dy
+        out.append(heading)
+    return out

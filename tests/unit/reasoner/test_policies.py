@@ -249,3 +249,16 @@ def test_encode_matches_the_packbits_contract():
 
 
 __all__ = ["MCD", "WALSALL"]
+
+
+def test_a_short_plan_holds_its_course_to_the_interval_inside_the_map():
+    from services.reasoner.policies.moves import hold_course
+    from shared.geometry import Bounds
+    from shared.schemas.actions import Action
+
+    got = hold_course(0.0, 0.0, [Action.TURN_LEFT, Action.EAST], limit=10)
+    assert got == [Action.TURN_LEFT, *[Action.EAST] * 9]
+    walled = hold_course(0.0, 0.0, [Action.EAST], limit=10, bounds=Bounds(-100.0, -100.0, 22.0, 100.0))
+    assert walled == [Action.EAST] * 4  # 5 m moves: x = 20 is the last inside
+    assert hold_course(0.0, 0.0, [Action.EAST, Action.STOP], limit=10) == [Action.EAST, Action.STOP]
+    assert hold_course(0.0, 0.0, [Action.ASCEND], limit=10) == [Action.ASCEND]  # no heading to hold
