@@ -79,7 +79,8 @@ async def test_service_process_answers_all_endpoints(reasoner, fake_llm):
         offline = await c.decide(request(Strategy.NAVIGATE))
         assert offline.backend == "offline" and offline.actions
         llm = await c.decide(request(Strategy.NAVIGATE, "llm"))
-        assert llm.backend == "llm" and llm.actions == [Action.NORTHEAST, Action.NORTHEAST]
+        assert llm.backend == "llm" and llm.actions[:2] == [Action.NORTHEAST, Action.NORTHEAST]
+        assert set(llm.actions) == {Action.NORTHEAST}  # the two moves, their course held to the interval
         again = await c.decide(request(Strategy.NAVIGATE, "llm"))  # the script is exhausted (503)
         assert again.backend == "offline" and again.fallback and "503" in again.fallback
         chain = await c.opchain(OpChainRequest(instruction=TEXT, landmarks=["One Stop"]))

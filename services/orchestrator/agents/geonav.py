@@ -219,7 +219,7 @@ class GeoNavAgent(Agent):
             self._advance("navigate budget spent")
             return
         decision = await self._ask(Strategy.NAVIGATE, goal, self._nav_rationale(lm, d), need_layers=False)
-        if decision.stage_done and not decision.actions:
+        if decision.stage_done:  # as in Search: a done stage ends now (its last moves, if any, are not flown)
             self._advance("reasoner: desired state reached")
             return
         self._take(decision)
