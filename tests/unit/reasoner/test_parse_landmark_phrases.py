@@ -122,12 +122,17 @@ def test_a_superlative_with_its_head_between_counts_from_that_side(text: str, si
     assert [(c["position"], c["from_side"]) for c in counts(text)] == [(1, side)]
 
 
-def behind_of(text: str) -> set[str]:
+def landmarks_of(text: str, relation: str) -> set[str]:
+    """The landmarks of the chain's ``relation`` filters."""
     return {
-        str(op.kwargs["landmark"])
-        for op in PARSER.parse(text, KNOWN).parsed.op_chain
-        if op.method == "filter_by_relation" and op.kwargs.get("relation") == "behind"
+        str(kw["landmark"])
+        for m, kw in ops(text)
+        if m == "filter_by_relation" and kw.get("relation") == relation and kw.get("landmark")
     }
+
+
+def behind_of(text: str) -> set[str]:
+    return landmarks_of(text, "behind")
 
 
 @pytest.mark.parametrize(
@@ -144,11 +149,7 @@ def test_behind_through_a_rear_area_a_naming_phrase_or_a_relative_clause(text: s
 
 
 def end_of(text: str) -> set[str]:
-    return {
-        str(op.kwargs["landmark"])
-        for op in PARSER.parse(text, KNOWN).parsed.op_chain
-        if op.method == "filter_by_relation" and op.kwargs.get("relation") == "at_end_of"
-    }
+    return landmarks_of(text, "at_end_of")
 
 
 @pytest.mark.parametrize(
