@@ -68,9 +68,11 @@ def _wait(predicate, timeout: float, what: str) -> None:
 
 
 @pytest.fixture
-def stack(router, tmp_path):
+def stack(router, tmp_path, request):
+    """Two workers and the service; a test's ``service_env`` mark sets the service's environment."""
+    mark = request.node.get_closest_marker("service_env")
     workers = [_worker(router.endpoint, w).start() for w in ("w1", "w2")]
-    service = ServiceProcess("perception", router.endpoint, data_dir=tmp_path)
+    service = ServiceProcess("perception", router.endpoint, data_dir=tmp_path, env=mark.args[0] if mark else None)
     try:
         service.start(60)
         _wait(lambda: sorted(_live_workers(service.url)) == ["w1", "w2"], 30, "both workers")
@@ -165,9 +167,15 @@ async def test_sigstop_of_a_worker_is_noticed_within_the_lease_and_its_frames_mo
     assert stopped_at and time.monotonic() - stopped_at[0] < 25.0
 
 
+@pytest.mark.service_env({"GEONAV_PERCEPTION_BREAKER_FAILURES": "1"})
 async def test_a_worker_that_errors_instantly_is_quarantined_and_changes_no_result(stack, bus_settings):
     """The finding "a worker that fails fast captures the pool": before the breaker such a worker
-    looked least loaded, drew most jobs and exhausted frames' attempts while w1 and w2 idled."""
+    looked least loaded, drew most jobs and exhausted frames' attempts while w1 and w2 idled.
+
+    The breaker trips on the first failure here: selection ranks a failure streak before load, so
+    after one failure the rogue draws a frame only while both healthy workers are full — how many
+    that is depends on the machine's speed, and a threshold of 3 made the trip itself timing-bound.
+    The rogue sorts first, so it always draws the stream's first frame."""
     service, _ = stack
     frames = _frames()
     expected = _expected(frames)
@@ -189,13 +197,13 @@ async def test_a_worker_that_errors_instantly_is_quarantined_and_changes_no_resu
         await rogue.close()
     _check(got, frames, expected)  # no frame lost, none twice, detections as a healthy-only run
     assert {b.worker_id for b in got} <= {"w1", "w2"}
-    assert view["quarantined"] == ["a-rogue"]
+    assert view["quarantined"] == ["a-rogue"], (drawn, view)
     state = {w["worker_id"]: w for w in view["workers"]}
     assert state["a-rogue"]["breaker"] in ("open", "half_open") and state["a-rogue"]["trips"] >= 1
     assert state["w1"]["breaker"] == state["w2"]["breaker"] == "closed"
     assert len(drawn) == len(set(drawn)), "a retry went back to the worker that had just failed the frame"
-    # the 3 that tripped it, at most one more already on its way, then one trial per back-off (1, 2, 4 s…)
-    assert 3 <= len(drawn) <= 8, drawn
+    # the one that tripped it, at most one more already on its way, then one trial per back-off (1, 2, 4 s…)
+    assert 1 <= len(drawn) <= 6, drawn
     assert _metric(service.url, 'perception_worker_breaker_trips_total{worker="a-rogue"}') >= 1
     assert _metric(service.url, "perception_batches_published_total") == len(frames)
     print(f"\nrogue drew {len(drawn)} of {len(frames)} frames, {state['a-rogue']['trips']} trip(s)")
