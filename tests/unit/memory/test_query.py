@@ -316,3 +316,26 @@ def test_at_the_end_of_a_road_is_by_its_dead_end():
     lone.apply([car(305.0, 215.0, Color.WHITE), car(95.0, 215.0, Color.WHITE), car(200.0, 215.0, Color.WHITE)], 0)
     both = run(lone, [cls("car"), at_end], relax=False)  # no other road: both ends are dead ends
     assert sorted(round(lone.node(i).centroid[0]) for i in both.candidates) == [95, 305]
+
+
+def test_the_road_ends_are_found_once_per_query_not_per_candidate(monkeypatch):
+    """The dead ends of "at the end of X" need the union of every other road: one union a query,
+    however many candidates it tests (it was one per candidate node)."""
+    import services.memory.hsg.query.context as context
+
+    close = landmark("Marlow Close", box(100, 200, 300, 208), LandmarkCategory.ROAD)
+    through = landmark("Fenwick Street", box(92, 100, 100, 300), LandmarkCategory.ROAD)
+    g = SceneGraph(priors(close, through))
+    g.apply([car(110.0 + 10 * k, 215.0, Color.WHITE) for k in range(20)], 0)
+    calls: list[int] = []
+    union_all = context.shapely.union_all
+
+    def counted(*args: object, **kw: object) -> object:
+        calls.append(1)
+        return union_all(*args, **kw)
+
+    monkeypatch.setattr(context.shapely, "union_all", counted)
+    at_end = {"method": "filter_by_relation", "kwargs": {"relation": "at_end_of", "landmark": "Marlow Close"}}
+    r = run(g, [cls("car"), at_end], relax=False)
+    assert sorted(round(g.node(i).centroid[0]) for i in r.candidates) == [280, 290, 300]
+    assert len(calls) <= 2  # the other roads' union for the ends, the roads' union for the context

@@ -21,6 +21,7 @@ from services.memory.hsg.rules import (
     in_row,
     unblocked,
 )
+from services.memory.hsg.spine import road_ends
 from shared.geometry import Point2D
 from shared.schemas.vocab import LandmarkCategory, ObjectClass
 from shared.settings.memory import RelationParams
@@ -77,6 +78,7 @@ class Context:
     _roads: shapely.Geometry | None = None
     _names: dict[str, list[LandmarkNode]] | None = None
     _sightings: dict[str, bool] | None = None
+    _ends: dict[tuple[str, bool], list[tuple[float, float]]] | None = None
 
     def node(self, node_id: str) -> Node:
         return self.graph.node(node_id)
@@ -90,6 +92,27 @@ class Context:
             polys = [lm.geom for lm in self.graph.landmark_nodes() if lm.category is LandmarkCategory.ROAD]
             self._roads = shapely.union_all(polys) if polys else shapely.Polygon()
         return None if self._roads.is_empty else self._roads
+
+    def road_ends(self, road: LandmarkNode, dead_ends: bool) -> list[tuple[float, float]]:
+        """The ends of a road's centre line: its dead ends when it has any (``dead_ends``), else both.
+
+        Cached per road: finding dead ends needs the union of every other road, and "at the end of
+        X" asks it of each candidate node.
+        """
+        if self._ends is None:
+            self._ends = {}
+        key = (road.id, dead_ends)
+        if key not in self._ends:
+            others = None
+            if dead_ends:
+                geoms = [
+                    o.geom
+                    for o in self.graph.landmark_nodes()
+                    if o.category is LandmarkCategory.ROAD and o.id != road.id
+                ]
+                others = shapely.union_all(geoms) if geoms else None
+            self._ends[key], _ = road_ends(road.geom, others)
+        return self._ends[key]
 
     def landmarks(self, name: str) -> list[LandmarkNode]:
         """A landmark named in a step's argument: the strict matches, else the relaxed ones."""

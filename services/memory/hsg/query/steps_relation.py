@@ -26,7 +26,6 @@ from services.memory.hsg.rules import (
     neighbour_directions,
     on_side,
 )
-from services.memory.hsg.spine import road_ends
 from shared.schemas.query import (
     DIRECTION_RELATIONS,
     FilterByRelation,
@@ -35,7 +34,7 @@ from shared.schemas.query import (
     OpParams,
     resolve_class,
 )
-from shared.schemas.vocab import Color, EdgeRelation, LandmarkCategory, ObjectClass
+from shared.schemas.vocab import Color, EdgeRelation, ObjectClass
 
 #: "next to" between two objects, one rung wider than ``adjacent_to``: outlines this close.
 NEXT_TO_M = 5.0
@@ -248,10 +247,7 @@ class RelationStep(Step):
     def _at_end(self, ctx: Context, x: Node, lm: LandmarkNode) -> bool:
         """Within END_REACH_M of an end of the road (its dead end when it has one); loosely twice as
         far from either end."""
-        others = [o.geom for o in ctx.graph.landmark_nodes() if o.category is LandmarkCategory.ROAD and o.id != lm.id]
-        ends, _ = road_ends(lm.geom, shapely.union_all(others) if others else None)
-        if self.widen >= 1:
-            ends, _ = road_ends(lm.geom, None)
+        ends = ctx.road_ends(lm, dead_ends=self.widen < 1)
         reach = END_REACH_M * (2.0 if self.widen >= 1 else 1.0)
         return any(float(x.geom.distance(shapely.Point(p))) <= reach for p in ends)
 
