@@ -12,7 +12,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from services.reasoner.parsing.lexicon import COLOR_FILLERS, COLOR_JOINERS, COLORS, DARKER, ISH, LIGHTER, PARTS
+from services.reasoner.parsing.attribute_words import COLOR_FILLERS, COLOR_JOINERS, COLORS, DARKER, ISH, LIGHTER
+from services.reasoner.parsing.lexicon import PARTS
 from shared.schemas.vocab import Color
 
 _LIGHT = {Color.BLUE: Color.LIGHT_BLUE}

@@ -22,7 +22,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from services.reasoner.opchain import Ordinal
-from services.reasoner.parsing.lexicon import NUMBER_WORDS, ORDINALS
+from services.reasoner.parsing.lexicon import COMPASS, NUMBER_WORDS, OPPOSITE, ORDINALS, SIDES
 
 MOTION = frozenset(
     {
@@ -68,33 +68,7 @@ MOTION = frozenset(
 )
 INTO = frozenset({"onto", "into", "down", "along", "up", "on", "to"})
 HANDS = frozenset({"left", "right"})
-_EXTREME_SIDES: dict[str, str] = {
-    "top": "top",
-    "upper": "top",
-    "up": "top",
-    "bottom": "bottom",
-    "lower": "bottom",
-    "left": "left",
-    "right": "right",
-    "north": "north",
-    "south": "south",
-    "east": "east",
-    "west": "west",
-    "northern": "north",
-    "southern": "south",
-    "eastern": "east",
-    "western": "west",
-}
-_OPPOSITE = {
-    "left": "right",
-    "right": "left",
-    "top": "bottom",
-    "bottom": "top",
-    "north": "south",
-    "south": "north",
-    "east": "west",
-    "west": "east",
-}
+_EXTREME_SIDES: dict[str, str] = {**SIDES, "up": "top"}
 _ORIGIN_LINKS = frozenset({"faces", "facing", "fronting", "fronts", "overlooking", "with"})
 _FROM_HOUSE = frozenset({"houses", "buildings", "homes", "doors", "properties", "plots", "cars"})
 _UNCOUNTABLE_ORIGINS = frozenset({"edge", "end", "beginning", "start", "border", "map"})
@@ -292,10 +266,9 @@ def uncountable(words: Sequence[str]) -> str | None:
 
 
 def flip(side: str) -> str:
-    return _OPPOSITE.get(side, side)
+    return OPPOSITE.get(side, side)
 
 
-_COMPASS = ("north", "east", "south", "west")  # clockwise
 _HEADING_VERBS = frozenset({"heading", "going", "driving", "travelling", "traveling", "moving", "facing", "walking"})
 
 
@@ -303,18 +276,18 @@ def heading(words: Sequence[str], a: int, b: int) -> str | None:
     """The compass heading of a traveller: "heading west", "from its east end" (→ west)."""
     for k in range(a, b - 1):
         w, nxt = words[k], words[k + 1]
-        if w in _HEADING_VERBS and nxt in _COMPASS:
+        if w in _HEADING_VERBS and nxt in COMPASS:
             return nxt
         end = k + 3 < b and words[k + 3] in ("end", "side")
-        if w == "from" and end and words[k + 1] in ("its", "the") and words[k + 2] in _COMPASS:
-            return _COMPASS[(_COMPASS.index(words[k + 2]) + 2) % 4]
+        if w == "from" and end and words[k + 1] in ("its", "the") and words[k + 2] in COMPASS:
+            return COMPASS[(COMPASS.index(words[k + 2]) + 2) % 4]
     return None
 
 
 def hand_to_compass(hand: str, head: str) -> str:
     """The compass side on a traveller's hand: heading west, the left hand is south."""
     turn = -1 if hand == "left" else 1
-    return _COMPASS[(_COMPASS.index(head) + turn) % 4]
+    return COMPASS[(COMPASS.index(head) + turn) % 4]
 
 
 def hand_sides(

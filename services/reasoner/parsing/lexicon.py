@@ -12,7 +12,7 @@ from functools import lru_cache
 
 from rapidfuzz.distance import OSA
 
-from shared.schemas.vocab import Color, ObjectClass
+from shared.schemas.vocab import ObjectClass
 
 B, C, V, P, R, G, T, O = (  # noqa: E741 — one letter per class keeps the tables readable
     ObjectClass.BUILDING,
@@ -165,68 +165,6 @@ PARTS: dict[str, str] = {
 #: Parts whose colour is the object's own colour (the body seen from the air is walls and roof,
 #: but a roof has its own attribute; walls are the object's colour).
 BODY_PARTS = frozenset({"wall"})
-
-COLORS: dict[str, Color] = {
-    "white": Color.WHITE,
-    "black": Color.BLACK,
-    "gray": Color.GRAY,
-    "grey": Color.GRAY,
-    "silver": Color.SILVER,
-    "silvery": Color.SILVER,
-    "red": Color.RED,
-    "maroon": Color.DARK_RED,
-    "burgundy": Color.DARK_RED,
-    "crimson": Color.RED,
-    "scarlet": Color.RED,
-    "blue": Color.BLUE,
-    "turquoise": Color.LIGHT_BLUE,
-    "teal": Color.LIGHT_BLUE,
-    "aqua": Color.LIGHT_BLUE,
-    "cyan": Color.LIGHT_BLUE,
-    "navy": Color.DARK_BLUE,
-    "green": Color.GREEN,
-    "lime": Color.GREEN,
-    "olive": Color.GREEN,
-    "yellow": Color.YELLOW,
-    "orange": Color.ORANGE,
-    "brown": Color.BROWN,
-    "tan": Color.BEIGE,
-    "beige": Color.BEIGE,
-    "cream": Color.BEIGE,
-    "khaki": Color.BEIGE,
-    "pink": Color.PINK,
-    "purple": Color.PURPLE,
-    "violet": Color.PURPLE,
-    "lilac": Color.PURPLE,
-    "gold": Color.GOLD,
-    "golden": Color.GOLD,
-}
-
-#: "-ish" colours: dropped when another colour follows ("grayish brown" → brown).
-ISH: dict[str, Color] = {
-    "reddish": Color.RED,
-    "brownish": Color.BROWN,
-    "greyish": Color.GRAY,
-    "grayish": Color.GRAY,
-    "bluish": Color.BLUE,
-    "blueish": Color.BLUE,
-    "greenish": Color.GREEN,
-    "yellowish": Color.YELLOW,
-    "whitish": Color.WHITE,
-    "blackish": Color.BLACK,
-    "pinkish": Color.PINK,
-    "purplish": Color.PURPLE,
-    "orangish": Color.ORANGE,
-    "silverish": Color.SILVER,
-}
-
-LIGHTER = frozenset({"light", "pale", "sky", "baby", "powder"})
-DARKER = frozenset({"dark", "deep", "navy", "wine", "blood"})
-#: Words that may sit inside a colour phrase without meaning anything ("very light bright blue").
-COLOR_FILLERS = frozenset(
-    {"very", "bright", "brick", "royal", "colored", "coloured", "color", "colour", "half", "mostly", "mainly", "partly"}
-)
-COLOR_JOINERS = frozenset({"and", "or", "/", ",", "-", "&", "+"})
 
 DETERMINERS = frozenset(
     {"a", "an", "the", "this", "that", "these", "those", "its", "his", "her", "their", "our", "my", "your"}
@@ -452,32 +390,50 @@ CONTEXT_STARTERS = frozenset(
     }
 )
 
-SIZE_WORDS: dict[str, str] = {
-    "large": "large",
-    "big": "large",
-    "huge": "large",
-    "giant": "large",
-    "massive": "large",
-    "long": "large",
-    "tall": "large",
-    "small": "small",
-    "little": "small",
-    "tiny": "small",
-    "short": "small",
-    "narrow": "small",
+
+# --- roads and sides: one set for every reader (road sides, phrases, roles, relations, counts) ---
+
+#: Common nouns of a road: "the road named X", "the other side of the street", "of the road".
+ROAD_NOUNS = frozenset({"road", "street", "lane", "avenue", "drive", "way", "carriageway", "highway", "roadway"})
+#: Road nouns and the endings of road names a mention may leave out ("along Marsh (Grove)"), read
+#: after a road's name and standing for it ("on the right side of the close").
+ROAD_NAME_ENDINGS = ROAD_NOUNS | {"rd", "st", "grove", "close"}
+
+#: The compass sides, clockwise from north.
+COMPASS = ("north", "east", "south", "west")
+#: Side words → the side as said: a hand, the picture's top or bottom, or a compass side ("from the
+#: left", "the upper row", "the southern end").
+SIDES: dict[str, str] = {
+    **{c: c for c in COMPASS},
+    **{c + "ern": c for c in COMPASS},
+    "left": "left",
+    "right": "right",
+    "top": "top",
+    "bottom": "bottom",
+    "upper": "top",
+    "lower": "bottom",
 }
-SHAPE_WORDS: dict[str, str] = {
-    "rectangular": "rectangular",
-    "rectangle": "rectangular",
-    "rectangularly": "rectangular",
-    "square": "square",
-    "triangular": "triangular",
-    "triangle": "triangular",
-    "round": "round",
-    "circular": "round",
-    "oval": "round",
-    "curved": "round",
-    "long": "long",
+#: "the northernmost row", "the leftmost car": the furthest towards a side.
+MOST_SIDES: dict[str, str] = {
+    **{c + "ernmost": c for c in COMPASS},
+    "topmost": "top",
+    "bottommost": "bottom",
+    "leftmost": "left",
+    "rightmost": "right",
+}
+#: Picture sides on the map: the annotators looked at a north-up view, so "left" is west.
+NORTH_UP: dict[str, str] = {"top": "north", "bottom": "south", "left": "west", "right": "east"}
+#: Side words → compass side, picture words read north-up ("the left side of the road": its west).
+COMPASS_SIDES: dict[str, str] = {w: NORTH_UP.get(s, s) for w, s in SIDES.items()}
+OPPOSITE: dict[str, str] = {
+    "north": "south",
+    "south": "north",
+    "east": "west",
+    "west": "east",
+    "left": "right",
+    "right": "left",
+    "top": "bottom",
+    "bottom": "top",
 }
 
 

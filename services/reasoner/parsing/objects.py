@@ -12,10 +12,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from services.reasoner.parsing.attribute_words import COLORS
 from services.reasoner.parsing.colors import ColorGroup, groups
 from services.reasoner.parsing.landmarks import Mention
 from services.reasoner.parsing.lexicon import (
-    COLORS,
     COMPOUNDS,
     NOUNS,
     NUMBER_WORDS,
@@ -112,7 +112,14 @@ _PHRASE_OPENERS = frozenset({"a", "an", "the", "this", "that", "these", "those",
 
 def _elliptic_conjunct(words: Sequence[str], j: int, floor: int) -> bool:
     """ "a dark blue and a white truck": the first conjunct's noun is the second's, so its colour
-    words belong to this phrase too."""
+    words belong to this phrase too.
+
+    It stays an exception to the walker's rule that an article opens a phrase, not a case of it:
+    without part-of-speech tags the walker cannot tell an elided noun ("a dark blue [truck] and a
+    white truck") from a finished phrase ("… Lane, a red car and a white van"); a colour word right
+    before "and" is the one sign the texts give that the noun was left out. Widening it to any
+    adjective would take "a large and a small house" too, but also "a tall and …" clauses that
+    are no ellipsis, with nothing in the labels to check it on."""
     return j - 2 >= floor and words[j - 1] == "and" and words[j - 2] in COLORS
 
 

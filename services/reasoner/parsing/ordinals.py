@@ -13,50 +13,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from services.reasoner.opchain import Ordinal
-from services.reasoner.parsing.lexicon import ORDINALS
+from services.reasoner.parsing.lexicon import MOST_SIDES, ORDINALS, SIDES
 
-#: Side words after "from (the)" → the side a count starts at (north-up picture words included).
-SIDES: dict[str, str] = {
-    "left": "left",
-    "right": "right",
-    "top": "top",
-    "bottom": "bottom",
-    "north": "north",
-    "south": "south",
-    "east": "east",
-    "west": "west",
-    "northern": "north",
-    "southern": "south",
-    "eastern": "east",
-    "western": "west",
-    "upper": "top",
-    "lower": "bottom",
-}
 #: "the northernmost row", "the top row": the first row from that side.
-ROW_ENDS: dict[str, str] = {
-    "northernmost": "north",
-    "southernmost": "south",
-    "westernmost": "west",
-    "easternmost": "east",
-    "top": "top",
-    "bottom": "bottom",
-    "upper": "top",
-    "lower": "bottom",
-    "topmost": "top",
-    "bottommost": "bottom",
-    "leftmost": "left",
-    "rightmost": "right",
-    "left": "left",
-    "right": "right",
-    "northern": "north",
-    "southern": "south",
-    "eastern": "east",
-    "western": "west",
-    "north": "north",
-    "south": "south",
-    "east": "east",
-    "west": "west",
-}
+ROW_ENDS: dict[str, str] = {**SIDES, **MOST_SIDES}
 MIDDLE = frozenset({"middle", "centre", "center", "central"})
 ROW_WORDS = frozenset({"row", "rows", "line", "lane", "column", "columns", "aisle"})
 #: Line nouns that are a row only in a car park (elsewhere "the right lane" is a lane of a road).

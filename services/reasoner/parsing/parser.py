@@ -29,6 +29,7 @@ from threading import Lock
 from services.reasoner.opchain import ChainSpec, LandmarkRole, Ordinal, Role, between_pair, build_chain
 from services.reasoner.parsing.colors import body_colors, groups, part_colors
 from services.reasoner.parsing.coverage import UnusedRelation, unused_relations
+from services.reasoner.parsing.front import at_its_front
 from services.reasoner.parsing.landmarks import LandmarkGrounder, Mention, is_road_name
 from services.reasoner.parsing.lexicon import DETERMINERS
 from services.reasoner.parsing.objects import ObjMention, find_objects, premodifier_start
@@ -310,13 +311,13 @@ class _Analysis:
                 continue
             a, b = sentence_of(self.sents, o.start)
             said = w[a:b]
-            if "driveway" not in said and "driveways" not in said and not _in_front_of_it(said):
+            if "driveway" not in said and "driveways" not in said and not at_its_front(said):
                 continue
             p = premodifier_start(w, o, a, self.heads - {o.head})
             about_it = (
                 said[:1] in (["it"], ["its"])
                 or said[:2] in (["there", "is"], ["there", "are"])
-                or (p == a and _in_front_of_it(said))  # "A black car sits out front (of it)."
+                or (p == a and at_its_front(said))  # "A black car sits out front (of it)."
             )
             if (a, b) != target_sentence and not about_it:
                 continue
@@ -420,41 +421,6 @@ def _anchors(roles: Iterable[LandmarkRole]) -> dict[Relation, str]:
             if rel is not None:
                 out.setdefault(rel, r.name)
     return out
-
-
-_THE_TARGET = frozenset({"it", "this", "the", "that", "its"})
-_TARGET_NOUNS = frozenset({"building", "house", "home", "property", "one"})
-_FRONT_AREAS = frozenset({"yard", "garden", "drive", "driveway", "lawn"})
-_ELSEWHERE = frozenset({"to", "next", "beside", "left", "right", "of", "across", "opposite", "behind", "on"})
-
-
-def _in_front_of_it(words: Sequence[str]) -> bool:
-    """The sentence puts something at the front of the target: "in front (of it / of this building)",
-    "at the front", "in the front yard", "out front", "facing it / the house" — not "in front of the
-    building to the left of it" (another building)."""
-    n = len(words)
-    for i, w in enumerate(words):
-        nxt = words[i + 1] if i + 1 < n else ""
-        if w == "front" and i > 0 and words[i - 1] in ("in", "out", "at", "the"):
-            if nxt in _FRONT_AREAS or (words[i - 1] != "in" and nxt != "of"):
-                return True  # "in the front yard", "out front", "at the front"
-            if nxt != "of":
-                return True  # "… a red car in front."
-            return _is_the_target(words, i + 2)
-        if w in ("facing", "faces") and _is_the_target(words, i + 1):
-            return True
-    return False
-
-
-def _is_the_target(words: Sequence[str], k: int) -> bool:
-    """ "it", "this building", "the house" at ``k`` — and not "the building next to it"."""
-    if k >= len(words) or words[k] not in _THE_TARGET:
-        return False
-    if words[k] == "it":
-        return True
-    if k + 1 >= len(words) or words[k + 1] not in _TARGET_NOUNS:
-        return False
-    return k + 2 >= len(words) or words[k + 2] not in _ELSEWHERE
 
 
 def _role_score(role: LandmarkRole | None, before: Sequence[str], road: bool) -> float:

@@ -32,11 +32,11 @@ from __future__ import annotations
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
-from services.reasoner.parsing.lexicon import COLORS, DETERMINERS, ISH, PARTS
+from services.reasoner.parsing.attribute_words import COLORS, ISH
+from services.reasoner.parsing.lexicon import DETERMINERS, PARTS, ROAD_NOUNS
 from services.reasoner.parsing.text import Token
 
-#: Nouns of a carriageway (the thing whose "other side" is across).
-ROAD_NOUNS = frozenset({"street", "road", "lane", "avenue", "carriageway", "way", "highway", "roadway", "drive"})
+#: Words that put the target on the far side of a carriageway ("the other side of the street").
 CONTRAST = frozenset({"other", "far", "opposite", "facing", "across"})
 REAR = frozenset({"back", "rear", "backside"})
 REAR_AREAS = frozenset({"garden", "gardens", "yard", "yards", "side", "end", "part"})

@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
+from services.reasoner.parsing.lexicon import COMPASS_SIDES, MOST_SIDES, NORTH_UP
 from shared.schemas.vocab import Relation
 
 _TAG_PATTERNS: tuple[tuple[Relation, str], ...] = (
@@ -128,28 +129,11 @@ _DETS = frozenset({"the", "a", "an", "its", "this", "that", "his", "her", "their
 _SIDE_FILLERS = frozenset({"the", "a", "an", "its", "of", "side", "part", "end", "tip", "to", "hand", "-", "edge"})
 
 _SIDES: dict[str, str] = {
-    "north": "north",
-    "northern": "north",
-    "northernmost": "north",
-    "south": "south",
-    "southern": "south",
-    "southernmost": "south",
-    "east": "east",
-    "eastern": "east",
-    "easternmost": "east",
-    "west": "west",
-    "western": "west",
-    "westernmost": "west",
-    "northeast": "northeast",
-    "northwest": "northwest",
-    "southeast": "southeast",
-    "southwest": "southwest",
+    **COMPASS_SIDES,
+    **{w: NORTH_UP.get(s, s) for w, s in MOST_SIDES.items()},
+    **{d: d for d in ("northeast", "northwest", "southeast", "southwest")},
     "above": "north",
-    "top": "north",
     "below": "south",
-    "bottom": "south",
-    "left": "west",
-    "right": "east",
 }
 
 
@@ -175,7 +159,7 @@ def side_before(words: Sequence[str], index: int, floor: int) -> str | None:
     if j <= floor or words[j - 1] not in _SIDES:
         return None
     w = words[j - 1]
-    if w in ("top", "bottom", "left", "right") and "of" not in skipped:
+    if w in NORTH_UP and "of" not in skipped:
         return None
     return _SIDES[w]
 

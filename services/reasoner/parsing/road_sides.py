@@ -15,35 +15,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from services.reasoner.parsing.lexicon import COMPASS_SIDES, ROAD_NAME_ENDINGS
 from services.reasoner.parsing.relations import side_before
 
-#: Side words → compass side; image words are read north-up.
-SIDE_WORDS: dict[str, str] = {
-    "north": "north",
-    "northern": "north",
-    "south": "south",
-    "southern": "south",
-    "east": "east",
-    "eastern": "east",
-    "west": "west",
-    "western": "west",
-    "top": "north",
-    "upper": "north",
-    "bottom": "south",
-    "lower": "south",
-    "left": "west",
-    "right": "east",
-}
 #: What a side word heads: "the left side", "the right-hand side", "the left lane", "the north verge".
 _SIDE_HEADS = frozenset({"side", "hand", "-", "lane", "verge", "pavement", "sidewalk", "half", "edge"})
 _DETS = frozenset({"the", "a", "its", "this", "that"})
 _LINKS = frozenset({"along", "on", "down", "of", "off", "by"})
-ROAD_NOUNS = frozenset({"road", "street", "lane", "avenue", "drive", "way", "rd", "st", "grove", "close"})
 #: A stretch of a road ("the left of the big bulge curve of X" is the left of X there); not "end",
 #: which says where along the road, not which side.
 ROAD_PARTS = frozenset({"curve", "bend", "bulge", "loop", "stretch", "section", "part", "length", "arc", "crescent"})
 _NAMING = frozenset({"named", "called"})
-OPPOSITE = {"north": "south", "south": "north", "east": "west", "west": "east"}
 #: Words that end the object of a "with" before a road's name: a clause boundary, a verb, or a
 #: locative that names the road itself.
 _NOT_WITH_OBJECT = frozenset(
@@ -57,11 +39,11 @@ def _side_phrase_back(words: Sequence[str], j: int, floor: int) -> str | None:
     k = j
     while k > floor and words[k - 1] in _SIDE_HEADS:
         k -= 1
-    if k <= floor or words[k - 1] not in SIDE_WORDS:
+    if k <= floor or words[k - 1] not in COMPASS_SIDES:
         return None
     if k - 1 > floor and words[k - 2] not in (*_DETS, "on", "at", "to", "from"):
         return None  # "the left building along X" is a building, not a side
-    return SIDE_WORDS[words[k - 1]]
+    return COMPASS_SIDES[words[k - 1]]
 
 
 def _road_phrase_start(words: Sequence[str], start: int, floor: int) -> int:
@@ -69,7 +51,7 @@ def _road_phrase_start(words: Sequence[str], start: int, floor: int) -> int:
     j = start
     while j > floor and words[j - 1] in _DETS:
         j -= 1
-    if j - 2 >= floor and words[j - 1] in _NAMING and words[j - 2] in ROAD_NOUNS:
+    if j - 2 >= floor and words[j - 1] in _NAMING and words[j - 2] in ROAD_NAME_ENDINGS:
         j -= 2
         while j > floor and words[j - 1] in _DETS:
             j -= 1
@@ -96,7 +78,7 @@ def side_after_road(words: Sequence[str], end: int, stop: int) -> str | None:
     """A side phrase straight after a road mention: "along X (Road) on the right (side)", "X, on its
     north side", "X. It is on the left side of the road" is :func:`anaphoric_sides`'."""
     k = end
-    while k < stop and words[k] in ROAD_NOUNS:
+    while k < stop and words[k] in ROAD_NAME_ENDINGS:
         k += 1
     if k < stop and words[k] == ",":
         k += 1
@@ -105,9 +87,9 @@ def side_after_road(words: Sequence[str], end: int, stop: int) -> str | None:
     k += 1
     while k < stop and words[k] in _DETS:
         k += 1
-    if k >= stop or words[k] not in SIDE_WORDS:
+    if k >= stop or words[k] not in COMPASS_SIDES:
         return None
-    side = SIDE_WORDS[words[k]]
+    side = COMPASS_SIDES[words[k]]
     k += 1
     while k < stop and words[k] in _SIDE_HEADS:
         k += 1
@@ -131,7 +113,7 @@ def _of_road(words: Sequence[str], k: int, stop: int, side: str) -> str | None:
     """ "… on the right side of the road / of it": the same road; "of the blue car": another thing."""
     while k < stop and words[k] in _DETS:
         k += 1
-    return side if k < stop and (words[k] in ROAD_NOUNS or words[k] == "it") else None
+    return side if k < stop and (words[k] in ROAD_NAME_ENDINGS or words[k] == "it") else None
 
 
 def anaphoric_sides(words: Sequence[str], floor: int, stop: int) -> list[tuple[int, str]]:

@@ -14,9 +14,9 @@ from collections.abc import Mapping, Sequence
 
 from services.reasoner.opchain import LandmarkRole, Role
 from services.reasoner.parsing.landmarks import Mention
+from services.reasoner.parsing.lexicon import COMPASS, COMPASS_SIDES, NORTH_UP, OPPOSITE, ROAD_NOUNS
 from services.reasoner.parsing.relations import side_before
 from services.reasoner.parsing.road_sides import (
-    OPPOSITE,
     anaphoric_sides,
     in_with_phrase,
     side_after_road,
@@ -96,14 +96,15 @@ ROLE_RELATIONS: dict[Role, Relation] = {
 
 #: A noun phrase that names a road or a stretch of it, in front of the road's name: "along the road
 #: named X", "on the edge of X", "in the curve of X" say of X what the preposition says of the phrase.
-_ROAD_NOUNS = frozenset({"road", "street", "lane", "avenue", "drive", "way"})
 _NAMING = frozenset({"named", "called"})
+#: Wider than :data:`.road_sides.ROAD_PARTS` on purpose: a cue before "the edge / middle / verge of X"
+#: is a cue to X, while there "the left edge of X" must stay a side of X.
 _ROAD_PARTS = frozenset({"edge", "curve", "bend", "stretch", "length", "part", "section", "middle", "verge", "lane"})
 
 
 def _through_road_phrase(words: Sequence[str], j: int, floor: int) -> int:
     """Where the phrase the road's name heads starts (``j`` when none): "the road named" / "the edge of"."""
-    if j - 2 >= floor and words[j - 1] in _NAMING and words[j - 2] in _ROAD_NOUNS:
+    if j - 2 >= floor and words[j - 1] in _NAMING and words[j - 2] in ROAD_NOUNS:
         return _skip_dets(words, j - 2, floor)
     if j - 2 >= floor and words[j - 1] == "of" and words[j - 2] in _ROAD_PARTS:
         return _skip_dets(words, j - 2, floor)
@@ -124,7 +125,7 @@ def _through_part_phrase(words: Sequence[str], j: int, floor: int) -> int:
     k = j - 2
     while k > floor and words[k - 1] in _PART_ADJECTIVES:
         k -= 1
-    if k - 1 >= floor and words[k - 1] in ("north", "south", "east", "west", "left", "right", "top", "bottom"):
+    if k - 1 >= floor and words[k - 1] in (*COMPASS, *NORTH_UP):
         return j  # "the north side of X" is a side of X (see side_before), not a part before a cue
     return _skip_dets(words, k, floor)
 
@@ -238,7 +239,7 @@ _SUBJECT_HEADS: tuple[tuple[tuple[str, ...], Role, Role], ...] = (  # phrase, ro
     (("opposite",), Role.ACROSS, Role.ACROSS),
 )
 _SUBJECT_VERBS = frozenset({"is", "are", "runs", "lies", "sits", "stands", "passes"})
-_OPPOSITE_SIDE = {"north": "south", "south": "north", "east": "west", "west": "east", "left": "east", "right": "west"}
+_OPPOSITE_SIDE = {w: OPPOSITE[COMPASS_SIDES[w]] for w in (*COMPASS, "left", "right")}
 _OBJECTS = frozenset({"it", "this", "the", "its", "that"})
 
 
@@ -374,7 +375,7 @@ _OWN_CUES = frozenset(Role) - {Role.FROM}
 _CONJUNCT_FILLERS = frozenset(
     {
         *_DETS,
-        *_ROAD_NOUNS,
+        *ROAD_NOUNS,
         *LOT_WORDS,
         "of",
         "car",

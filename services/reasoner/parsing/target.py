@@ -13,23 +13,25 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
-from services.reasoner.parsing.colors import ColorGroup, groups
-from services.reasoner.parsing.lexicon import (
+from services.reasoner.parsing.attribute_words import (
     COLOR_FILLERS,
     COLOR_JOINERS,
     COLORS,
-    CONTEXT_STARTERS,
     DARKER,
-    DETERMINERS,
-    INTRO_PATTERNS,
     ISH,
     LIGHTER,
+    SHAPE_WORDS,
+    SIZE_WORDS,
+)
+from services.reasoner.parsing.colors import ColorGroup, groups
+from services.reasoner.parsing.lexicon import (
+    CONTEXT_STARTERS,
+    DETERMINERS,
+    INTRO_PATTERNS,
     NOUNS,
     NUMBER_WORDS,
     ORDINALS,
     PARTS,
-    SHAPE_WORDS,
-    SIZE_WORDS,
     lemma,
 )
 from services.reasoner.parsing.objects import (

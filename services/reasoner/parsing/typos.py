@@ -17,7 +17,8 @@ from functools import lru_cache
 
 from rapidfuzz.distance import OSA
 
-from services.reasoner.parsing.lexicon import COLORS, NOUNS, ORDINALS, PARTS, PREPOSITIONS, VERBS, lemma
+from services.reasoner.parsing.attribute_words import COLORS
+from services.reasoner.parsing.lexicon import NOUNS, ORDINALS, PARTS, PREPOSITIONS, VERBS, lemma
 from services.reasoner.parsing.text import Token
 
 CUE_WORDS: tuple[str, ...] = (
