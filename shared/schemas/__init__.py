@@ -11,7 +11,7 @@ from shared.schemas.actions import (
     YAW_DELTAS,
     Action,
 )
-from shared.schemas.base import EpisodeId, Finite, Message, Point, Polygon, Pose
+from shared.schemas.base import EpisodeId, Finite, Message, Point, Polygon, Pose, RunToken
 from shared.schemas.decision import (
     Decision,
     DecisionRequest,
@@ -138,6 +138,7 @@ __all__ = [
     "Rationale",
     "Relation",
     "RepublishCall",
+    "RunToken",
     "SceneEdge",
     "SceneGraphView",
     "SceneNode",

@@ -50,6 +50,9 @@ Point = Annotated[Point2D, AfterValidator(_finite_point)]
 #: An implicitly closed polygon ``[[x, y], ...]`` in world metres (at least 3 points).
 Polygon = Annotated[list[Point], AfterValidator(_polygon), Field(max_length=10_000)]
 EpisodeId = Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.:\-]+$")]
+#: An episode run's token (``shared.runtoken``): URL-safe base64, long enough not to be guessed,
+#: short enough that a forged envelope cannot carry a payload in it.
+RunToken = Annotated[str, Field(min_length=16, max_length=128, pattern=r"^[A-Za-z0-9_\-]+$")]
 Name = Annotated[str, Field(min_length=1, max_length=200)]
 
 

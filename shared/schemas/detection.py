@@ -87,7 +87,8 @@ class DetectJob(Message):
     """Attachment of a perception worker job; the payload is the observation (``shared.frames`` layout).
 
     ``labels`` are the captions to look for (the episode's labels, or every class when the episode
-    has no config); ``attempt`` counts dispatches of the same frame (failover re-dispatch).
+    has no config); ``attempt`` counts dispatches of the same frame (failover re-dispatch);
+    ``job_id`` names this dispatch, and the worker's :class:`JobReceipt` must name it back.
     """
 
     schema_name = "detect_job"
@@ -95,6 +96,17 @@ class DetectJob(Message):
     envelope: Envelope
     labels: Annotated[list[Label], Field(max_length=32)] = Field(default_factory=list)
     attempt: Annotated[int, Field(ge=0, le=1000)] = 0
+    job_id: Annotated[int, Field(ge=0)] = 0
+
+
+class JobReceipt(Message):
+    """Attachment of a worker's reply: who answered which job. The dispatcher publishes a batch
+    only when the receipt names the worker it assigned the job to and the job it sent."""
+
+    schema_name = "job_receipt"
+
+    worker_id: Annotated[str, Field(min_length=1, max_length=128)]
+    job_id: Annotated[int, Field(ge=0)]
 
 
 class WorkerStatus(Message):

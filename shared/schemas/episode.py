@@ -9,7 +9,7 @@ from typing import Annotated
 from pydantic import Field, model_validator
 
 from shared.schemas.actions import Action
-from shared.schemas.base import EpisodeId, Finite, Message, Point, Pose
+from shared.schemas.base import EpisodeId, Finite, Message, Point, Pose, RunToken
 from shared.schemas.instruction import InstructionText
 from shared.schemas.priors import BoundsModel, GeoPriors
 from shared.schemas.vocab import Difficulty, Split, Strategy
@@ -54,6 +54,9 @@ class SimEpisodeCreate(Message):
     # False: the step-0 observation waits for a republish. The orchestrator first tells perception the
     # episode's labels; a frame published at creation would be detected with the default ones.
     publish_initial: bool = True
+    # The run's token (issued by the orchestrator): every step and republish call of the episode
+    # must carry it, and its observations do. None: an episode of a tool or test, not checked.
+    run_token: RunToken | None = Field(default=None, repr=False)
 
     @model_validator(mode="after")
     def _one_source(self) -> SimEpisodeCreate:
@@ -105,6 +108,7 @@ class StepRequest(Message):
 
     action: Action
     expect_step: ExpectStep = None  # idempotent retries (see Simulator.step)
+    run_token: RunToken | None = Field(default=None, repr=False)  # the episode's, when it has one
 
 
 class StepCall(Message):
@@ -115,6 +119,7 @@ class StepCall(Message):
     episode_id: EpisodeId
     action: Action
     expect_step: ExpectStep = None
+    run_token: RunToken | None = Field(default=None, repr=False)  # the episode's, when it has one
 
 
 class RepublishCall(Message):
@@ -123,6 +128,7 @@ class RepublishCall(Message):
     schema_name = "republish_call"
 
     episode_id: EpisodeId
+    run_token: RunToken | None = Field(default=None, repr=False)  # the episode's, when it has one
 
 
 class EvalInfo(Message):

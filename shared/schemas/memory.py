@@ -7,7 +7,7 @@ from typing import Annotated
 
 from pydantic import Field
 
-from shared.schemas.base import EpisodeId, Finite, Message, Point
+from shared.schemas.base import EpisodeId, Finite, Message, Point, RunToken
 from shared.schemas.priors import GeoPriors
 
 
@@ -28,6 +28,9 @@ class MemoryEpisodeInit(Message):
     hsg_enabled: bool = True
     scm_enabled: bool = True
     first_step: Annotated[int, Field(ge=0, le=100_000)] = 0  # the step of the episode's first batch
+    # The run's token (issued by the orchestrator): detections whose envelope does not carry it are
+    # dropped, and acks carry it back. None: an episode of a tool or test, not checked.
+    run_token: RunToken | None = Field(default=None, repr=False)
 
 
 class AppliedAck(Message):

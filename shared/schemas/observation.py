@@ -13,7 +13,7 @@ from typing import Annotated
 
 from pydantic import Field
 
-from shared.schemas.base import EpisodeId, Finite, Message, Pose
+from shared.schemas.base import EpisodeId, Finite, Message, Pose, RunToken
 
 
 class FrameEncoding(StrEnum):
@@ -23,7 +23,13 @@ class FrameEncoding(StrEnum):
 
 
 class Envelope(Message):
-    """Routing metadata carried in the Zenoh attachment of every bus message."""
+    """Routing metadata carried in the Zenoh attachment of every bus message.
+
+    ``run_token`` is the origin of the message: the token the orchestrator issued for this run of
+    the episode. The simulator stamps it on observations, the dispatcher copies it onto the frame's
+    job and detections, memory onto its acks; a receiver drops what does not carry its episode's
+    token (``shared.runtoken``), so a bus login alone cannot speak for an episode.
+    """
 
     schema_name = "envelope"
 
@@ -34,6 +40,7 @@ class Envelope(Message):
     producer: Annotated[str, Field(min_length=1, max_length=128)] = "unknown"
     schema_ref: Annotated[str, Field(max_length=128)] = ""  # "<schema_name>/v<version>" of the payload
     attempt: Annotated[int, Field(ge=0, le=1000)] = 0
+    run_token: RunToken | None = Field(default=None, repr=False)
 
 
 class ObservationHeader(Message):
