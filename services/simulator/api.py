@@ -109,9 +109,10 @@ async def read_episode(sim: SimDep, episode_id: str) -> SimEpisodeInfo:
 
 @router.post("/episodes/{episode_id}/step", response_model=StepResult)
 async def step_episode(sim: SimDep, state: StateDep, episode_id: str, req: StepRequest) -> StepResult:
-    """Apply one action (409 once the episode is over); publishes the new observation."""
+    """Apply one action (409 once the episode is over; 401 without the episode's run token);
+    publishes the new observation."""
     del sim  # the dependency only gates on readiness
-    return await state.step(episode_id, req.action, "http", req.expect_step)
+    return await state.step(episode_id, req.action, "http", req.expect_step, req.run_token)
 
 
 @router.get("/episodes/{episode_id}/frame", response_class=Response, responses={200: PNG})

@@ -17,7 +17,8 @@ from services.simulator.dynamics import Geofence
 from services.simulator.episode import SimEpisode, Task
 from services.simulator.render import Renderer
 from services.simulator.world import Dataset, World
-from shared.errors import Conflict, InvalidInput, NotFound, TooManyRequests
+from shared import runtoken
+from shared.errors import Conflict, InvalidInput, NotFound, TooManyRequests, Unauthorized
 from shared.geometry import Point2D, Pose4D
 from shared.schemas.actions import Action
 from shared.schemas.episode import (
@@ -35,6 +36,14 @@ from shared.schemas.vocab import Difficulty, Split
 log = logging.getLogger("geonav.simulator.core")
 
 FRAME_URL = "/v1/episodes/{id}/frame"
+
+
+class RunRefused(Unauthorized):
+    """A call without the episode's run token (401 ``unauthorized``); ``reason`` labels the metric."""
+
+    def __init__(self, message: str, reason: runtoken.Refusal) -> None:
+        super().__init__(message)
+        self.reason = reason
 
 
 class Simulator:
@@ -180,6 +189,7 @@ class Simulator:
             gps_noise_m=req.gps_noise_m,
             seed=req.seed,
             renderer=renderer,
+            run_token=req.run_token,
         )
         self._episodes[eid] = ep
         log.info("episode %s on %s (%s)", eid, task.map_name, task.dataset_episode or "custom")
@@ -201,11 +211,24 @@ class Simulator:
         except KeyError:
             raise NotFound(f"unknown episode {episode_id[:128]!r}") from None
 
-    def step(self, episode_id: str, action: Action | str, expect_step: int | None = None) -> StepResult:
+    def authorize(self, episode_id: str, run_token: str | None, what: str) -> SimEpisode:
+        """The episode, if the call carries its run token; :class:`Unauthorized` (naming what is
+        wrong, never the token) before anything happens otherwise."""
+        ep = self.get(episode_id)
+        why = runtoken.refusal(ep.run_token, run_token)
+        if why is not None:
+            said = "carries no run token" if why == "no_token" else "carries another run's token"
+            raise RunRefused(f"{what} of episode {ep.id} refused: the call {said}", why)
+        return ep
+
+    def step(
+        self, episode_id: str, action: Action | str, expect_step: int | None = None, run_token: str | None = None
+    ) -> StepResult:
         """Apply one action. With ``expect_step`` (the step the action produces) a retry of a call
         whose reply was lost (a router restart) is answered with the current result instead of
-        moving the UAV a second time; any other mismatch is a 409."""
-        ep = self.get(episode_id)
+        moving the UAV a second time; any other mismatch is a 409. A call without the episode's run
+        token is refused before the action is even read (the UAV never moves)."""
+        ep = self.authorize(episode_id, run_token, "a step")
         try:
             act = Action(action)
         except ValueError:

@@ -53,8 +53,13 @@ class SimEpisode:
         seed: int = 0,
         fence: Geofence | None = None,
         renderer: Renderer | None = None,
+        run_token: str | None = None,
     ) -> None:
         self.id = episode_id
+        # The orchestrator's token for this run: step and republish calls must carry it, and the
+        # observations do. Kept with the episode only: the simulator keeps no episode across a
+        # restart, so there is nothing of it to persist.
+        self.run_token = run_token
         self.world = world
         self.task = task
         self.image_size = image_size

@@ -8,7 +8,7 @@ from typing import Protocol
 
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
 
-from services.simulator.core import Simulator
+from services.simulator.core import FRAME_URL, RunRefused, Simulator
 from services.simulator.episode import SimEpisode
 from shared.errors import Unavailable
 from shared.schemas.actions import Action
@@ -25,6 +25,12 @@ class SimMetrics:
         self.episodes = Counter("sim_episodes_created_total", "Episodes created", registry=registry)
         self.published = Counter("sim_observations_published_total", "Observations put on Zenoh", registry=registry)
         self.live = Gauge("sim_live_episodes", "Episodes not finished", registry=registry)
+        self.refused = Counter(
+            "sim_calls_refused_total",
+            "Step and republish calls refused for their run token",
+            ["reason"],
+            registry=registry,
+        )
         self.step_seconds = Histogram(
             "sim_step_seconds",
             "Step + render + publish time",
@@ -61,11 +67,22 @@ class SimState:
             await self.publisher.publish(ep)
             self.metrics.published.inc()
 
-    async def step(self, episode_id: str, action: Action | str, via: str, expect_step: int | None = None) -> StepResult:
-        """Apply, publish, count."""
+    async def step(
+        self,
+        episode_id: str,
+        action: Action | str,
+        via: str,
+        expect_step: int | None = None,
+        run_token: str | None = None,
+    ) -> StepResult:
+        """Apply, publish, count (a call refused for its run token is counted by reason)."""
         t0 = time.perf_counter()
         sim = self.require()
-        result = sim.step(episode_id, action, expect_step)
+        try:
+            result = sim.step(episode_id, action, expect_step, run_token)
+        except RunRefused as exc:
+            self.metrics.refused.labels(exc.reason).inc()
+            raise
         ep = sim.get(episode_id)
         await self.publish(ep)
         self.metrics.steps.labels(via).inc()
@@ -73,3 +90,15 @@ class SimState:
         if result.done:
             self.metrics.live.set(sim.live())
         return result
+
+    async def republish(self, episode_id: str, run_token: str | None = None) -> StepResult:
+        """Publish the episode's current observation again (a lost frame), if the call carries its token."""
+        try:
+            ep = self.require().authorize(episode_id, run_token, "a republish")
+        except RunRefused as exc:
+            self.metrics.refused.labels(exc.reason).inc()
+            raise
+        if ep.seq:  # a first publication (``publish_initial`` false) is no repeat
+            ep.attempt += 1
+        await self.publish(ep)
+        return ep.result(FRAME_URL.format(id=ep.id))

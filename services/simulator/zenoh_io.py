@@ -1,5 +1,8 @@
 """The simulator on Zenoh: observation publishing and the step/republish queryables.
 
+Observations carry the episode's run token in their envelope; a step or republish call without it
+is answered with an ``unauthorized`` error reply and changes nothing (``Simulator.authorize``).
+
 Each step's observation goes to ``shared.topics.observation(episode_id)`` as
 ``pack_observation(ObservationHeader, frame)`` with the :class:`Envelope` (producer "simulator",
 per-episode ``seq``, ``attempt`` = republish count of the step) in the attachment, put with
@@ -13,7 +16,6 @@ import logging
 
 from pydantic import ValidationError
 
-from services.simulator.core import FRAME_URL
 from services.simulator.episode import SimEpisode
 from services.simulator.state import SimState
 from shared import topics
@@ -44,6 +46,7 @@ class ObservationPublisher:
             producer=PRODUCER,
             schema_ref=ObservationHeader.schema_id(),
             attempt=ep.attempt,
+            run_token=ep.run_token,
         )
         ep.seq += 1
         return pack_observation(ep.header(self.encoding), frame), env.to_bytes()
@@ -68,16 +71,13 @@ def declare_rpcs(bus: Bus, state: SimState) -> None:
     async def on_step(q: IncomingQuery) -> Answer:
         call = _parse(StepCall, q.payload)
         assert isinstance(call, StepCall)
-        result = await state.step(call.episode_id, call.action, "zenoh", call.expect_step)
+        result = await state.step(call.episode_id, call.action, "zenoh", call.expect_step, call.run_token)
         return Answer(result.to_bytes())
 
     async def on_republish(q: IncomingQuery) -> Answer:
         call = _parse(RepublishCall, q.payload)
-        ep = state.require().get(call.episode_id)
-        if ep.seq:  # a first publication (``publish_initial`` false) is no repeat
-            ep.attempt += 1
-        await state.publish(ep)
-        return Answer(ep.result(FRAME_URL.format(id=ep.id)).to_bytes())
+        assert isinstance(call, RepublishCall)
+        return Answer((await state.republish(call.episode_id, call.run_token)).to_bytes())
 
     bus.declare_queryable(topics.sim_step_rpc(), on_step)
     bus.declare_queryable(topics.sim_republish_rpc(), on_republish)
