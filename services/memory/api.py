@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Path, Query, Request, Response
+from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from services.memory.manager import EpisodeManager
@@ -14,6 +14,9 @@ from shared.schemas.detection import DetectionBatch
 from shared.schemas.memory import AppliedAck, MemoryEpisodeInit, MemorySummary, SceneGraphView
 from shared.schemas.query import QueryRequest, QueryResult
 from shared.service import ERROR_RESPONSES
+
+#: The header that carries a batch's run token over HTTP (on the bus it rides in the envelope).
+RUN_TOKEN_HEADER = "X-GeoNav-Run-Token"
 
 router = APIRouter(prefix="/v1/episodes", tags=["memory"], responses=ERROR_RESPONSES)
 
@@ -120,10 +123,16 @@ async def run_query(episode_id: EpisodeIdPath, body: QueryRequest, manager: Load
     response_model=AppliedAck,
     responses={202: {"model": AppliedAck, "description": "a future step, held until the earlier ones arrive"}},
 )
-async def apply_detections(episode_id: EpisodeIdPath, body: DetectionBatch, manager: ManagerDep) -> JSONResponse:
+async def apply_detections(
+    episode_id: EpisodeIdPath,
+    body: DetectionBatch,
+    manager: ManagerDep,
+    run_token: Annotated[str | None, Header(alias=RUN_TOKEN_HEADER, max_length=128)] = None,
+) -> JSONResponse:
     """Apply one batch synchronously (logged before the ack, applied before the reply); the ack also
-    goes out on the bus."""
+    goes out on the bus. An episode initialised with a run token takes a batch only with that token
+    in ``X-GeoNav-Run-Token`` (401 otherwise), as on the bus."""
     if body.episode_id != episode_id:
         raise InvalidInput(f"the batch is for episode {body.episode_id!r}, the path names {episode_id!r}")
-    ack = await manager.submit(body)
+    ack = await manager.submit(body, run_token=run_token)
     return JSONResponse(ack.json_dict(), status_code=202 if ack.buffered else 200)

@@ -30,11 +30,12 @@ from typing import Protocol, TypeVar
 from services.memory.episode import EpisodeMemory
 from services.memory.metrics import MemoryMetrics
 from services.memory.store import AsyncStore, Store, StoredEpisode
-from shared import topics
+from shared import runtoken, topics
 from shared.bus import Bus
-from shared.errors import Conflict, GeoNavError, InvalidInput, NotFound, TooManyRequests
+from shared.errors import Conflict, GeoNavError, InvalidInput, NotFound, TooManyRequests, Unauthorized
 from shared.schemas.detection import DetectionBatch
 from shared.schemas.memory import AppliedAck, MemoryEpisodeInit, MemorySummary
+from shared.schemas.observation import Envelope
 from shared.schemas.query import QueryRequest, QueryResult
 from shared.settings.memory import MemorySettings
 
@@ -44,21 +45,29 @@ T = TypeVar("T")
 
 
 class AckSink(Protocol):
-    async def publish(self, ack: AppliedAck) -> None: ...
+    async def publish(self, ack: AppliedAck, run_token: str | None = None) -> None: ...
 
 
 class BusAcks:
-    """Acks on ``topics.applied(episode)`` with congestion control BLOCK (a step depends on them)."""
+    """Acks on ``topics.applied(episode)`` with congestion control BLOCK (a step depends on them),
+    the episode's run token in the envelope (the orchestrator drops an ack without it)."""
 
     def __init__(self, bus: Bus) -> None:
         self.bus = bus
 
-    async def publish(self, ack: AppliedAck) -> None:
-        await self.bus.put(topics.applied(ack.episode_id), ack.to_bytes())
+    async def publish(self, ack: AppliedAck, run_token: str | None = None) -> None:
+        env = Envelope(
+            episode_id=ack.episode_id,
+            step=ack.step,
+            producer="memory",
+            schema_ref=AppliedAck.schema_id(),
+            run_token=run_token,
+        )
+        await self.bus.put(topics.applied(ack.episode_id), ack.to_bytes(), attachment=env.to_bytes())
 
 
 class NoAcks:
-    async def publish(self, ack: AppliedAck) -> None:
+    async def publish(self, ack: AppliedAck, run_token: str | None = None) -> None:
         return None
 
 
@@ -69,6 +78,22 @@ class Slot:
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)
     pending: dict[int, DetectionBatch] = field(default_factory=dict)
     since_snapshot: int = 0
+    forgeries_logged: bool = False  # a batch without the run token was logged (once per episode)
+
+    @property
+    def run_token(self) -> str | None:
+        return self.memory.init.run_token
+
+
+class ForgedBatch(Unauthorized):
+    """A batch without the episode's run token (counted under ``reason``; ``first`` is true for the
+    first of its episode, the one the caller logs at warning: a flood costs one line, not one each)."""
+
+    def __init__(self, episode_id: str, step: int, reason: runtoken.Refusal, first: bool) -> None:
+        said = "no run token" if reason == "no_token" else "another run's token"
+        super().__init__(f"the batch for step {step} of episode {episode_id} carries {said}")
+        self.reason = reason
+        self.first = first
 
 
 def init_hash(init: MemoryEpisodeInit) -> str:
@@ -208,14 +233,31 @@ class EpisodeManager:
             async with slot.lock:
                 pass
 
-    async def submit(self, batch: DetectionBatch, raw: bytes | None = None) -> AppliedAck:
+    async def submit(self, batch: DetectionBatch, raw: bytes | None = None, run_token: str | None = None) -> AppliedAck:
         """Log, acknowledge and apply (in order), buffer (future step) or re-acknowledge (duplicate).
 
-        ``raw`` is the batch as it arrived (stored as is, not serialised again). The returned ack is
-        the one published, with ``objects_total`` counted after the step's own detections.
+        ``raw`` is the batch as it arrived (stored as is, not serialised again); ``run_token`` is
+        the one its envelope carried. The returned ack is the one published, with ``objects_total``
+        counted after the step's own detections.
+
+        Origin before order: a batch without the episode's run token is refused
+        (:class:`ForgedBatch`) before it is compared with ``next_step`` or the buffer, so it is never
+        held, never acknowledged and never counts as the step's batch. Issue 19 found forged batches
+        for *future* steps held here and the real ones then dropped as duplicates. Of two batches
+        with the valid token for one step the first is kept (a later one is a duplicate): both came
+        through the dispatcher, the only login the ACL lets publish detections, and the dispatcher
+        publishes only the reply of the worker it assigned the frame to (a republished frame is
+        detected again, and the same frame gives the same batch), so the first valid batch is the
+        assigned worker's, and keeping it keeps the run deterministic.
         """
         await self.ensure(batch.episode_id)
         slot = self.get(batch.episode_id)
+        why = runtoken.refusal(slot.run_token, run_token)
+        if why is not None:
+            self.metrics.dropped.labels(why).inc()
+            unlogged = not slot.forgeries_logged
+            slot.forgeries_logged = True
+            raise ForgedBatch(batch.episode_id, batch.step, why, unlogged)
         if batch.pose.z - batch.ground_level <= 0:
             raise InvalidInput(f"step {batch.step}: the pose is not above the ground (z ≤ ground level)")
         if batch.step < slot.memory.init.first_step:
@@ -226,7 +268,7 @@ class EpisodeManager:
             if batch.step < mem.next_step:
                 self.metrics.batches.labels("duplicate").inc()
                 ack = self._ack(slot, batch, duplicate=True)
-                await self.acks.publish(ack)
+                await self.acks.publish(ack, slot.run_token)
                 return ack
             if batch.step > mem.next_step:
                 if batch.step not in slot.pending and len(slot.pending) >= self.settings.max_buffered_steps:
@@ -269,7 +311,7 @@ class EpisodeManager:
             raise
         self.metrics.commit_seconds.observe(time.perf_counter() - t0)
         ack = self._ack(slot, batch)
-        await self.acks.publish(ack)
+        await self.acks.publish(ack, slot.run_token)
         await self._apply(slot, batch)
         self.metrics.batches.labels("applied").inc()
         return ack

@@ -30,14 +30,16 @@ class RecordingAcks:
 
     def __init__(self) -> None:
         self.acks: list[AppliedAck] = []
+        self.tokens: list[str | None] = []  # the run token each ack went out with
         self.store: AsyncStore | None = None
         self.event = asyncio.Event()
 
-    async def publish(self, ack: AppliedAck) -> None:
+    async def publish(self, ack: AppliedAck, run_token: str | None = None) -> None:
         if self.store is not None and not ack.duplicate:
             steps = [DetectionBatch.from_bytes(raw).step for raw in self.store.store.batches(ack.episode_id)]
             assert ack.step in steps, "acknowledged before the commit"
         self.acks.append(ack)
+        self.tokens.append(run_token)
         self.event.set()
 
 
