@@ -19,6 +19,12 @@ never identical queryables with BEST_MATCHING (which always picks the same one).
 
 Each frame's batch is published once (the first result wins; a cancelled attempt never publishes),
 with a BLOCK put on ``topics.detections(episode)``, in arrival order per episode (:class:`Sequencer`).
+
+Origin: only the reply of the worker the job was assigned to is published. A reply's
+:class:`JobReceipt` must name that worker and the job id sent with it, and its batch that worker
+and the frame's episode and step; anything else is a failure of that worker (``mismatch``), and the
+frame is retried. The published envelope carries the observation's run token (memory drops a batch
+without it), so the dispatcher is the one place where a worker's answer becomes the run's batch.
 """
 
 from __future__ import annotations
@@ -43,7 +49,7 @@ from shared import topics
 from shared.bus import Bus, BusMessage, Reply
 from shared.errors import BusError, InvalidInput
 from shared.frames import unpack_observation
-from shared.schemas.detection import DetectionBatch, DetectJob, WorkersView
+from shared.schemas.detection import DetectionBatch, DetectJob, JobReceipt, WorkersView
 from shared.schemas.observation import Envelope
 from shared.settings import PerceptionSettings
 
@@ -219,7 +225,9 @@ class Dispatcher:
     async def _attempt(self, job: FrameJob, wid: str) -> None:
         started = time.monotonic()
         env = job.envelope.model_copy(update={"attempt": job.attempts - 1})
-        attachment = DetectJob(envelope=env, labels=list(job.labels), attempt=job.attempts - 1).to_bytes()
+        attachment = DetectJob(
+            envelope=env, labels=list(job.labels), attempt=job.attempts - 1, job_id=job.id
+        ).to_bytes()
         replies: list[Reply] = []
         failure = ""
         try:
@@ -254,6 +262,10 @@ class Dispatcher:
             batch = DetectionBatch.from_bytes(reply.payload)
         except ValidationError as exc:
             self._failed(job, wid, "bad_reply", f"worker {wid} sent an invalid batch: {exc.errors()[0]['msg']}")
+            return
+        mismatch = _mismatch(job, wid, reply.attachment, batch)
+        if mismatch is not None:
+            self._failed(job, wid, "mismatch", f"worker {wid}: {mismatch}")
             return
         if state is not None:
             state.processed += 1
@@ -347,6 +359,7 @@ class Dispatcher:
                 producer=f"perception/{self.settings.instance_id}",
                 schema_ref=DetectionBatch.schema_id(),
                 attempt=max(job.attempts - 1, 0),
+                run_token=job.envelope.run_token,
             )
             await self._put(job, env)
 
@@ -397,6 +410,23 @@ def _envelope(attachment: bytes | None, episode_id: str, step: int) -> Envelope:
         except ValidationError:
             log.debug("observation %s/%s has an unreadable envelope; using the header", episode_id, step)
     return Envelope(episode_id=episode_id, step=step, producer="unknown")
+
+
+def _mismatch(job: FrameJob, wid: str, attachment: bytes | None, batch: DetectionBatch) -> str | None:
+    """Why a reply is not the assigned worker's answer to this job, or None when it is."""
+    if not attachment:
+        return "the reply has no receipt"
+    try:
+        receipt = JobReceipt.from_bytes(attachment)
+    except ValidationError:
+        return "the reply's receipt is unreadable"
+    if receipt.worker_id != wid or batch.worker_id != wid:
+        return f"the reply names worker {receipt.worker_id!r} (batch {batch.worker_id!r}), not the assigned one"
+    if receipt.job_id != job.id:
+        return f"the reply is for job {receipt.job_id}, not job {job.id}"
+    if (batch.episode_id, batch.step) != (job.episode_id, job.header.step):
+        return f"the batch is for {batch.episode_id}/{batch.step}, the job for {job.episode_id}/{job.header.step}"
+    return None
 
 
 def _error_of(payload: bytes) -> tuple[str, str]:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 import signal
 from collections.abc import AsyncIterator
@@ -28,6 +27,7 @@ from services.perception.worker_metrics import WorkerMetrics
 from shared import logs, topics
 from shared.bus import Answer, Bus, IncomingQuery, wait_for_router
 from shared.errors import ConfigError, GeoNavError, InvalidInput
+from shared.schemas.detection import JobReceipt
 from shared.service import create_service_app
 from shared.settings import PerceptionWorkerSettings, ServiceSettings
 
@@ -125,7 +125,8 @@ class WorkerRuntime:
         self.metrics.queue.labels(self.settings.worker_id).set(self.batcher.depth)
         if job.error is not None:
             self.metrics.frames.labels(self.settings.worker_id, "error").inc()
-        return Answer(batch.to_bytes(), attachment=json.dumps({"worker": self.settings.worker_id}).encode())
+        receipt = JobReceipt(worker_id=self.settings.worker_id, job_id=job.job.job_id)
+        return Answer(batch.to_bytes(), attachment=receipt.to_bytes())
 
     async def close(self) -> None:
         if self._task is not None:

@@ -24,24 +24,25 @@ from services.perception.jobs import batch_for
 from shared import topics
 from shared.bus import BusMessage, Reply
 from shared.frames import encode_frame, pack_observation, unpack_observation
-from shared.schemas.detection import DetectionBatch
+from shared.schemas.detection import DetectionBatch, DetectJob, JobReceipt
 from shared.schemas.observation import Envelope, FrameEncoding, ObservationHeader
 from shared.settings import PerceptionSettings
 
 pytestmark = pytest.mark.anyio
 
-Behaviour = Callable[[ObservationHeader], Reply]
+Behaviour = Callable[[ObservationHeader, DetectJob], Reply]
 
 
 def ok(wid: str) -> Behaviour:
-    def answer(header: ObservationHeader) -> Reply:
-        return Reply("k", batch_for(header, worker_id=wid).to_bytes(), None, ok=True)
+    def answer(header: ObservationHeader, job: DetectJob) -> Reply:
+        receipt = JobReceipt(worker_id=wid, job_id=job.job_id).to_bytes()
+        return Reply("k", batch_for(header, worker_id=wid).to_bytes(), receipt, ok=True)
 
     return answer
 
 
 def error(code: str) -> Behaviour:
-    def answer(header: ObservationHeader) -> Reply:
+    def answer(header: ObservationHeader, job: DetectJob) -> Reply:
         return Reply("k", json.dumps({"code": code, "message": "no"}).encode(), None, ok=False)
 
     return answer
@@ -54,6 +55,7 @@ class ScriptedBus:
         self.behaviours = {topics.worker_job(w): (w, b) for w, b in workers.items()}
         self.jobs: list[tuple[str, int]] = []  # (worker, step) per job, in dispatch order
         self.published: list[DetectionBatch] = []
+        self.envelopes: list[Envelope] = []
         self.all_published = asyncio.Event()
         self.expect = 0
 
@@ -62,9 +64,11 @@ class ScriptedBus:
         header, _ = unpack_observation(payload)
         self.jobs.append((wid, header.step))
         await asyncio.sleep(0)  # a real reply arrives on a later loop turn
-        return [behaviour(header)]
+        return [behaviour(header, DetectJob.from_bytes(attachment))]
 
     async def put(self, key: str, payload: bytes, *, attachment: bytes | None = None) -> None:
+        assert attachment is not None
+        self.envelopes.append(Envelope.from_bytes(attachment))
         self.published.append(DetectionBatch.from_bytes(payload))
         if len(self.published) >= self.expect:
             self.all_published.set()
@@ -105,13 +109,13 @@ async def running(bus: ScriptedBus, clock: FakeClock, **settings: Any) -> AsyncI
         del REGISTRIES[id(dispatcher)]
 
 
-async def feed(dispatcher: Dispatcher, bus: ScriptedBus, steps: range) -> None:
+async def feed(dispatcher: Dispatcher, bus: ScriptedBus, steps: range, run_token: str | None = None) -> None:
     bus.expect = len(bus.published) + len(steps)
     bus.all_published.clear()
     for step in steps:
         header = ObservationHeader(episode_id="e", step=step, pose=(0, 0, 50, 0), ground_level=0, image_size=16)
         payload = pack_observation(header, encode_frame(np.zeros((16, 16, 3), np.uint8), FrameEncoding.RAW))
-        env = Envelope(episode_id="e", step=step, producer="test").to_bytes()
+        env = Envelope(episode_id="e", step=step, producer="test", run_token=run_token).to_bytes()
         await dispatcher.accept(BusMessage(topics.observation("e"), payload, env))
     await asyncio.wait_for(bus.all_published.wait(), 5)
 
@@ -197,3 +201,54 @@ async def test_invalid_input_confirmed_by_a_second_worker_is_final():
         await feed(dispatcher, bus, range(1))
         assert bus.published[0].error is not None and [w for w, _ in bus.jobs] == ["a", "b"]
         assert dispatcher.view().quarantined == []  # a frame both refused is the frame's fault
+
+
+# --- origin: only the assigned worker's answer to this job is published -------------------------
+
+
+def impostor(claims_worker: str, *, job_offset: int = 0, step_offset: int = 0) -> Behaviour:
+    """A reply that names another worker, another job or another step than the one assigned."""
+
+    def answer(header: ObservationHeader, job: DetectJob) -> Reply:
+        wrong = header.model_copy(update={"step": header.step + step_offset})
+        receipt = JobReceipt(worker_id=claims_worker, job_id=job.job_id + job_offset).to_bytes()
+        return Reply("k", batch_for(wrong, worker_id=claims_worker).to_bytes(), receipt, ok=True)
+
+    return answer
+
+
+def no_receipt(wid: str) -> Behaviour:
+    def answer(header: ObservationHeader, job: DetectJob) -> Reply:
+        return Reply("k", batch_for(header, worker_id=wid).to_bytes(), None, ok=True)
+
+    return answer
+
+
+@pytest.mark.parametrize(
+    "behaviour",
+    [
+        impostor("b-good"),  # speaks as the other worker
+        impostor("a-odd", job_offset=1),  # answers a job it was not sent
+        impostor("a-odd", step_offset=7),  # a batch for another (future) step
+        no_receipt("a-odd"),
+    ],
+    ids=["other_worker", "other_job", "other_step", "no_receipt"],
+)
+async def test_a_reply_that_is_not_the_assigned_workers_answer_is_a_failure_and_never_published(behaviour):
+    bus = ScriptedBus({"a-odd": behaviour, "b-good": ok("b-good")})
+    async with running(bus, FakeClock(), breaker_failures=2) as dispatcher:
+        await feed(dispatcher, bus, range(6))
+        assert [b.step for b in bus.published] == list(range(6))
+        assert all(b.error is None and b.worker_id == "b-good" for b in bus.published)
+        assert sample(dispatcher, "perception_worker_frames_processed_total", worker="a-odd", outcome="mismatch") >= 1
+        assert dispatcher.view().quarantined == ["a-odd"]
+
+
+async def test_published_batches_carry_the_observations_run_token():
+    token = "r" * 43
+    bus = ScriptedBus({"a": ok("a")})
+    async with running(bus, FakeClock()) as dispatcher:
+        await feed(dispatcher, bus, range(2), run_token=token)
+        await feed(dispatcher, bus, range(2, 3))  # an observation without one: its batch has none
+    assert [e.run_token for e in bus.envelopes] == [token, token, None]
+    assert [(e.episode_id, e.step) for e in bus.envelopes] == [("e", 0), ("e", 1), ("e", 2)]
