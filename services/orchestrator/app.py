@@ -7,7 +7,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
-from prometheus_client import Gauge
+from prometheus_client import Counter, Gauge
 
 from services.orchestrator.api.episodes import router as episodes_router
 from services.orchestrator.api.pages import mount_viewer
@@ -35,11 +35,14 @@ def _runtime(settings: OrchestratorSettings):  # type: ignore[no-untyped-def]
     @asynccontextmanager
     async def part(app: FastAPI) -> AsyncIterator[None]:
         store = EpisodeStore(settings.resolved_db_path())
-        backends = Backends(settings, get_bus(app))
+        registry = app.state.metrics_registry
+        dropped = Counter(
+            "orchestrator_acks_dropped_total", "Memory acks not counted, by reason", ["reason"], registry=registry
+        )
+        backends = Backends(settings, get_bus(app), on_ack_drop=lambda why: dropped.labels(why).inc())
         await backends.start()
         hub = EventHub(store)
         pool = RunPool(settings, store, hub, backends)
-        registry = app.state.metrics_registry
         Gauge("geonav_episodes_queued", "episodes waiting to run", registry=registry).set_function(pool.queue_depth)
         Gauge("geonav_episodes_running", "episodes running", registry=registry).set_function(
             lambda: len(pool.running())

@@ -16,9 +16,11 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+from pydantic import ValidationError
+
 from services.orchestrator.waiting import AckPatience, OnHold, await_applied
-from shared import topics
-from shared.bus import Bus, Overflow, Subscription
+from shared import runtoken, topics
+from shared.bus import Bus, BusMessage, Overflow, Subscription
 from shared.clients.base import ServiceClient
 from shared.errors import BusError, BusTimeout, GeoNavError, NotFound, Unavailable, UpstreamError, UpstreamTimeout
 from shared.schemas import (
@@ -43,6 +45,7 @@ from shared.schemas import (
     SimEpisodeInfo,
     StepResult,
 )
+from shared.schemas.observation import Envelope
 from shared.settings import OrchestratorSettings
 
 log = logging.getLogger("geonav.orchestrator.backends")
@@ -60,12 +63,20 @@ def _client(name: str, url: str, timeout: float, token: str | None) -> ServiceCl
 
 
 class AckWaiter:
-    """Resolves ``(episode, step)`` futures from memory's AppliedAck stream."""
+    """Resolves ``(episode, step)`` futures from memory's AppliedAck stream.
 
-    def __init__(self, sub: Subscription) -> None:
+    Only acks of an episode run here count, and only with its run token in their envelope: any
+    other is dropped (counted by reason, logged once per run), so an ack cannot be forged to
+    complete a step whose detections memory never took.
+    """
+
+    def __init__(self, sub: Subscription, on_drop: Callable[[str], None] | None = None) -> None:
         self._sub = sub
         self._waiters: dict[tuple[str, int], asyncio.Future[AppliedAck]] = {}
         self._latest: dict[str, int] = defaultdict(lambda: -1)
+        self._tokens: dict[str, str] = {}
+        self._warned: set[str] = set()
+        self._on_drop = on_drop
         self._task: asyncio.Task[None] | None = None
 
     def start(self) -> None:
@@ -75,8 +86,36 @@ class AckWaiter:
         if self._task is not None:
             self._task.cancel()
 
+    def open(self, episode_id: str, run_token: str) -> None:
+        """Take acks of ``episode_id`` from now on, those carrying ``run_token`` only."""
+        self._tokens[episode_id] = run_token
+        self._warned.discard(episode_id)
+
+    def _origin(self, msg: BusMessage, ack: AppliedAck) -> str | None:
+        """Why an ack does not count (``not_running``, ``no_token``, ``wrong_token``), or None."""
+        expected = self._tokens.get(ack.episode_id)
+        if expected is None:
+            return "not_running"
+        given = None
+        if msg.attachment:
+            try:
+                given = Envelope.from_bytes(msg.attachment).run_token
+            except ValidationError:
+                given = None
+        return runtoken.refusal(expected, given)
+
     async def _pump(self) -> None:
-        async for _, ack in self._sub.models(AppliedAck):
+        async for msg, ack in self._sub.models(AppliedAck):
+            why = self._origin(msg, ack)
+            if why is not None:
+                if self._on_drop is not None:
+                    self._on_drop(why)
+                if why != "not_running" and ack.episode_id not in self._warned:
+                    self._warned.add(ack.episode_id)
+                    log.warning(
+                        "dropped an ack of %s/%d with %s; later ones are only counted", ack.episode_id, ack.step, why
+                    )
+                continue
             latest = self._latest[ack.episode_id]
             self._latest[ack.episode_id] = max(latest, ack.step)
             fut = self._waiters.pop((ack.episode_id, ack.step), None)
@@ -91,6 +130,8 @@ class AckWaiter:
 
     def forget(self, episode_id: str) -> None:
         self._latest.pop(episode_id, None)
+        self._tokens.pop(episode_id, None)
+        self._warned.discard(episode_id)
         for key in [k for k in self._waiters if k[0] == episode_id]:
             fut = self._waiters.pop(key)
             if not fut.done():
@@ -110,15 +151,20 @@ class StepTiming:
 class Backends:
     """Everything the runner calls, with errors in the shared.errors tree."""
 
-    def __init__(self, settings: OrchestratorSettings, bus: Bus) -> None:
+    def __init__(
+        self, settings: OrchestratorSettings, bus: Bus, on_ack_drop: Callable[[str], None] | None = None
+    ) -> None:
         self.settings = settings
         self.bus = bus
+        self._runs: dict[str, str] = {}  # episode id -> the run token of its current run
         token = settings.stack_bearer()  # the internal APIs' bearer (GEONAV_STACK_TOKEN)
         self.sim = _client("simulator", settings.simulator_url, 30.0, token)
         self.perception = _client("perception", settings.perception_url, 10.0, token)
         self.memory = _client("memory", settings.memory_url, 30.0, token)
         self.reasoner = _client("reasoner", settings.reasoner_url, settings.reasoner_deadline_s, token)
-        self.acks = AckWaiter(bus.subscribe(topics.applied_all(), maxsize=100_000, overflow=Overflow.DROP_OLDEST))
+        self.acks = AckWaiter(
+            bus.subscribe(topics.applied_all(), maxsize=100_000, overflow=Overflow.DROP_OLDEST), on_ack_drop
+        )
         self._reasoner_default: str | None = None
 
     async def start(self) -> None:
@@ -146,6 +192,24 @@ class Backends:
         await self.acks.stop()
         for c in (self.sim, self.perception, self.memory, self.reasoner):
             await c.aclose()
+
+    # --- runs ---------------------------------------------------------------------------------
+
+    def open_run(self, episode_id: str) -> str:
+        """Issue the run token of a new run of ``episode_id`` (the simulator and memory get it when
+        the run opens the episode there; step calls carry it; only acks with it count).
+
+        Each run gets a new token, a re-run after a restart included: it re-creates the episode in
+        the simulator and memory with the new one, so nothing of a token needs to outlive the
+        process, and a batch or ack of the interrupted run can never count for the new one.
+        """
+        token = runtoken.issue()
+        self._runs[episode_id] = token
+        self.acks.open(episode_id, token)
+        return token
+
+    def run_token(self, episode_id: str) -> str | None:
+        return self._runs.get(episode_id)
 
     # --- simulator ----------------------------------------------------------------------------
 
@@ -200,7 +264,7 @@ class Backends:
         """Apply one action and wait until its observation's detections are in memory."""
         ack = self.acks.expect(episode_id, step)
         t0 = time.perf_counter()
-        call = {"episode_id": episode_id, "action": action.value, "expect_step": step}
+        call = {"episode_id": episode_id, "action": action.value, "expect_step": step, **self._token_of(episode_id)}
         result = await self._retry(f"step {step} of {episode_id}", lambda: self._sim_rpc(topics.sim_step_rpc(), call))
         t1 = time.perf_counter()
         republishes = await self._await_ack(episode_id, step, ack, on_hold)
@@ -209,8 +273,13 @@ class Backends:
     async def republish(self, episode_id: str) -> StepResult:
         """Ask the simulator to publish the current observation again."""
         return await self._retry(
-            f"republish {episode_id}", lambda: self._sim_rpc(topics.sim_republish_rpc(), {"episode_id": episode_id})
+            f"republish {episode_id}",
+            lambda: self._sim_rpc(topics.sim_republish_rpc(), {"episode_id": episode_id, **self._token_of(episode_id)}),
         )
+
+    def _token_of(self, episode_id: str) -> dict[str, str]:
+        token = self._runs.get(episode_id)
+        return {} if token is None else {"run_token": token}
 
     async def wait_initial(
         self, episode_id: str, ack: asyncio.Future[AppliedAck], on_hold: OnHold | None = None
@@ -260,6 +329,7 @@ class Backends:
             except GeoNavError as exc:
                 log.info("release %s on %s: %s", episode_id, client.service, exc.message)
         self.acks.forget(episode_id)
+        self._runs.pop(episode_id, None)
 
     async def init_memory(self, episode_id: str, init: MemoryEpisodeInit) -> None:
         async def attempt() -> None:

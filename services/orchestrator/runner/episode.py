@@ -33,8 +33,9 @@ from shared.settings import OrchestratorSettings
 log = logging.getLogger("geonav.orchestrator.runner")
 
 
-def sim_spec(request: EpisodeRequest, episode_id: str | None) -> SimEpisodeCreate:
-    """The simulator episode of a request: what the run creates and what submission checks."""
+def sim_spec(request: EpisodeRequest, episode_id: str | None, run_token: str | None = None) -> SimEpisodeCreate:
+    """The simulator episode of a request: what the run creates (with its run token) and what
+    submission checks (without one)."""
     return SimEpisodeCreate(
         episode_id=episode_id,
         dataset_episode=request.dataset_episode,
@@ -43,6 +44,7 @@ def sim_spec(request: EpisodeRequest, episode_id: str | None) -> SimEpisodeCreat
         max_steps=request.max_steps,
         seed=request.seed,
         publish_initial=False,  # step 0 is published once perception knows the episode's labels
+        run_token=run_token,
     )
 
 
@@ -94,8 +96,9 @@ class EpisodeRunner:
         started = time.perf_counter()
         b = self.backends
         await b.release(self.episode_id)  # a re-run after a crash starts from clean service state
+        token = b.open_run(self.episode_id)
         ack0 = b.acks.expect(self.episode_id, 0)
-        info = await b.create_episode(sim_spec(self.request, self.episode_id))
+        info = await b.create_episode(sim_spec(self.request, self.episode_id, token))
         self.info = info
         priors = self.request.priors or info.priors
         ctx = EpisodeContext(
@@ -125,6 +128,7 @@ class EpisodeRunner:
                 priors=priors,
                 hsg_enabled=Ablation.NO_HSG not in self.request.ablations,
                 scm_enabled=Ablation.NO_SCM not in self.request.ablations,
+                run_token=token,
             ),
         )
         agent = make_agent(self.request.agent, ctx)
