@@ -213,7 +213,10 @@ def build_chain(spec: ChainSpec) -> list[Operation]:
         ops.append(_ordinal_op(spec, spec.ordinal))
     if colour_op is not None and counted:
         ops.append(colour_op)
-    ops.extend(_neighbour_ops(spec.neighbours))
+    mixed = _between_landmark_and_object(spec)
+    if mixed is not None:
+        ops.append(mixed)
+    ops.extend(_neighbour_ops([n for n in spec.neighbours if mixed is None or n[0] is not Relation.BETWEEN]))
     ops.extend(_has_ops(spec))
     ops.append(_final(spec))
     return validate(ops)
@@ -294,6 +297,23 @@ def _landmark_filters(spec: ChainSpec) -> list[Operation]:
                 )
             )
     return ops
+
+
+def _between_landmark_and_object(spec: ChainSpec) -> Operation | None:
+    """ "between the dirt track and X": a named landmark and a described object are the pair (the
+    first object said "between" of, with its colour); None when the text names two landmarks, or
+    no landmark or no object is said "between"."""
+    if between_pair(spec) is not None:
+        return None
+    named = next((r.name for r in spec.roles if r.has(Role.BETWEEN)), None)
+    thing = next((n for n in spec.neighbours if n[0] is Relation.BETWEEN and n[1] is not ObjectClass.ROAD), None)
+    if named is None or thing is None:
+        return None
+    kw: dict[str, Any] = {"relation": FilterRelation.BETWEEN.value, "landmark": named[:200]}
+    kw["object_class"] = thing[1].value
+    if thing[2] is not None:
+        kw["color"] = thing[2].value
+    return _op(OpMethod.FILTER_BY_RELATION, **kw)
 
 
 def between_pair(spec: ChainSpec) -> tuple[str, str] | None:

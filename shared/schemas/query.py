@@ -258,7 +258,8 @@ class FilterByRelation(OpParams):
     the driveway of one), ``in_front_of``/``behind`` (beyond its front or back; the front faces the
     road it fronts), a direction (``north_of``: on that side of it), ``adjacent_to``, ``near``,
     ``across_from`` (a road in between) and ``between`` (with ``other_landmark``: the node lies
-    between the two named landmarks) and ``at_end_of`` (by an end of a road's centre line: its dead
+    between the two named landmarks; with ``object_class`` instead: between the landmark and an
+    object of that class and colour) and ``at_end_of`` (by an end of a road's centre line: its dead
     end when it has one, else either end). ``inside`` without a landmark means inside a node of
     ``object_class`` (a car in a parking lot); ``with`` keeps the nodes a matching object belongs
     to (the house whose driveway a car stands in). The memory service documents the geometry.
@@ -287,8 +288,10 @@ class FilterByRelation(OpParams):
         pair = self.relation is FilterRelation.BETWEEN and self.landmark is not None
         if self.other_landmark is not None and not pair:
             raise ValueError("other_landmark is the second landmark of 'between': it needs 'between' and a landmark")
-        if pair and self.other_landmark is None:
-            raise ValueError("relation 'between' with a landmark needs other_landmark (between two named landmarks)")
+        if pair and self.other_landmark is None and self.object_class is None:
+            raise ValueError(
+                "relation 'between' with a landmark needs other_landmark or object_class (the second of the pair)"
+            )
         if pair and self.other_landmark == self.landmark:
             raise ValueError("'between' needs two different landmarks")
         if self.landmark is not None and self.relation in OBJECT_ONLY_RELATIONS and not pair:

@@ -37,7 +37,7 @@ from services.reasoner.parsing.ordinals import Counts, find_counts
 from services.reasoner.parsing.phrases import Rewrite, canonical_tokens
 from services.reasoner.parsing.prototypes import read_unknown_phrases, shared_prototypes
 from services.reasoner.parsing.relations import cue_after, cue_before, relation_phrases, relation_tags, side_before
-from services.reasoner.parsing.roles import ROLE_RELATIONS, landmark_roles
+from services.reasoner.parsing.roles import ROLE_RELATIONS, landmark_roles, second_of_between
 from services.reasoner.parsing.structure import counts_with_frames, egocentric_sides, reattach
 from services.reasoner.parsing.target import TargetReader, sentence_of
 from services.reasoner.parsing.text import normalize, sentences, tokenize
@@ -179,8 +179,8 @@ class _Analysis:
                 q += 1
             rel = cue_before(w, p, a) if q == p else None
             conjunct = "and" in w[p:q] or (p > a and w[p - 1] == "and")  # "between a red and a white car"
-            if rel is None and conjunct and last_rel is Relation.BETWEEN:
-                rel = Relation.BETWEEN
+            if rel is None and conjunct and (last_rel is Relation.BETWEEN or second_of_between(w, p, a)):
+                rel = Relation.BETWEEN  # "between Greggs and the track": the second of the pair
             if rel is None and o.cls in VEHICLE_CLASSES and t is not None and t.cls in VEHICLE_CLASSES:
                 # a vehicle beside the target vehicle (a house's vehicles are what :meth:`has` reads)
                 rel = cue_after(w, o.end, sentence_of(self.sents, o.start)[1])

@@ -331,6 +331,31 @@ def mention_roles(
     return roles, side
 
 
+#: Words that end the span a "between … and" can run over: a clause ends, or a verb starts another.
+_BETWEEN_BREAKS = frozenset({".", ";", "!", "?", "is", "are", "was", "which", "that", "who", "where", "with"})
+#: How far back "between" may stand from the "and" before the landmark (the first conjunct's length).
+_BETWEEN_REACH = 12
+
+
+def second_of_between(words: Sequence[str], start: int, floor: int) -> bool:
+    """The mention is the second conjunct of "between <first> and <mention>" whatever the first is
+    (an object, a place with no name): an "and" just before its phrase (determiners and its own
+    modifiers skipped, as far as the nearest "and"), and "between" before that "and" in the same
+    clause. "between A and B" for two names is :func:`_conjoined`'s; "… between the cars, and X is
+    beyond" ends the span at the verb."""
+    j = start
+    while j > floor and words[j - 1] != "and" and start - j < 4 and words[j - 1] not in _BETWEEN_BREAKS:
+        j -= 1
+    if j <= floor or words[j - 1] != "and":
+        return False
+    for k in range(j - 2, max(floor, j - 1 - _BETWEEN_REACH) - 1, -1):
+        if words[k] == "between":
+            return True
+        if words[k] in _BETWEEN_BREAKS:
+            return False
+    return False
+
+
 def landmark_roles(
     words: Sequence[str],
     mentions: Sequence[Mention],
@@ -355,6 +380,8 @@ def landmark_roles(
             roles.add(Role.CORNER)
         if joined and prev is not None and Role.BETWEEN in prev[1]:
             roles.add(Role.BETWEEN)  # "between A and (the) B": both are the pair
+        elif not roles & _OWN_CUES and second_of_between(words, m.start, a):
+            roles.add(Role.BETWEEN)  # "between the dirt track and X": X and a thing are the pair
         if Role.CORNER in roles and _counted_from_corner(words, m.start, a):
             roles.add(Role.FROM)
         have = out.get(m.name)

@@ -278,6 +278,18 @@ def test_between_two_named_landmarks_keeps_what_lies_between_them():
     assert "between 'Greggs' and 'Ashdown Library'" in " ".join(t.detail for t in r.trace)
 
 
+def test_between_a_landmark_and_an_object_keeps_what_lies_between_the_two():
+    """ "the car between Greggs and the red van": the pair is a named landmark and a described object."""
+    g = SceneGraph(priors(landmark("Greggs", box(100, 100, 130, 130))))
+    g.apply([car(200, 115, Color.RED), car(165, 115, Color.WHITE), car(165, 175, Color.WHITE)], 0)
+    g.apply([car(230, 115, Color.WHITE)], 1)  # beyond the red car: not between
+    pair = {"relation": "between", "landmark": "Greggs", "object_class": "car", "color": "red"}
+    chain = [cls("car"), colour("white"), {"method": "filter_by_relation", "kwargs": pair}]
+    r = run(g, chain, relax=False)
+    assert sorted(tuple(round(c) for c in g.node(i).centroid) for i in r.candidates) == [(165, 115)]
+    assert "between 'Greggs' and red car" in " ".join(t.detail for t in r.trace)
+
+
 @pytest.mark.parametrize(
     "kwargs",
     [

@@ -68,8 +68,9 @@ def test_the_new_arguments_are_validated_and_old_chains_still_bind():
     assert len(bind_chain(parse_chain(old))) == 2
     with pytest.raises(ValidationError, match="needs a landmark"):
         FilterByRelation(relation="fronts")
-    with pytest.raises(ValidationError, match="needs other_landmark"):
-        FilterByRelation(relation="between", landmark="X", object_class="car")
+    with pytest.raises(ValidationError, match="needs other_landmark or object_class"):
+        FilterByRelation(relation="between", landmark="X")
+    assert FilterByRelation(relation="between", landmark="X", object_class="car").object_class == "car"
     with pytest.raises(ValidationError, match="takes no landmark"):
         FilterByRelation(relation="with", landmark="X", object_class="car")
     with pytest.raises(ValidationError, match="needs from_landmark"):

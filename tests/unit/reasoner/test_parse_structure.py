@@ -191,6 +191,26 @@ def test_between_two_landmarks_is_the_gap_between_them() -> None:
     }
 
 
+@pytest.mark.parametrize(
+    "text",
+    [
+        "The small shed squeezed in between the tall hedge and Greggs.",
+        "A grey hut that stands between Greggs and the big oak trees.",
+        "The garage sits between the white van, and the Ashdown Library building.",
+    ],
+)
+def test_between_a_landmark_and_an_unnamed_thing_keeps_both(text: str) -> None:
+    """Either conjunct may be the named one; the other is described by its class and colour."""
+    between = [op for op in chain(text) if op["kwargs"].get("relation") == "between"]
+    assert len(between) == 1 and between[0]["kwargs"]["landmark"] in ("Greggs", "Ashdown Library")
+    assert "object_class" in between[0]["kwargs"] and "other_landmark" not in between[0]["kwargs"]
+
+
+def test_an_and_outside_the_between_phrase_pairs_nothing() -> None:
+    ops = chain("The house is between two cars. It is opposite a shop and Greggs.")
+    assert not any(op["kwargs"].get("landmark") == "Greggs" and op["kwargs"].get("relation") == "between" for op in ops)
+
+
 def test_a_landmark_seen_from_the_target_is_a_check_not_the_anchor() -> None:
     d = PARSER.parse("The tall grey building that is on Fenwick Street, across is Greggs.", NAMES)
     assert d.parsed.primary_landmark == "Fenwick Street"

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -91,6 +91,8 @@ class RelationStep(Step):
     def detail(self) -> str:
         if self.other_landmark is not None:
             return f"between {self.landmark!r} and {self.other_landmark!r}"
+        if self.landmark is not None and self.relation is FilterRelation.BETWEEN:
+            return f"between {self.landmark!r} and {self.first.text()}"
         if self.landmark is not None:
             return f"{self.relation} {self.landmark!r}"
         if self.relation is FilterRelation.BETWEEN:
@@ -105,6 +107,8 @@ class RelationStep(Step):
             if self.other_landmark is not None:
                 others = ctx.landmarks(self.other_landmark)
                 return [i for i in cur if self._between_landmarks(ctx, ctx.node(i), lms, others)]
+            if self.relation is FilterRelation.BETWEEN:  # a landmark and an object of a class
+                return [i for i in cur if self._between_landmarks(ctx, ctx.node(i), lms, self._things(ctx, i))]
             return [i for i in cur if any(self._holds_landmark(ctx, ctx.node(i), lm) for lm in lms)]
         return [i for i in cur if self._holds(ctx, ctx.node(i))]
 
@@ -190,10 +194,16 @@ class RelationStep(Step):
 
     # --- to a named landmark ------------------------------------------------------------------
 
-    def _between_landmarks(self, ctx: Context, x: Node, lms: list[LandmarkNode], others: list[LandmarkNode]) -> bool:
-        """x lies between the two landmarks: their nearest outline points lie on opposite sides of it
-        (the angle they make at x at least ``between_min_angle_deg``; loosely a right angle), each within
-        ``landmark_direction_m`` (loosely twice that), x in neither."""
+    def _things(self, ctx: Context, i: str) -> list[Node]:
+        """The objects described by ``first`` that can be the other of a pair with a landmark."""
+        x = ctx.node(i)
+        reach = ctx.graph.rules.landmark_direction_m * 2.0
+        return [o for o in ctx.graph.objects_reaching(x.centroid[0], x.centroid[1], reach) if self.first.matches(o)]
+
+    def _between_landmarks(self, ctx: Context, x: Node, lms: Sequence[Node], others: Sequence[Node]) -> bool:
+        """x lies between the two landmarks (or a landmark and an object): their nearest outline
+        points lie on opposite sides of it (the angle they make at x at least ``between_min_angle_deg``;
+        loosely a right angle), each within ``landmark_direction_m`` (loosely twice that), x in neither."""
         reach = ctx.graph.rules.landmark_direction_m * (2.0 if self.widen >= 1 else 1.0)
         limit = math.cos(math.radians(90.0 if self.widen >= 1 else ctx.rules.between_min_angle_deg))
         c = shapely.Point(x.centroid)
