@@ -89,6 +89,18 @@ def _time(fn: Callable[[], Any], sync: Callable[[], None], *, warmup: int, min_i
     return statistics.median(times)
 
 
+def _iterations(quick: bool, device: str, *, models: bool) -> tuple[int, int, float]:
+    """Warm-up calls, minimum timed calls, minimum timed seconds.
+
+    A quick run on the CPU is the smoke check of the script itself (tiny random models): one call
+    of each path proves the code runs, and anything more only costs the test suite time."""
+    if quick and device == "cpu":
+        return 0, 1, 0.0
+    if quick:
+        return 1, 2, 0.5
+    return (2, 5, 2.0) if models else (1, 4, 2.0)
+
+
 def _frames(n: int, size: int = 512) -> list[np.ndarray]:
     rng = np.random.default_rng(0)
     return [rng.integers(0, 255, (size, size, 3), dtype=np.uint8) for _ in range(n)]
@@ -125,7 +137,7 @@ def bench_models(detector: Any, device: str, batches: tuple[int, ...], boxes: in
                 for _ in range(b):
                     sam.model(image_embeddings=emb, input_boxes=box, multimask_output=True)
 
-            warm, iters, secs = (1, 2, 0.5) if quick else (2, 5, 2.0)
+            warm, iters, secs = _iterations(quick, device, models=True)
             t_gd, t_enc, t_dec = (
                 _time(fn, sync, warmup=warm, min_iters=iters, min_s=secs) for fn in (run_gd, run_enc, run_dec)
             )
@@ -183,7 +195,8 @@ def bench_worker(detector: Any, backend: str, batches: tuple[int, ...], quick: b
         import torch
 
         sync = torch.cuda.synchronize if detector.device == "cuda" else (lambda: None)
-        t = _time(run, sync, warmup=1, min_iters=2 if quick else 4, min_s=0.5 if quick else 2.0)
+        warm, iters, secs = _iterations(quick, detector.device, models=False)
+        t = _time(run, sync, warmup=warm, min_iters=iters, min_s=secs)
         rows.append({"batch": b, "worker_fps": round(b / t, 2), "detections_per_frame": round(detections[-1] / b, 1)})
         _say(
             f"  worker batch {b:>2}: {rows[-1]['worker_fps']:>8} frames/s "
@@ -217,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         _say("gpu-bench: no CUDA device here (torch sees none); run it on a GPU machine. Nothing measured.")
         return _reasoner(args)
     device = "cpu" if args.cpu_smoke else "cuda"
-    batches = (1, 2) if args.cpu_smoke else BATCHES
+    batches = ((1,) if args.quick else (1, 2)) if args.cpu_smoke else BATCHES
     started = time.perf_counter()
     report: dict[str, Any] = {
         "device": torch.cuda.get_device_name(0) if device == "cuda" else "cpu",
