@@ -14,7 +14,7 @@ from shared import topics
 from shared.bus import Answer, Bus, IncomingQuery
 from shared.errors import InvalidInput, UpstreamError
 from shared.frames import encode_frame, pack_observation
-from shared.schemas.detection import DetectionBatch, DetectJob
+from shared.schemas.detection import DetectionBatch, DetectJob, JobReceipt
 from shared.schemas.observation import Envelope, FrameEncoding, ObservationHeader
 from tests.support.procs import Proc, ServiceProcess
 
@@ -61,7 +61,8 @@ class FakeWorker:
             image_size=32,
             worker_id=self.wid,
         )
-        return Answer(batch.to_bytes())
+        receipt = JobReceipt(worker_id=self.wid, job_id=job.job_id)  # the dispatcher publishes only with it
+        return Answer(batch.to_bytes(), attachment=receipt.to_bytes())
 
 
 @pytest.fixture
