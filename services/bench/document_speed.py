@@ -13,6 +13,7 @@ from typing import Any
 from services.bench import figures, loopstats
 from services.bench.docfmt import cores, ms, num, table
 from services.bench.latency import COMPONENTS
+from services.bench.transport import LOST_AFTER_S
 
 WHAT = {
     "sim": "step request sent → observation stamped by the simulator (request hop, dynamics, render, encode)",
@@ -90,7 +91,13 @@ def speed(perf: Mapping[str, Any] | None, written: Sequence[str]) -> str:
         "### 2.3 Frame transport",
         f"A {tr.get('payload_bytes', 0):,}-byte frame (512×512 RGB, raw) echoed by another process, "
         f"{(tr.get('zenoh_round_trip') or {}).get('n')} round trips each, same payload, same run "
-        "(`python -m services.bench.transport`).",
+        "(`python -m services.bench.transport`)."
+        + (
+            f" {tr['zenoh_lost']} Zenoh frames did not come back within {LOST_AFTER_S:.0f} s and are left out: "
+            "put with congestion control DROP, as the simulator puts its frames, they were dropped."
+            if tr.get("zenoh_lost")
+            else ""
+        ),
         "",
         table(
             ["path", "round trip median / p99 (ms)"],

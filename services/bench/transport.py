@@ -3,6 +3,13 @@
 Both sides are separate processes: an echo process answers each message with the same bytes, and
 this process measures the round trip (median, p99) from asyncio — as the services use them.
 
+Zenoh drops a put that matches no subscriber its session knows of, and a frame put with
+congestion control DROP (as the simulator puts them) may be dropped on a loaded machine. So the
+measurement starts only once a small ping has come back (both subscriptions routed, however long
+that takes under load: a fixed pause was not enough), every frame carries its sequence number, and
+a frame that does not come back within :data:`LOST_AFTER_S` is counted as lost in the result
+instead of failing the whole report.
+
     python -m services.bench.transport [--n 300]
 """
 
@@ -14,6 +21,7 @@ import json
 import subprocess
 import sys
 import time
+from collections.abc import AsyncIterator
 from typing import Any
 
 import httpx
@@ -21,20 +29,26 @@ from fastapi import FastAPI, Request, Response
 
 from services.bench.procs import free_port, start_router, wait_tcp
 from services.bench.stats import summary_ms
+from shared.bus import Bus, BusMessage
+from shared.errors import BusError, BusTimeout
+from shared.settings import BusSettings
 
 FRAME_BYTES = 512 * 512 * 3
 PING, PONG = "geonav/bench/ping", "geonav/bench/pong"
+WARMUP = 20
+#: A round trip of a few milliseconds that has not come back after this long was dropped.
+LOST_AFTER_S = 5.0
+#: How long the echo may take to become reachable (a router and two sessions on a loaded machine).
+READY_WITHIN_S = 60.0
+HELLO = b"hello"
 
 
 async def _zenoh_echo(endpoint: str) -> None:
-    from shared.bus import Bus
-    from shared.settings import BusSettings
-
     bus = await Bus.open(BusSettings(endpoint=endpoint), "echo")
     sub = bus.subscribe(PING, maxsize=16)
     print("ready", flush=True)
     async for msg in sub:
-        await bus.put(PONG, msg.payload, drop=True)
+        await bus.put(PONG, msg.payload, attachment=msg.attachment, drop=True)
 
 
 echo_app = FastAPI()
@@ -51,22 +65,52 @@ def _http_echo(port: int) -> None:
     uvicorn.run(echo_app, host="127.0.0.1", port=port, log_level="warning")
 
 
-async def _measure_zenoh(endpoint: str, n: int, payload: bytes) -> list[float]:
-    from shared.bus import Bus
-    from shared.settings import BusSettings
+async def _until_echoed(bus: Bus, replies: AsyncIterator[BusMessage]) -> None:
+    """Ping with a small payload until one comes back: then the echo's subscription is routed to us
+    and ours to the echo's session. A hello answered late is skipped by its tag afterwards."""
+    deadline = time.monotonic() + READY_WITHIN_S
+    while True:
+        await bus.put(PING, HELLO, attachment=HELLO)
+        try:
+            await asyncio.wait_for(anext(replies), 0.2)
+            return
+        except TimeoutError:
+            if time.monotonic() > deadline:
+                raise BusTimeout(f"no Zenoh echo within {READY_WITHIN_S:.0f} s of its start") from None
 
+
+async def _round_trip(bus: Bus, replies: AsyncIterator[BusMessage], seq: int, payload: bytes) -> float | None:
+    """Seconds for frame ``seq`` to come back; None when it was dropped (not back in time)."""
+    tag = seq.to_bytes(4, "big")
+    t = time.perf_counter()
+    await bus.put(PING, payload, attachment=tag, drop=True)
+    deadline = t + LOST_AFTER_S
+    while (left := deadline - time.perf_counter()) > 0:
+        try:
+            msg = await asyncio.wait_for(anext(replies), left)
+        except TimeoutError:
+            return None
+        if msg.attachment == tag:
+            return time.perf_counter() - t
+    return None
+
+
+async def _measure_zenoh(endpoint: str, n: int, payload: bytes) -> tuple[list[float], int]:
+    """Round-trip times of the ``n`` frames after the warm-up, and how many of them were lost."""
     bus = await Bus.open(BusSettings(endpoint=endpoint), "bench")
     try:
-        it = bus.subscribe(PONG, maxsize=16).__aiter__()
-        await asyncio.sleep(0.3)
-        times = []
-        for i in range(n + 20):
-            t = time.perf_counter()
-            await bus.put(PING, payload, drop=True)
-            await asyncio.wait_for(it.__anext__(), 10)
-            if i >= 20:
-                times.append(time.perf_counter() - t)
-        return times
+        replies = bus.subscribe(PONG, maxsize=16).__aiter__()
+        await _until_echoed(bus, replies)
+        times, lost = [], 0
+        for i in range(n + WARMUP):
+            took = await _round_trip(bus, replies, i, payload)
+            if i < WARMUP:
+                continue
+            if took is None:
+                lost += 1
+            else:
+                times.append(took)
+        return times, lost
     finally:
         await bus.close()
 
@@ -74,11 +118,11 @@ async def _measure_zenoh(endpoint: str, n: int, payload: bytes) -> list[float]:
 async def _measure_http(port: int, n: int, payload: bytes) -> list[float]:
     async with httpx.AsyncClient(base_url=f"http://127.0.0.1:{port}") as client:
         times = []
-        for i in range(n + 20):
+        for i in range(n + WARMUP):
             t = time.perf_counter()
             r = await client.post("/echo", content=payload)
             assert len(r.content) == len(payload)
-            if i >= 20:
+            if i >= WARMUP:
                 times.append(time.perf_counter() - t)
         return times
 
@@ -96,7 +140,7 @@ def run(n: int = 300) -> dict[str, Any]:
         assert zecho.stdout is not None
         zecho.stdout.readline()
         wait_tcp(port)
-        z = asyncio.run(_measure_zenoh(endpoint, n, payload))
+        z, lost = asyncio.run(_measure_zenoh(endpoint, n, payload))
         h = asyncio.run(_measure_http(port, n, payload))
     finally:
         for p in (zecho, hecho):
@@ -104,10 +148,13 @@ def run(n: int = 300) -> dict[str, Any]:
             p.wait(5)
         router.terminate()
         router.wait(5)
+    if not z:
+        raise BusError(f"every one of {n} frames over Zenoh was lost")
     zs, hs = summary_ms(z), summary_ms(h)
     return {
         "payload_bytes": len(payload),
         "zenoh_round_trip": zs,
+        "zenoh_lost": lost,
         "http_round_trip": hs,
         "ratio_zenoh_over_http_median": round(zs["median_ms"] / hs["median_ms"], 3),
     }
