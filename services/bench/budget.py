@@ -213,9 +213,13 @@ class CostModel:
         }
     )
     llm_extra_s: float = 20.0  # LLM latency per run (10 calls of ~2 s), on top of the stack's work
+    #: The runs' step limit: a mean above it is what a capped run (the quick report's) cannot reach.
+    max_steps: int | None = None
 
     def run_s(self, variant: Variant) -> float:
         steps = self.steps.get(variant.label, self.steps["geonav"])
+        if self.max_steps is not None:
+            steps = min(steps, float(self.max_steps))
         extra = self.llm_extra_s if variant.reasoner_backend not in (None, "offline") else 0.0
         return self.per_episode_s + self.per_step_s * steps + extra
 

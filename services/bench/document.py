@@ -226,8 +226,9 @@ def services_section(docs_dir: Path, out_dir: Path) -> str:
 # --- the document -----------------------------------------------------------------------------
 
 
-def plan_text(plan: Mapping[str, Any] | None) -> str:
-    """What the planner measured and kept; every skipped section with what it would have cost."""
+def plan_text(plan: Mapping[str, Any] | None, failed: Mapping[str, str] | None = None) -> str:
+    """What the planner measured and kept; every skipped section with what it would have cost, and
+    every section that failed (its figures below are those of its last good run, if any)."""
     if not plan:
         return "(no plan recorded: the results predate the planner)"
     lines = [
@@ -242,6 +243,9 @@ def plan_text(plan: Mapping[str, Any] | None) -> str:
     if skipped:
         lines += ["", "**Skipped** (whole; their samples are never shrunk to fit):", ""]
         lines += [f"- {s['title']} (`{s['name']}`, about {num(s['estimate_s'] / 60, 0)} min)" for s in skipped]
+    if failed:
+        lines += ["", "**Failed** (the figures of these sections are from their last good run, if any):", ""]
+        lines += [f"- `{name}`: {why}" for name, why in failed.items()]
     return "\n".join(lines)
 
 
@@ -288,7 +292,7 @@ def render(
         "",
         "## Plan",
         "",
-        plan_text(payload.get("plan")),
+        plan_text(payload.get("plan"), payload.get("failed")),
         "",
         "## 1. Navigation on synthetic worlds (`geonav bench report`)",
         "",

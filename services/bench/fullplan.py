@@ -31,27 +31,42 @@ class MatrixSettings:
     max_steps: int = 200
     difficulties: tuple[str, ...] = budget.DIFFICULTIES
     per_world: int = EPISODES_PER_WORLD
+    agents: tuple[budget.Variant, ...] = MATRIX_AGENTS
+    #: The rows that are required: the held-out combination and the tuned reference beside it.
+    headline: tuple[Combination, ...] = (HELD_OUT, Combination())
+
+    @property
+    def agent_names(self) -> list[str]:
+        return [v.label for v in self.agents]
 
 
 FULL_MATRIX = MatrixSettings()
-#: The machinery on one seed, easy episodes, short runs (numbers not for the report).
-QUICK_MATRIX = MatrixSettings(seeds=BENCH_SEEDS[:1], max_steps=60, difficulties=("easy",), per_world=9)
-HEADLINE = (HELD_OUT, Combination())
+#: The machinery on one seed's held-out world, easy episodes, short runs, GeoNav alone: numbers not
+#: for the report (greedy and random, and the tuned world's rendering, go through the same code in the
+#: quick Table 1 and the full run), so that ``make bench-quick`` stays within its 3 minutes.
+QUICK_MATRIX = MatrixSettings(
+    seeds=BENCH_SEEDS[:1],
+    max_steps=40,
+    difficulties=("easy",),
+    per_world=7,
+    agents=(budget.GEONAV,),
+    headline=(HELD_OUT,),
+)
 
 
 def matrix_section(name: str, title: str, required: bool, combos: Sequence[Combination], m: MatrixSettings) -> Section:
-    model = budget.CostModel()
-    per_episode = sum(model.run_s(v) for v in MATRIX_AGENTS)
+    model = budget.CostModel(max_steps=m.max_steps)
+    per_episode = sum(model.run_s(v) for v in m.agents)
     work: dict[Hashable, float] = {(c.label, seed): m.per_world * per_episode for c in combos for seed in m.seeds}
     return Section(name, title, required, work, WORLD_FIXED_S * len(work))
 
 
 def sections(nav: NavSettings, nav_world: Path, m: MatrixSettings, *, quick: bool, llm: bool = False) -> list[Section]:
     """Every section of the report with its price; refuses a seed the tuning ledger lists."""
-    others = [c for c in default_combinations() if c not in HEADLINE]
-    fresh_seeds(m.seeds, [*HEADLINE, *others])
+    others = [c for c in default_combinations() if c not in m.headline]
+    fresh_seeds(m.seeds, [*m.headline, *others])
     order = counts_order(nav_world, nav.difficulties)
-    model = budget.CostModel()
+    model = budget.CostModel(max_steps=nav.max_steps)
     navs = {s.name: s for s in planned_sections(nav, llm=llm)}
 
     def nav_section(name: str) -> Section:
@@ -62,7 +77,7 @@ def sections(nav: NavSettings, nav_world: Path, m: MatrixSettings, *, quick: boo
     out = [
         Section("perf", "the speed report (section 2)", True, fixed_s=PERF_S["quick" if quick else "full"]),
         nav_section("t1_test"),
-        matrix_section("headline", "matrix headline rows (held-out and tuned reference)", True, HEADLINE, m),
+        matrix_section("headline", "matrix headline rows (held-out and tuned reference)", True, m.headline, m),
         nav_section("t1_val"),
     ]
     out += [matrix_section(f"matrix {c.label}", f"matrix row {c.label}", False, [c], m) for c in others]
@@ -72,8 +87,8 @@ def sections(nav: NavSettings, nav_world: Path, m: MatrixSettings, *, quick: boo
     return out
 
 
-def matrix_combos(kept: Sequence[str]) -> list[Combination]:
+def matrix_combos(kept: Sequence[str], m: MatrixSettings = FULL_MATRIX) -> list[Combination]:
     """The matrix rows the schedule kept: the headline ones, then the others in the default order."""
-    rows = list(HEADLINE)
-    rows += [c for c in default_combinations() if c not in HEADLINE and f"matrix {c.label}" in kept]
+    rows = list(m.headline)
+    rows += [c for c in default_combinations() if c not in m.headline and f"matrix {c.label}" in kept]
     return rows

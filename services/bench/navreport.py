@@ -60,7 +60,7 @@ class NavSettings:
 #: sample of each unseen split and the whole val_seen. The tuning ledger lists it (test_unseen), so
 #: its tables are training numbers; the held-out figures are the matrix's.
 FULL = NavSettings(WorldSpec(seed=11, blocks=12))
-QUICK = NavSettings(WorldSpec(seed=5, blocks=2), noise_repeats=2, max_steps=60, difficulties=("easy",))
+QUICK = NavSettings(WorldSpec(seed=5, blocks=2), noise_repeats=2, max_steps=40, difficulties=("easy",))
 
 
 def counts_order(world: Path, difficulties: Sequence[str]) -> dict[tuple[str, str], list[str]]:

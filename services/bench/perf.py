@@ -56,8 +56,8 @@ QUICK = PerfSettings(
     latency_max_steps=30,
     throughput_episodes=3,
     throughput_max_steps=20,
-    configs=((2, 3), (2, 1), (1, 3), (4, 3)),
-    transport_n=50,
+    configs=((2, 3), (1, 3)),  # one scale-down is enough to check `geonav scale` and the speed-up
+    transport_n=30,
     hsg_sizes=(1_000,),
     floor_max_steps=30,
 )
@@ -154,7 +154,11 @@ def run(world: Path, opts: StackOptions, *, quick: bool = False) -> dict[str, An
         asyncio.run(throughput.run_set(layout.url("orchestrator"), _requests(warm, 20), 1))  # warm the caches
         sampler = procstat.RssSampler(lambda: pids(layout)).start()
         try:
-            print("bench perf: per-step latency breakdown …", file=sys.stderr, flush=True)
+            print(
+                f"bench perf: per-step latency breakdown … ({time.monotonic() - t:.0f} s in)",
+                file=sys.stderr,
+                flush=True,
+            )
             t1 = time.monotonic()
             out["latency"], replays = _latency(layout, pick(order, s.split, s.latency_episodes), s)
             phases["latency"] = time.monotonic() - t1
@@ -165,18 +169,18 @@ def run(world: Path, opts: StackOptions, *, quick: bool = False) -> dict[str, An
             load = sampler.stop()
         out["rss"] = {"idle": idle, "load": load}
     phases["stack"] = time.monotonic() - t
-    print("bench perf: in-process floor …", file=sys.stderr, flush=True)
+    print(f"bench perf: in-process floor … ({time.monotonic() - t:.0f} s in)", file=sys.stderr, flush=True)
     t1 = time.monotonic()
     out["floor"] = floor.run(world, replays, s.floor_max_steps)
     phases["floor"] = time.monotonic() - t1
     full = out["latency"]["components"].get("critical_path", {}).get("median_ms")
     base = out["floor"].get("step", {}).get("median_ms")
     out["floor_ratio"] = round(full / base, 2) if full and base else None
-    print("bench perf: frame transport …", file=sys.stderr, flush=True)
+    print(f"bench perf: frame transport … ({time.monotonic() - t:.0f} s in)", file=sys.stderr, flush=True)
     t1 = time.monotonic()
     out["transport"] = transport.run(s.transport_n)
     phases["transport"] = time.monotonic() - t1
-    print("bench perf: HSG scaling …", file=sys.stderr, flush=True)
+    print(f"bench perf: HSG scaling … ({time.monotonic() - t:.0f} s in)", file=sys.stderr, flush=True)
     t1 = time.monotonic()
     out["hsg"] = hsg_scaling.run(s.hsg_sizes, quick=quick)
     phases["hsg"] = time.monotonic() - t1

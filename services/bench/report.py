@@ -18,6 +18,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import traceback
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +31,8 @@ RESULTS = "benchmarks/bench_results.json"
 EPISODES = "benchmarks/nav_episodes.jsonl"
 EPISODES_FALLBACK = Path(".geonav/bench/nav_episodes.jsonl")
 MAX_JSONL_BYTES = 2_000_000
-QUICK_BUDGET_S = 150.0
+#: ``make bench-quick``'s promise (issue 18): the required sections fit in it on the 2-core machine.
+QUICK_LIMIT_S = 180.0
 #: Section 1c (language on the real texts) is written by its own bench; a re-render carries it over.
 
 
@@ -68,9 +71,15 @@ def plan(args: argparse.Namespace) -> planner.Schedule:
     wanted = {"perf": {"perf"}, "report": {s.name for s in sections} - {"perf", "pages"}}.get(args.what)
     if wanted is not None:
         sections = planner.only(wanted, sections)
-    budget_s = args.budget_s or (QUICK_BUDGET_S if args.quick else planner.DEFAULT_BUDGET_S)
+    if args.quick and args.budget_s is None:
+        # The required sections only: a few seconds of measured speed on a shared machine can read
+        # 3× fast and would fill the 3 minutes with optional sections that then take 8.
+        sections = [s for s in sections if s.required]
+    budget_s = args.budget_s or (QUICK_LIMIT_S if args.quick else planner.DEFAULT_BUDGET_S)
     machine = planner.measure()
     schedule = planner.schedule(sections, budget_s, machine)
+    if schedule.estimate_s > budget_s:
+        print(f"bench plan: the required sections alone are estimated over {budget_s / 60:.0f} min", file=sys.stderr)
     print(
         f"bench plan: slowdown {machine.slowdown:.2f}× on {machine.cores} cores, {machine.workers} workers, "
         f"{machine.parallel} in flight; estimate {schedule.estimate_s / 60:.1f} min of {budget_s / 60:.0f}; "
@@ -79,6 +88,47 @@ def plan(args: argparse.Namespace) -> planner.Schedule:
         file=sys.stderr,
     )
     return schedule
+
+
+def run_all(args: argparse.Namespace) -> tuple[Path, dict[str, str]]:
+    """Plan, run every kept section, write the document; returns it and the sections that failed.
+
+    A section that raises is recorded (in the results file and the document's plan) and the next one
+    still runs: an hour of tables is not thrown away because one figure could not be measured, and
+    the failed section keeps its last results where it has any.
+    """
+    schedule = plan(args)
+    target = out_dir(args)
+    out: dict[str, Any] = {"plan": schedule.describe()}
+    failed: dict[str, str] = {}
+    steps: list[tuple[str, str, Callable[[], Any]]] = [
+        ("perf", "perf", lambda: perf(args, schedule.machine)),
+        ("t1_test", "nav", lambda: navigation(args, schedule)),
+        ("headline", "", lambda: matrix(args, schedule, target)),
+        ("pages", "", lambda: _pages(target, args.quick)),
+    ]
+    for section, key, step in steps:
+        if not schedule.runs(section):
+            continue
+        try:
+            result = step()
+        except Exception as e:  # recorded and reported; the other sections go on
+            traceback.print_exc(file=sys.stderr)
+            failed[section] = f"{type(e).__name__}: {e}".strip().rstrip(":")
+            print(f"bench: section {section} failed ({failed[section]}); the others go on", file=sys.stderr)
+            continue
+        if key:
+            out[key] = result
+    out["failed"] = failed
+    return write(target, out, quick=args.quick), failed
+
+
+def _pages(target: Path, quick: bool) -> None:
+    from services.bench import pages
+
+    failed = [name for name, status in pages.run(target, quick=quick).items() if status == "failed"]
+    if failed:
+        raise RuntimeError(f"pages {', '.join(failed)} could not be measured (their last results are kept)")
 
 
 def perf(args: argparse.Namespace, machine: planner.Machine | None = None) -> dict[str, Any]:
@@ -108,10 +158,11 @@ def matrix(args: argparse.Namespace, schedule: planner.Schedule, out: Path) -> P
     mplan = MatrixPlan(
         seeds=m.seeds,
         blocks=m.blocks,
-        combos=fullplan.matrix_combos(schedule.kept),
+        combos=fullplan.matrix_combos(schedule.kept, m),
         out=(QUICK_OUT if args.quick else Path(".geonav/bench")) / "matrix",
         max_steps=m.max_steps,
         difficulties=m.difficulties,
+        agents=m.agent_names,
     )
     opts = stack_options(args, schedule.machine)
     margs = argparse.Namespace(**{**vars(args), "perception_workers": opts.workers, "parallel": opts.parallel})
@@ -141,7 +192,8 @@ def write(out: Path, results: dict[str, Any], *, quick: bool) -> Path:
     # A re-render (nothing run) keeps the machine and date the numbers were measured on.
     meta = saved["meta"] if not results and saved.get("meta") else {"quick": quick, **document.machine_meta()}
     plan_result = results.get("plan", saved.get("plan"))
-    payload = {"meta": meta, "perf": perf_result, "nav": nav_result, "plan": plan_result}
+    failed = results.get("failed", saved.get("failed")) or {}
+    payload = {"meta": meta, "perf": perf_result, "nav": nav_result, "plan": plan_result, "failed": failed}
     kept = _kept_section(out)
     (out / RESULTS).parent.mkdir(parents=True, exist_ok=True)
     (out / RESULTS).write_text(json.dumps(payload, indent=1, sort_keys=True, default=str) + "\n")
