@@ -12,10 +12,13 @@ import argparse
 import asyncio
 import json
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
+from services.cli.bench_report import matrix as _matrix
+from services.cli.bench_report import pages as _pages
+from services.cli.bench_report import readme as _readme
+from services.cli.bench_report import report as _report
 from services.cli.combos import add_combination_args, combination_of
 from shared.errors import ConfigError
 
@@ -144,6 +147,18 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     _report_stack_flags(mx)
     mx.set_defaults(handler=_matrix)
 
+    pg = bsub.add_parser(
+        "pages",
+        help="measure and render the per-service pages (docs/benchmarks/<page>.md beside <page>.json)",
+        description="Each page runs its own measuring command, keeps the figures in <page>.json and renders "
+        "<page>.md from that file alone. A page whose command fails keeps its last results.",
+    )
+    pg.add_argument("--pages", default="", help="comma list of pages (default: every page)")
+    pg.add_argument("--docs", type=Path, default=Path("docs"), help="docs directory (default docs)")
+    pg.add_argument("--quick", action="store_true", help="the tools' quick modes (numbers not for the report)")
+    pg.add_argument("--rerender", action="store_true", help="re-render every page from its file, measure nothing")
+    pg.set_defaults(handler=_pages)
+
     rd = bsub.add_parser(
         "readme",
         help="re-render docs/benchmarks.md and README's headline block from the results files (no benchmark run)",
@@ -167,7 +182,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "--budget-s",
             type=float,
             default=None,
-            help="wall seconds the planner may fill with optional sections (default 3600; 150 with --quick)",
+            help="wall seconds the planner may fill with optional sections (default 3600; with --quick the "
+            "required sections only, unless a budget is given)",
         )
         _report_stack_flags(p)
         # 0: from the machine the planner measured (one worker per core, four episodes in flight per core)
@@ -245,19 +261,26 @@ def _language(args: argparse.Namespace) -> int:
         for r in result.rows:
             if any(x["kind"] == args.misses and not x["carried"] for x in r.relations):
                 print(f"{r.episode_id}: {r.chain}")
-    doc = {"summary": result.summary, "rows": [r.row() for r in result.rows], "meta": _language_meta(args)}
     outs = [args.json_out] if args.json_out else []
     if args.docs is not None:
         outs.append(args.docs / "benchmarks" / f"language-{args.tag}.json")
-    for out in outs:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(doc, indent=1))
-        print(f"wrote {len(result.rows)} rows to {out}", file=sys.stderr)
+    _write_results(outs, result.summary, [r.row() for r in result.rows], meta=_language_meta(args))
     if args.docs is not None:
         from services.bench import language_doc
 
         print(f"rendered section 1c of {language_doc.write_section(args.docs)}", file=sys.stderr)
     return 0
+
+
+def _write_results(
+    paths: list[Path], summary: dict[str, Any], rows: list[dict[str, Any]], *, meta: dict[str, str] | None = None
+) -> None:
+    """A summary-and-rows results file (``--json``, a docs results file) at each path, folders made."""
+    doc: dict[str, Any] = {"summary": summary, "rows": rows, **({"meta": meta} if meta is not None else {})}
+    for out in paths:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(doc, indent=1))
+        print(f"wrote {len(rows)} rows to {out}", file=sys.stderr)
 
 
 def _language_meta(args: argparse.Namespace) -> dict[str, str]:
@@ -316,11 +339,7 @@ def _paraphrase(args: argparse.Namespace) -> int:
     )
     result = run_paraphrase(plan)
     print(result.markdown)
-    if args.json_out:
-        args.json_out.parent.mkdir(parents=True, exist_ok=True)
-        doc = {"summary": result.summary, "rows": [r.row() for r in result.rows]}
-        args.json_out.write_text(json.dumps(doc, indent=1))
-        print(f"wrote {len(result.rows)} rows to {args.json_out}", file=sys.stderr)
+    _write_results([args.json_out] if args.json_out else [], result.summary, [r.row() for r in result.rows])
     return 0
 
 
@@ -377,11 +396,7 @@ def _localize(args: argparse.Namespace) -> int:
     print(result.markdown)
     for r in failures(result.rows, args.failures):
         print(f"\n{r.episode_id} [{r.template}] {r.instruction}\n  chain: {r.chain}\n  trace: {r.trace}")
-    if args.json_out:
-        args.json_out.parent.mkdir(parents=True, exist_ok=True)
-        doc = {"summary": result.summary, "rows": [r.row() for r in result.rows]}
-        args.json_out.write_text(json.dumps(doc, indent=1))
-        print(f"wrote {len(result.rows)} rows to {args.json_out}", file=sys.stderr)
+    _write_results([args.json_out] if args.json_out else [], result.summary, [r.row() for r in result.rows])
     return 0
 
 
@@ -415,100 +430,6 @@ def _nav(args: argparse.Namespace) -> int:
         args.json_out.write_text("".join(json.dumps(r) + "\n" for r in result.rows))
         print(f"wrote {len(result.rows)} rows to {args.json_out}", file=sys.stderr)
     return 0 if not result.failed else 1
-
-
-def _matrix(args: argparse.Namespace) -> int:
-    from services.bench.matrix import MatrixPlan, default_combinations, run_matrix
-    from services.bench.matrix_doc import RESULTS, markdown
-    from services.simulator.synth.combos import Combination
-
-    try:
-        seeds = tuple(int(v) for v in _csv(args.seeds))
-    except ValueError:
-        raise ConfigError("--seeds must be a comma list of integers") from None
-    if not seeds or any(v < 0 for v in seeds):
-        raise ConfigError("--seeds must name at least one seed, each ≥ 0")
-    if not 2 <= args.blocks <= 64:
-        raise ConfigError("--blocks must be between 2 and 64 (one block has no unseen split)")
-    if args.combos == "default":
-        combos = default_combinations()
-    else:
-        combos = []
-        for item in _csv(args.combos):
-            parts = item.split("/")
-            if len(parts) != 3:
-                raise ConfigError(f"--combos item {item!r} is not family/style/voice")
-            combos.append(Combination(*parts).validated())
-    if args.per_difficulty is not None and args.per_difficulty < 1:
-        raise ConfigError("--per-difficulty must be ≥ 1")
-    plan = MatrixPlan(
-        seeds=seeds,
-        blocks=args.blocks,
-        combos=combos,
-        agents=_csv(args.agents),
-        out=args.out,
-        per_difficulty=args.per_difficulty,
-    )
-    result = run_matrix(plan, args)
-    result["command"] = "geonav bench matrix " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "geonav bench matrix"
-    result["label"] = args.label or _git_commit()
-    print(markdown(result))
-    if args.json_out is not None:
-        args.json_out.parent.mkdir(parents=True, exist_ok=True)
-        args.json_out.write_text(json.dumps(result, indent=1))
-    if args.docs is not None:
-        from services.bench import report
-
-        target = args.docs / (RESULTS.replace(".json", f"-{args.tag}.json") if args.tag else RESULTS)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(json.dumps(result, indent=1) + "\n")
-        report.write(args.docs, {}, quick=False)
-    return 0
-
-
-def _git_commit() -> str:
-    import subprocess
-
-    r = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False)
-    return f"commit {r.stdout.strip()}" if r.returncode == 0 and r.stdout.strip() else "unknown commit"
-
-
-def _readme(args: argparse.Namespace) -> int:
-    from services.bench import readme, report
-
-    if not (args.docs / report.RESULTS).exists():
-        raise ConfigError(f"{args.docs / report.RESULTS} does not exist (run make bench first)")
-    report.write(args.docs, {}, quick=False)
-    if not readme.update(args.docs):
-        raise ConfigError(f"{readme.README} has no headline markers")
-    return 0
-
-
-def _report(args: argparse.Namespace) -> int:
-    from services.bench import report
-
-    if args.budget_s is not None and not 10.0 <= args.budget_s <= 86_400.0:
-        raise ConfigError("--budget-s must be between 10 and 86400")
-    if not 0 <= args.parallel <= 64:
-        raise ConfigError("--parallel must be between 0 (from the machine) and 64")
-    out: dict[str, Any] = {}
-    started = time.monotonic()
-    schedule = report.plan(args)
-    out["plan"] = schedule.describe()
-    target = report.out_dir(args)
-    if schedule.runs("perf"):
-        out["perf"] = report.perf(args, schedule.machine)
-    if schedule.runs("t1_test"):
-        out["nav"] = report.navigation(args, schedule)
-    if schedule.runs("headline"):
-        report.matrix(args, schedule, target)
-    if schedule.runs("pages"):
-        from services.bench import pages
-
-        pages.run(target, quick=args.quick)
-    path = report.write(target, out, quick=args.quick)
-    print(f"bench {args.what}: {path} in {(time.monotonic() - started) / 60:.1f} min", file=sys.stderr)
-    return 0
 
 
 def run_async(coro: Any) -> Any:
