@@ -35,6 +35,9 @@ class MaskParams:
     run_tolerance: int = 24
     surface_area_m2: float = 7.0
     surface_side_m: float = 2.8
+    #: the roof of the largest rigid road vehicle (12 × 2.6 m): a uniform patch at least this big is
+    #: ground whatever its shape; a smaller one only when it is wider than a vehicle
+    vehicle_roof_max_m2: float = 32.0
 
 
 @dataclass(frozen=True)
@@ -114,20 +117,44 @@ def component_areas(mask: Mask) -> tuple[NDArray[np.int32], NDArray[np.int64]]:
 
 
 def ground_surfaces(canvas: Canvas, masks: Masks, p: MaskParams) -> Mask:
-    """Large uniform patches and long uniform runs (0/1): the ground a vehicle stands on."""
+    """Large uniform patches and long uniform runs (0/1): the ground a vehicle stands on.
+
+    A van's or a truck's roof is a uniform patch of several square metres too, so area alone does
+    not make ground: a patch smaller than the largest vehicle roof is ground only when it is wider
+    than ``surface_side_m`` (no road vehicle is wider than about 2.6 m). Width is read from the
+    patch's second moments (√(12 λ_min), the short side of the rectangle with the same moments),
+    so a van parked at an angle in a bay is as narrow as one parked along the street axes.
+    """
     g = canvas.gsd
     labels, count = component_areas(masks.flat)
     area = count * g * g
-    big = area >= p.surface_area_m2
-    # the side test only decides the patches between 2 m² and the area test: their boxes from their pixels
+    big = area >= p.vehicle_roof_max_m2
+    # the width test decides the patches between 2 m² and a vehicle roof: their moments from their pixels
     mid = (area >= 2.0) & ~big
     mid[0] = False
     if mid.any():
         ys, xs = nonzero(mid[labels])
         lab = labels[ys, xs]
+        small = (area >= p.surface_area_m2) & mid
+        wide = moment_width(lab, xs, ys, len(count)) * g >= p.surface_side_m
+        # below the area floor the old box test stands (a patch under 7 m² must also span 2.8 m)
         short = np.minimum(extent(lab, xs, len(count)), extent(lab, ys, len(count))) * g
-        big |= mid & (short >= p.surface_side_m)
+        big |= (small & wide) | (mid & ~small & (short >= p.surface_side_m))
     big[0] = False
     surf = big.astype(np.uint8)[labels]
     strips = long_runs(canvas.rgb, max(5, round(p.run_m / g)), p.run_tolerance)
     return u8(cv2.bitwise_or(surf, strips))
+
+
+def moment_width(lab: NDArray[np.int32], xs: NDArray[np.intp], ys: NDArray[np.intp], n: int) -> NDArray[np.float64]:
+    """Per label, the short side (pixels) of the rectangle with the same second moments as its pixels."""
+    w = np.bincount(lab, minlength=n).astype(np.float64)
+    safe = np.maximum(w, 1.0)
+    x, y = xs.astype(np.float64), ys.astype(np.float64)
+    mx, my = np.bincount(lab, x, n) / safe, np.bincount(lab, y, n) / safe
+    sxx = np.bincount(lab, x * x, n) / safe - mx * mx
+    syy = np.bincount(lab, y * y, n) / safe - my * my
+    sxy = np.bincount(lab, x * y, n) / safe - mx * my
+    lam = (sxx + syy) / 2.0 - np.sqrt(((sxx - syy) / 2.0) ** 2 + sxy * sxy)
+    # + 1/12: a row of pixels is one pixel wide, not zero
+    return np.asarray(np.sqrt(12.0 * (np.maximum(lam, 0.0) + 1.0 / 12.0)), dtype=np.float64)
