@@ -7,10 +7,11 @@ last the latest; a re-render of the whole document (``make bench``) renders it a
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 from typing import Any
+
+from services.bench import resultfiles
 
 PATTERN = "language-*.json"
 HEADING = "## 1c. Language on the real CityNav texts (`geonav bench language`)"
@@ -20,15 +21,7 @@ SECTION = re.compile(r"^## 1c\. .*?(?=^## )", re.S | re.M)
 
 def results(docs_dir: Path) -> list[dict[str, Any]]:
     """The language results files under ``docs_dir/benchmarks``, in name order."""
-    out = []
-    for path in sorted((docs_dir / "benchmarks").glob(PATTERN)):
-        try:
-            data = json.loads(path.read_text())
-        except ValueError:
-            continue
-        if isinstance(data, dict) and isinstance(data.get("summary"), dict):
-            out.append({**data, "_file": path.name})
-    return out
+    return resultfiles.load(docs_dir, f"benchmarks/{PATTERN}", lambda d: isinstance(d.get("summary"), dict))
 
 
 def _pct(x: float) -> str:

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
+
+from services.bench import resultfiles
 
 
 def markdown(result: dict[str, Any]) -> str:
@@ -61,16 +62,7 @@ RESULTS_GLOB = "benchmarks/generalisation*.json"
 def results(docs_dir: Path) -> list[dict[str, Any]]:
     """The matrix runs on file in file-name order (tag them ``1-…``, ``2-…`` to order a before/after);
     a file that is not valid JSON is skipped."""
-    out = []
-    for path in sorted(docs_dir.glob(RESULTS_GLOB)):
-        try:
-            data = json.loads(path.read_text())
-        except ValueError:
-            continue
-        if isinstance(data, dict) and data.get("cells"):
-            data["_file"] = path.name
-            out.append(data)
-    return sorted(out, key=lambda d: str(d["_file"]))
+    return resultfiles.load(docs_dir, RESULTS_GLOB, lambda d: bool(d.get("cells")))
 
 
 def section(docs_dir: Path) -> str:
