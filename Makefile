@@ -10,7 +10,7 @@ export TRANSFORMERS_OFFLINE := 1
 export PYTHONDONTWRITEBYTECODE := 1
 
 
-.PHONY: help install browser run test test-fast lint up down status e2e bench bench-quick gpu-bench clean
+.PHONY: help install browser postgres run test test-fast lint up down status e2e bench bench-quick gpu-bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | column -t -s $$'\t'
@@ -37,10 +37,20 @@ browser:
 	      || echo "install: chromium could not be installed; the browser tests will skip"; \
 	  else echo "install: not root, chromium not installed; the browser tests will skip"; fi; }
 
+# Debian's PostgreSQL server for the shared-database tests (a throwaway cluster per test module, never
+# a system service). Needs root like the browser; without it those tests skip with that reason.
+postgres:
+	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "install: Debian postgresql for the shared-database tests"; \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql >/dev/null) \
+	      || echo "install: postgresql could not be installed; the PostgreSQL tests will skip"; \
+	  else echo "install: not root, postgresql not installed; the PostgreSQL tests will skip"; fi; }
+
 run: install  ## the demo: stack up on embedded defaults, episodes through the REST API, metrics, stack down
 	$(GEONAV) run
 
-test: install browser  ## the whole test suite (unit, contract, integration, e2e incl. the 12-episode e2e and the viewer)
+test: install browser postgres  ## the whole test suite (unit, contract, integration, e2e incl. the 12-episode e2e and the viewer)
 	$(PY) -m pytest -q -p no:cacheprovider
 
 test-fast: install  ## unit + contract tests only

@@ -25,6 +25,9 @@ class OrchestratorSettings(ServiceSettings):
     memory_url: str = "http://127.0.0.1:8103"
     reasoner_url: str = "http://127.0.0.1:8104"
     db_path: Path | None = None  # default: <data_dir>/orchestrator.sqlite
+    #: ``postgresql://user:password@host/db`` shares the episode state between replicas; unset, the
+    #: SQLite file above (a secret: it may carry the database password)
+    database_url: SecretStr | None = None
     parallel_episodes: Annotated[int, Field(ge=1, le=256)] = 4
     queue_size: Annotated[int, Field(ge=1, le=100_000)] = 256
     decision_interval: Annotated[int, Field(ge=1, le=200)] = 10
