@@ -57,3 +57,24 @@ def test_a_relation_the_chain_could_not_carry_is_relation_dropped():
 
 def test_close_enough_is_the_controller():
     assert classify(_truth(), **_run(_parsed(), (110.0, 100.0))) == "controller"
+
+
+def test_the_ground_level_is_the_one_the_dataset_loader_reads(tmp_path):
+    """A map as the CityNav release ships it (an orthophoto and a metadata entry, none of our own
+    rgbd/<map>.json) takes its ground level from the metadata, as the simulator flew it."""
+    import json
+
+    from services.bench.taxonomy import GroundTruth
+    from services.simulator.datasets.citynav import METADATA_FILE, CityNavDataset
+    from services.simulator.datasets.writer import write_dataset
+    from services.simulator.synth.generate import SyntheticDataset
+
+    world = write_dataset(SyntheticDataset(seed=11, blocks=1, size_m=200.0), tmp_path / "w")
+    ds = CityNavDataset(world)
+    name = ds.map_names()[0]
+    b = ds.world(name).bounds
+    bounds = {"x_min": b.x_min, "y_min": b.y_min, "x_max": b.x_max, "y_max": b.y_max}
+    (world / "rgbd" / f"{name}.json").unlink()  # the release layout: no georeference of ours
+    (world / METADATA_FILE).write_text(json.dumps({"maps": {name: {"ground_level_m": 50.0, "bounds_m": bounds}}}))
+    episode = next(e for e in CityNavDataset(world).episodes() if e.map_name == name)
+    assert GroundTruth(world).of(episode.episode_id).ground_level == 50.0
