@@ -304,8 +304,11 @@ class FilterByRelation(OpParams):
 
 
 #: A side to count from; ``map_edge`` is the edge of the map nearest the candidates ("the second
-#: house from the edge of the map").
-Side = Literal["left", "right", "north", "south", "east", "west", "top", "bottom", "map_edge"]
+#: house from the edge of the map"); ``end`` and ``corner`` are places on the road ``along`` names
+#: (its dead end, where it meets another road), counted from along its centre line.
+Side = Literal["left", "right", "north", "south", "east", "west", "top", "bottom", "map_edge", "end", "corner"]
+#: The sides of :data:`Side` that are places on a road: they need ``along``.
+ROAD_SIDES = frozenset({"end", "corner"})
 
 
 class SelectOrdinal(OpParams):
@@ -324,6 +327,11 @@ class SelectOrdinal(OpParams):
     ``travel_side`` (with ``from_landmark`` and ``along``) is an egocentric hand: "the second house
     on the left if you come from X" keeps only the count on that hand of a traveller who enters
     ``along`` at its junction with ``from_landmark`` and drives along it away from that junction.
+
+    ``from_side="end"`` / ``"corner"`` (with ``along``, without ``from_landmark``) count along that
+    road's centre line from its end (its dead end when it has one: "the last house on X", "the 2nd
+    from the end of X") or from where it meets another road ("the first building at the corner of
+    X"), on each side of the road apart, for a text that names no road the count starts from.
     """
 
     position: int | Literal["first", "middle", "last"]
@@ -343,11 +351,17 @@ class SelectOrdinal(OpParams):
 
     @model_validator(mode="after")
     def _counting(self) -> SelectOrdinal:
-        if self.along is not None and self.from_landmark is None:
-            raise ValueError("along needs from_landmark (it splits a count from a landmark by side)")
+        on_road = self.from_side in ROAD_SIDES
+        if on_road and (self.along is None or self.from_landmark is not None or self.unit == "row"):
+            raise ValueError(
+                f"from_side {self.from_side!r} is a place on the road along names: it needs along, "
+                "and counts objects, not rows, with no from_landmark"
+            )
+        if self.along is not None and self.from_landmark is None and not on_road:
+            raise ValueError("along needs from_landmark or from_side 'end'/'corner' (the road the count runs along)")
         if self.from_landmark is not None and self.unit == "row":
             raise ValueError("rows are counted from a side, not from a landmark")
-        if self.travel_side is not None and self.along is None:
+        if self.travel_side is not None and (self.along is None or self.from_landmark is None):
             raise ValueError("travel_side needs along and from_landmark (the road travelled and where from)")
         return self
 

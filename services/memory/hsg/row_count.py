@@ -48,8 +48,12 @@ class RowMember:
         return math.sqrt(max(self.area, 0.0))
 
 
-def count_row(members: list[RowMember], *, plots: bool) -> list[tuple[int, RowMember]]:
-    """The members that count, each with its 1-based position from the corner."""
+def count_row(members: list[RowMember], *, plots: bool, lead: bool = True) -> list[tuple[int, RowMember]]:
+    """The members that count, each with its 1-based position from the corner.
+
+    ``lead=False`` reads no missed house before the first member: from a dead end the free space
+    before the first house is the road's turning head, not a plot.
+    """
     row = sorted(members, key=lambda m: (m.along, m.order_key))
     if len(row) >= 3:
         row = _on_the_row(row)
@@ -57,7 +61,7 @@ def count_row(members: list[RowMember], *, plots: bool) -> list[tuple[int, RowMe
     row = _one_per_place(row)
     if not plots or len(row) < 3:
         return list(enumerate(row, start=1))
-    return _with_missed_houses(row)
+    return _with_missed_houses(row, lead)
 
 
 def _on_the_row(row: list[RowMember]) -> list[RowMember]:
@@ -96,15 +100,15 @@ def _same_place(a: RowMember, b: RowMember, typical: float) -> bool:
     return free < SPLIT_GAP_M and a.length + b.length + max(free, 0.0) <= SPLIT_LENGTH * typical
 
 
-def _with_missed_houses(row: list[RowMember]) -> list[tuple[int, RowMember]]:
+def _with_missed_houses(row: list[RowMember], lead: bool = True) -> list[tuple[int, RowMember]]:
     """Positions with one missed house counted where a gap (or the corner's lead) holds one more plot."""
     free = [b.along - a.along - 0.5 * (a.length + b.length) for a, b in itertools.pairwise(row)]
     spacing = statistics.median(free)
     plot = statistics.median(m.length for m in row) + spacing
     if plot <= 0:
         return list(enumerate(row, start=1))
-    lead = row[0].along - 0.5 * row[0].length
-    pos = 1 + _one_more(lead - spacing, plot, MISSED_FIRST)
+    before = row[0].along - 0.5 * row[0].length
+    pos = 1 + (_one_more(before - spacing, plot, MISSED_FIRST) if lead else 0)
     out = [(pos, row[0])]
     for gap, m in zip(free, row[1:], strict=True):
         pos += 1 + _one_more(gap - spacing, plot, MISSED_HOUSE)

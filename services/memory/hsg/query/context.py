@@ -21,7 +21,7 @@ from services.memory.hsg.rules import (
     in_row,
     unblocked,
 )
-from services.memory.hsg.spine import road_ends
+from services.memory.hsg.spine import junction_span, road_ends, spine
 from shared.geometry import Point2D
 from shared.schemas.vocab import LandmarkCategory, ObjectClass
 from shared.settings.memory import RelationParams
@@ -79,6 +79,7 @@ class Context:
     _names: dict[str, list[LandmarkNode]] | None = None
     _sightings: dict[str, bool] | None = None
     _ends: dict[tuple[str, bool], list[tuple[float, float]]] | None = None
+    _junctions: dict[str, list[tuple[float, float]]] | None = None
 
     def node(self, node_id: str) -> Node:
         return self.graph.node(node_id)
@@ -113,6 +114,24 @@ class Context:
                 others = shapely.union_all(geoms) if geoms else None
             self._ends[key], _ = road_ends(road.geom, others)
         return self._ends[key]
+
+    def road_junctions(self, road: LandmarkNode) -> list[tuple[float, float]]:
+        """Where other roads meet this one: stretches of its centre line (arc lengths), one per road
+        that comes within a road's width of it; its two ends when no road does (cached per road)."""
+        if self._junctions is None:
+            self._junctions = {}
+        if road.id not in self._junctions:
+            line = spine(road.geom)
+            width = 2.0 * float(road.geom.area) / max(float(road.geom.length), 1e-9)
+            spans = [
+                junction_span(line, o.geom)
+                for o in self.graph.landmarks_within(road.geom, width)
+                if o.category is LandmarkCategory.ROAD and o.id != road.id
+            ]
+            if not spans and not line.is_empty:
+                spans = [(0.0, 0.0), (float(line.length), float(line.length))]
+            self._junctions[road.id] = sorted(spans)
+        return self._junctions[road.id]
 
     def landmarks(self, name: str) -> list[LandmarkNode]:
         """A landmark named in a step's argument: the strict matches, else the relaxed ones."""

@@ -1,5 +1,6 @@
 """``select_ordinal``: counts from a side, rows of a lot, counts from a landmark along a road (on
-both sides of it, or on the hand of someone travelling along it from the landmark)."""
+both sides of it, or on the hand of someone travelling along it from the landmark), and counts along
+a road from its end or its corners."""
 
 from __future__ import annotations
 
@@ -22,11 +23,12 @@ from services.memory.hsg.rules import (
 from services.memory.hsg.spine import junction_span, place, spine
 from shared.schemas.memory import Layer
 from shared.schemas.query import (
+    ROAD_SIDES,
     OpMethod,
     OpParams,
     SelectOrdinal,
 )
-from shared.schemas.vocab import ObjectClass
+from shared.schemas.vocab import LandmarkCategory, ObjectClass
 
 #: Rows of parked vehicles are told apart when their centroids are this far apart across the row.
 ROW_GAP_M = 2.5
@@ -56,6 +58,8 @@ class OrdinalStep(Step):
         if p.from_landmark is not None:
             text = f"{p.position} from {p.from_landmark!r}" + (f" along {p.along!r}" if p.along else "")
             text += f" on the {p.travel_side}" if p.travel_side else ""
+        elif p.from_side in ROAD_SIDES:
+            text = f"{p.position} from the {p.from_side} of {p.along!r}"
         else:
             text = f"{p.position} from {p.from_side}" + (" (rows)" if p.unit == "row" else "")
             text += f" seen from {p.viewer}" if p.viewer else ""
@@ -67,6 +71,8 @@ class OrdinalStep(Step):
             return []
         if self.params.from_landmark is not None:
             return self._from_landmark(ctx, cur)
+        if self.params.from_side in ROAD_SIDES:
+            return self._along_road(ctx, cur)
         side = self._side(ctx, cur)
         if side is None:
             return []
@@ -144,6 +150,59 @@ class OrdinalStep(Step):
             out += [m.id for m in self._pick_counted(count_row(members, plots=plots))]
         return ctx.ordered(out)
 
+    def _along_road(self, ctx: Context, cur: Ids) -> Ids:
+        """The count along ``along`` from its end or its corners, on each side of it apart.
+
+        Why not by distance from a landmark: "the last house on X" and "the first building at the
+        corner of X" name no landmark where the count starts, only a place on X. The origins are
+        stretches of X's centre line: its dead ends (both ends when it has none), or where another
+        road meets it. A candidate counts from the origin nearest it along the line, away from it
+        (into the road from an end; either way from a crossing), its foot's arc length from the
+        origin as its place in the row; a house past the end, facing it head-on, stands at 0 on
+        both sides (it closes both rows).
+        Positions are counted as from a corner landmark (:func:`count_row`).
+        """
+        p = self.params
+        assert p.along is not None
+        named = ctx.landmarks(p.along)
+        roads = [lm for lm in named if lm.category is LandmarkCategory.ROAD] or named
+        if not roads:
+            return []
+        road = roads[0]
+        line = spine(road.geom)
+        if line.is_empty:
+            return []
+        total = float(line.length)
+        half_width = float(road.geom.area) / max(float(road.geom.length), 1e-9)
+        if p.from_side == "end":
+            feet = (float(line.project(shapely.Point(e))) for e in ctx.road_ends(road, dead_ends=True))
+            spans = [(s, s) for s in feet]
+        else:
+            spans = ctx.road_junctions(road)
+        groups: dict[tuple[int, int, int], list[RowMember]] = {}
+        for i in cur:
+            n = ctx.node(i)
+            at = place(line, n.centroid)
+            k, (lo, hi) = min(enumerate(spans), key=lambda e: (_gap(at.s, e[1]), e[0]))
+            if lo <= 1e-6 or hi >= total - 1e-6:  # an end of the line: the count runs into the road
+                ahead = 1 if lo <= 1e-6 else -1
+            else:
+                ahead = 1 if at.s >= hi or (at.s > lo and at.s - lo >= hi - at.s) else -1
+            along = max(at.s - hi, 0.0) if ahead > 0 else max(lo - at.s, 0.0)
+            proj = n.outline @ np.asarray(at.tangent)
+            length = float(proj.max() - proj.min()) if len(proj) else 0.0
+            across = float(line.distance(shapely.Point(n.centroid)))
+            member = RowMember(i, along, across, n.area, length, n.order_key)
+            past_end = (at.s <= 1e-6 or at.s >= total - 1e-6) and abs(at.offset) <= half_width
+            for side in (1, -1) if past_end else (1 if at.offset >= 0 else -1,):
+                groups.setdefault((k, ahead, side), []).append(member)
+        out: list[str] = []
+        for members in groups.values():
+            plots = all(ctx.node(m.id).object_class is ObjectClass.BUILDING for m in members)
+            counted = count_row(members, plots=plots, lead=p.from_side == "corner")
+            out += [m.id for m in self._pick_counted(counted)]
+        return ctx.ordered(out)
+
     def _pick_counted(self, counted: list[tuple[int, RowMember]]) -> list[RowMember]:
         """Pick by counted position (a missed house keeps its number); first/last/middle by order."""
         pos = self.params.position
@@ -193,6 +252,11 @@ class OrdinalStep(Step):
             yield f"position {self.params.position} → one either side", replace(self, spread=1)
         if isinstance(self.params.position, int) and not self.clamp:
             yield f"position {self.params.position} → the last one", replace(self, clamp=True, spread=0)
+
+
+def _gap(s: float, span: tuple[float, float]) -> float:
+    """How far arc length ``s`` is from a stretch of the line (0 inside it)."""
+    return max(span[0] - s, s - span[1], 0.0)
 
 
 def _nearest_map_edge(ctx: Context, cur: Ids) -> tuple[float, float]:
