@@ -10,9 +10,13 @@ from pydantic import ValidationError
 import shared.schemas as s
 from shared.errors import InvalidInput
 from shared.frames import decode_frame, encode_frame, pack_observation, unpack_observation
+from shared.schemas.detection import JobReceipt
 
 SAMPLES: list[s.Message] = [
     s.Envelope(episode_id="ep-1", step=3, seq=9, producer="simulator", schema_ref="observation/v1"),
+    s.Envelope(episode_id="ep-1", step=3, producer="memory", run_token="Tq3_-" * 8),
+    s.StepCall(episode_id="ep-1", action=s.Action.NORTH, expect_step=4, run_token="Tq3_-" * 8),
+    JobReceipt(worker_id="w0", job_id=17),
     s.ObservationHeader(episode_id="ep-1", step=0, pose=(1.0, 2.0, 55.0, 0.5), ground_level=5.0, image_size=512),
     s.Detection(
         label=s.ObjectClass.CAR,
