@@ -178,3 +178,20 @@ def test_http_batches_need_the_token_in_a_header(tmp_path):
         r = c.post(url, content=body, headers={**json_type, RUN_TOKEN_HEADER: TOKEN})
         assert r.status_code == 200 and r.json()["step"] == 0
         assert TOKEN not in c.get("/v1/episodes/e1/summary").text
+
+
+async def test_a_batch_of_an_earlier_run_does_not_count_for_the_re_run(tmp_path):
+    """An orchestrator restart re-runs the episode under the same id with a new token: a late batch
+    of the interrupted run is refused, not taken for the new run's step."""
+    m, acks, store, _ = await make(tmp_path)
+    await m.create("e1", INIT)
+    await m.submit(real(0), run_token=TOKEN)
+    await m.delete("e1")
+    rerun = runtoken.issue()
+    await m.create("e1", INIT.model_copy(update={"run_token": rerun}))
+    with pytest.raises(ForgedBatch) as late:
+        await m.submit(forged(0), run_token=TOKEN)
+    assert late.value.reason == "wrong_token"
+    await m.submit(real(0), run_token=rerun)
+    assert acks.tokens == [TOKEN, rerun]
+    await store.close()
