@@ -14,7 +14,7 @@ from services.orchestrator.api.pages import mount_viewer
 from services.orchestrator.backends import Backends
 from services.orchestrator.events import EventHub
 from services.orchestrator.runner.pool import RunPool
-from services.orchestrator.store import EpisodeStore
+from services.orchestrator.storage import open_store
 from shared.errors import ConfigError
 from shared.service import check_token, create_service_app, get_bus, is_loopback
 from shared.settings import OrchestratorSettings
@@ -24,17 +24,18 @@ Submit language-goal navigation episodes and watch them run.
 
 An episode is a dataset episode (`"<map>:<object_id>:<description_id>"`) or a custom task (a map,
 an instruction, a start pose). Runs are queued (bounded; 429 with Retry-After when full), persisted
-in SQLite and survive a restart. When `GEONAV_API_TOKEN` is set, every `/v1` route needs
-`Authorization: Bearer <token>` (a GET also takes `?access_token=`; a 401 says
-`WWW-Authenticate: Bearer`); the probes (`/live`, `/health`, `/metrics`), this schema with its docs
-and the viewer's static pages are public. An empty `GEONAV_API_TOKEN` is refused at start-up.
+(SQLite, or PostgreSQL when `GEONAV_ORCHESTRATOR_DATABASE_URL` is set) and survive a restart.
+When `GEONAV_API_TOKEN` is set, every `/v1` route needs `Authorization: Bearer <token>` (a GET
+also takes `?access_token=`; a 401 says `WWW-Authenticate: Bearer`); the probes (`/live`,
+`/health`, `/metrics`), this schema with its docs and the viewer's static pages are public. An
+empty `GEONAV_API_TOKEN` is refused at start-up.
 """
 
 
 def _runtime(settings: OrchestratorSettings):  # type: ignore[no-untyped-def]
     @asynccontextmanager
     async def part(app: FastAPI) -> AsyncIterator[None]:
-        store = EpisodeStore(settings.resolved_db_path())
+        store = open_store(settings)
         registry = app.state.metrics_registry
         dropped = Counter(
             "orchestrator_acks_dropped_total", "Memory acks not counted, by reason", ["reason"], registry=registry

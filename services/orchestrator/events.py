@@ -11,7 +11,7 @@ import asyncio
 from collections import defaultdict
 from typing import Any
 
-from services.orchestrator.store import EpisodeStore, Event
+from services.orchestrator.storage import EpisodeStore, Event
 
 FLUSH_EVERY = 20
 

@@ -15,7 +15,8 @@ from pathlib import Path
 import httpx
 import pytest
 
-from services.orchestrator.store import EpisodeStore, Event
+from services.orchestrator.storage.base import Event
+from services.orchestrator.storage.sqlite import SqliteEpisodeStore
 from shared.schemas import EpisodeRequest, EpisodeState
 from tests.support.procs import RouterProcess, ServiceProcess
 
@@ -27,7 +28,7 @@ ROUTE = "/v1/episodes/{episode_id}/events"
 
 
 def finished_episode(data_dir: Path) -> None:
-    store = EpisodeStore(data_dir / "orchestrator.sqlite")
+    store = SqliteEpisodeStore(data_dir / "orchestrator.sqlite")
     try:
         store.insert(EPISODE, EpisodeRequest(dataset_episode="synthetic_block_0:3:0"), idem_key=None)
         pad = "x" * 300  # events of a realistic size: a decision carries its reasoning

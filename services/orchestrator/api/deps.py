@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, cast
 
 from fastapi import Depends, Request
 
 from services.orchestrator.backends import Backends
 from services.orchestrator.events import EventHub
 from services.orchestrator.runner.pool import RunPool
-from services.orchestrator.store import EpisodeStore
+from services.orchestrator.storage import EpisodeStore
 from shared.errors import Unauthorized, Unavailable
 from shared.service import bearer_of, token_matches
 from shared.settings import OrchestratorSettings
@@ -23,9 +23,7 @@ def _state(request: Request, name: str) -> object:
 
 
 def get_store(request: Request) -> EpisodeStore:
-    store = _state(request, "store")
-    assert isinstance(store, EpisodeStore)
-    return store
+    return cast(EpisodeStore, _state(request, "store"))  # a Protocol: the lifespan put one there
 
 
 def get_pool(request: Request) -> RunPool:

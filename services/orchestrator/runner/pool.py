@@ -14,7 +14,7 @@ from typing import Any
 from services.orchestrator.backends import Backends
 from services.orchestrator.events import EventHub
 from services.orchestrator.runner.episode import EpisodeRunner
-from services.orchestrator.store import EpisodeStore
+from services.orchestrator.storage import EpisodeStore
 from shared.errors import Conflict, GeoNavError, TooManyRequests
 from shared.schemas import EpisodeState
 from shared.settings import OrchestratorSettings
