@@ -107,12 +107,42 @@ def build_config(settings: BusSettings, *, mode: str | None = None, listen: list
             conf.insert_json5("connect/endpoints", json.dumps(endpoints))
             if listen:
                 conf.insert_json5("listen/endpoints", json.dumps(listen))
-        if settings.user and settings.password:
+        password = _password(settings)
+        if settings.user and password:
             conf.insert_json5("transport/auth/usrpwd/user", json.dumps(settings.user))
-            conf.insert_json5("transport/auth/usrpwd/password", json.dumps(settings.password.get_secret_value()))
+            conf.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
+        for key, value in _tls(settings, router=the_mode == "router").items():
+            conf.insert_json5(f"transport/link/tls/{key}", json.dumps(value))
     except (zenoh.ZError, OSError, ValueError) as exc:
         raise ConfigError(f"invalid Zenoh configuration: {exc}") from exc
     return conf
+
+
+def _password(settings: BusSettings) -> str | None:
+    if settings.password is not None:
+        return settings.password.get_secret_value()
+    if settings.password_file is not None:
+        return settings.password_file.read_text().strip() or None  # OSError: a ConfigError above
+    return None
+
+
+def _tls(settings: BusSettings, *, router: bool) -> dict[str, str | bool]:
+    """The ``transport/link/tls`` keys of the TLS settings (none set: the config file's stay).
+
+    A certificate means mutual TLS: zenoh sends a client certificate only with ``enable_mtls``,
+    and a router given one also listens with it and requires one from every TLS client.
+    """
+    cert, key = settings.tls_certificate, settings.tls_private_key
+    if (cert is None) != (key is None):
+        raise ValueError("GEONAV_ZENOH_TLS_CERTIFICATE and GEONAV_ZENOH_TLS_PRIVATE_KEY go together")
+    out: dict[str, str | bool] = {}
+    if settings.tls_root_ca is not None:
+        out["root_ca_certificate"] = str(settings.tls_root_ca)
+    if cert is not None and key is not None:
+        out |= {"connect_certificate": str(cert), "connect_private_key": str(key), "enable_mtls": True}
+        if router:
+            out |= {"listen_certificate": str(cert), "listen_private_key": str(key)}
+    return out
 
 
 class Subscription:

@@ -18,10 +18,13 @@ bench                ``geonav bench perf``'s probe: subscribes anywhere (read-on
 Every role may watch liveliness. ``geonav/**`` does not cover ``geonav/@live/...`` (a chunk starting
 with ``@`` only matches literally), hence the separate ``@live`` key expressions.
 
-Deployments whose workers scale without fixed ids (compose ``--scale``, a Kubernetes Deployment)
-use one shared ``perception-worker`` login that may answer any job key, and a linked router logs in
-as ``router``: ``python -m services.cli.stack_acl`` prints that variant, which is
-deploy/zenoh/auth/router-acl.json5 (a test keeps the two equal).
+Deployments whose workers scale without fixed ids (compose ``--scale``) use one shared
+``perception-worker`` login that may answer any job key, and a linked router logs in as ``router``:
+``python -m services.cli.stack_acl`` prints that variant, which is deploy/zenoh/auth/router-acl.json5
+(a test keeps the two equal). Kubernetes runs its workers as a StatefulSet, so each pod has a stable
+name (``perception-worker-<ordinal>``) and its own login ``worker-perception-worker-<ordinal>``
+(:func:`k8s_config`): there a worker may answer only its own job key, as under `geonav up`.
+Both deployment variants listen and dial over mutual TLS (:data:`DEPLOY_TLS`).
 """
 
 from __future__ import annotations
@@ -164,16 +167,54 @@ DEPLOY_HEADER = """\
 
 #: Where the Kubernetes router reads the usrpwd dictionary (the Secret's ``zenoh-users`` key).
 K8S_USERS_FILE = "/etc/geonav/secrets/zenoh-users.txt"
+#: How many StatefulSet ordinals have a login in Kubernetes (the CPU overlay's maxReplicas).
+K8S_WORKERS = 16
+K8S_WORKER_SET = "perception-worker"  # the StatefulSet, so its pods are perception-worker-<ordinal>
+#: Where every deployed process finds its TLS material (a Secret's items in Kubernetes, read-only
+#: bind mounts of ``geonav secrets``' files in compose): the stack CA, its own certificate and key.
+TLS_DIR = "/etc/geonav/tls"
+TLS_ROOT_CA, TLS_CERTIFICATE, TLS_PRIVATE_KEY = f"{TLS_DIR}/ca.pem", f"{TLS_DIR}/tls.crt", f"{TLS_DIR}/tls.key"
+#: The router's TLS: it listens with its certificate and requires one signed by the stack CA from
+#: every client (``enable_mtls``); as a dialling router (host B) it presents the same certificate
+#: and checks that host A's names the host it dialled.
+DEPLOY_TLS: dict[str, Any] = {
+    "root_ca_certificate": TLS_ROOT_CA,
+    "listen_certificate": TLS_CERTIFICATE,
+    "listen_private_key": TLS_PRIVATE_KEY,
+    "connect_certificate": TLS_CERTIFICATE,
+    "connect_private_key": TLS_PRIVATE_KEY,
+    "enable_mtls": True,
+    "verify_name_on_connect": True,
+    "close_link_on_expiration": True,
+}
 
 
-def deploy_config(users_file: str = "/etc/geonav/zenoh/auth/users.txt") -> dict[str, Any]:
-    """The whole router configuration of deploy/zenoh/auth/router-acl.json5 (``users_file`` elsewhere)."""
+def k8s_worker_ids(count: int = K8S_WORKERS) -> list[str]:
+    """The worker ids of a StatefulSet's pods: their pod names."""
+    return [f"{K8S_WORKER_SET}-{i}" for i in range(count)]
+
+
+def deploy_config(
+    users_file: str = "/etc/geonav/zenoh/auth/users.txt", *, worker_ids: list[str] | None = None, tls: bool = False
+) -> dict[str, Any]:
+    """A deployed router's whole configuration: deploy/zenoh/auth/router-acl.json5 by default (shared
+    worker login, no TLS); ``worker_ids`` gives each worker its own login instead of the shared one."""
+    transport: dict[str, Any] = {"auth": {"usrpwd": {"dictionary_file": users_file}}}
+    if tls:
+        transport["link"] = {"tls": dict(DEPLOY_TLS)}
+    acl = access_control(worker_ids or [], roles=DEPLOY_ROLES, shared_worker=not worker_ids, link_router=True)
     return {
         "mode": "router",
-        "transport": {"auth": {"usrpwd": {"dictionary_file": users_file}}},
-        "access_control": access_control([], roles=DEPLOY_ROLES, shared_worker=True, link_router=True),
+        "transport": transport,
+        "access_control": acl,
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
     }
+
+
+def k8s_config() -> dict[str, Any]:
+    """The Kubernetes router's configuration (its ConfigMap's router-acl.json5): mutual TLS and one
+    login per StatefulSet ordinal."""
+    return deploy_config(K8S_USERS_FILE, worker_ids=k8s_worker_ids(), tls=True)
 
 
 if __name__ == "__main__":

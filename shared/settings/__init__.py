@@ -43,6 +43,14 @@ class BusSettings(BaseSettings):
     config_file: Path | None = None  # a zenoh JSON5 file (TLS, ACL) applied before these settings
     user: str | None = None
     password: SecretStr | None = None
+    # A file holding the password (a Kubernetes worker's own login, copied there by its init
+    # container) so that it never sits in the environment; ``password`` wins when both are set.
+    password_file: Path | None = None
+    # Mutual TLS to the router (``tls/`` endpoints): the stack CA that signed the router's
+    # certificate, and this process's own certificate and key, which the router verifies.
+    tls_root_ca: Path | None = None
+    tls_certificate: Path | None = None
+    tls_private_key: Path | None = None
     open_timeout_s: Annotated[float, Field(ge=0.0, le=600.0)] = 10.0  # retry window for the router at start
 
 

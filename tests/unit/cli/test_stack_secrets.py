@@ -142,3 +142,81 @@ def test_geonav_secrets_writes_what_compose_interpolates(tmp_path):
     with pytest.raises(StackError, match="--force"):
         write_deploy_secrets(out)
     assert write_deploy_secrets(out, force=True)["GEONAV_STACK_TOKEN"] != variables["GEONAV_STACK_TOKEN"]
+
+
+@pytest.fixture(scope="module")
+def deploy_secrets(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, str]]:
+    from services.cli.deploy_secrets import write_deploy_secrets
+
+    out = tmp_path_factory.mktemp("deploy") / "secrets"
+    return out, write_deploy_secrets(out, workers=3, router_names=("geonav-a.example.org", "192.0.2.7"))
+
+
+def _openssl(*args: str) -> str:
+    import subprocess
+
+    return subprocess.run(["openssl", *args], capture_output=True, text=True, check=True).stdout
+
+
+def test_geonav_secrets_makes_a_stack_ca_and_a_certificate_per_router_and_role(deploy_secrets):
+    from services.cli.deploy_secrets import COMPOSE_IDENTITIES
+
+    out, _ = deploy_secrets
+    tls = out / "tls"
+    names = sorted(p.stem for p in tls.glob("*.pem") if p.stem != "ca")
+    assert names == sorted(
+        ["router", "simulator", "perception", "memory", "reasoner", "orchestrator", "cli", "perception-worker"]
+    )
+    for name in names:
+        assert _openssl("verify", "-CAfile", str(tls / "ca.pem"), str(tls / f"{name}.pem")).strip().endswith("OK")
+        text = _openssl("x509", "-in", str(tls / f"{name}.pem"), "-noout", "-text", "-subject")
+        assert f"CN = {name}" in text
+        assert "TLS Web Server Authentication, TLS Web Client Authentication" in text
+        sans = set(
+            _openssl("x509", "-in", str(tls / f"{name}.pem"), "-noout", "-ext", "subjectAltName")
+            .split("\n")[1]
+            .strip()
+            .split(", ")
+        )
+        assert {
+            f"DNS:{h}" for h in (name, f"{name}.geonav", f"{name}.geonav.svc", f"{name}.geonav.svc.cluster.local")
+        } <= sans
+        # only what compose bind-mounts is readable by the host user's group (the containers' uid)
+        for path in (tls / f"{name}.pem", tls / f"{name}.key"):
+            want = 0o640 if name in COMPOSE_IDENTITIES else 0o600
+            assert stat.S_IMODE(path.stat().st_mode) == want, path
+    router = _openssl("x509", "-in", str(tls / "router.pem"), "-noout", "-ext", "subjectAltName")
+    for host in ("DNS:localhost", "IP Address:127.0.0.1", "DNS:geonav-a.example.org", "IP Address:192.0.2.7"):
+        assert host in router
+    ca = _openssl("x509", "-in", str(tls / "ca.pem"), "-noout", "-text")
+    assert "CA:TRUE" in ca and "Certificate Sign" in ca
+    assert not list(out.rglob("ca.key")), "the CA key is deleted once the leaves are signed"
+    assert stat.S_IMODE(tls.stat().st_mode) == 0o700
+
+
+def test_geonav_secrets_makes_one_login_per_kubernetes_worker(deploy_secrets):
+    from services.cli.stack_acl import worker_user
+
+    out, _ = deploy_secrets
+    logins = out / "worker-logins"
+    users = dict(line.split(":", 1) for line in (out / "zenoh-users.txt").read_text().splitlines())
+    ids = [f"perception-worker-{i}" for i in range(3)]
+    assert sorted(p.name for p in logins.iterdir()) == sorted(
+        ["ca.pem", *(f"{w}.{ext}" for w in ids for ext in ("pem", "key", "password"))]
+    )
+    assert len({(logins / f"{w}.password").read_text() for w in ids}) == 3
+    for wid in ids:
+        assert users[worker_user(wid)] == (logins / f"{wid}.password").read_text().strip()
+        assert f"CN = {worker_user(wid)}" in _openssl("x509", "-in", str(logins / f"{wid}.pem"), "-noout", "-subject")
+        assert stat.S_IMODE((logins / f"{wid}.key").stat().st_mode) == 0o600
+    assert worker_user("perception-worker-3") not in users
+
+
+def test_geonav_secrets_refuses_more_workers_than_the_acl_names(tmp_path):
+    from services.cli.deploy_secrets import write_deploy_secrets
+    from services.cli.stack_acl import K8S_WORKERS
+    from services.cli.stack_layout import StackError
+
+    with pytest.raises(StackError, match="--workers"):
+        write_deploy_secrets(tmp_path / "s", workers=K8S_WORKERS + 1)
+    assert not (tmp_path / "s").exists()
