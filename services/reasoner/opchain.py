@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
-from shared.schemas.query import FilterRelation, Operation, OpMethod, bind_chain, parse_chain
+from shared.schemas.query import ROAD_SIDES, FilterRelation, Operation, OpMethod, bind_chain, parse_chain
 from shared.schemas.vocab import VEHICLE_CLASSES, Color, EdgeRelation, ObjectClass, Relation
 
 _NEAR = (EdgeRelation.CONTAINS, EdgeRelation.ADJACENT_TO, EdgeRelation.NEAR_CORNER)
@@ -162,6 +162,9 @@ class ChainSpec:
     in_lot: bool = False  # a vehicle "in the parking lot of X"
     in_a_lot: bool = False  # a vehicle "in a parking lot" (no landmark named for the lot)
     has: tuple[tuple[ObjectClass, Color | None], ...] = ()  # "a house with a white car in the driveway"
+    #: what ``ordinal`` counts when not the target: "the car in front of the 2nd house from the end
+    #: of X" counts houses on X, and the target is at the house counted
+    counted: ObjectClass | None = None
 
     @property
     def vehicle(self) -> bool:
@@ -193,6 +196,8 @@ def target_color(spec: ChainSpec) -> Color | None:
 def build_chain(spec: ChainSpec) -> list[Operation]:
     ops: list[Operation] = []
     primary = spec.role(spec.primary)
+    if spec.counted is not None and spec.ordinal is not None and spec.primary:
+        return validate(_at_counted(spec))
     if spec.primary:
         ops.append(_op(OpMethod.GET_GEONODE_BY_NAME, spec.primary[:200]))
         ops.extend(_candidates(spec, primary))
@@ -220,6 +225,31 @@ def build_chain(spec: ChainSpec) -> list[Operation]:
     ops.extend(_has_ops(spec))
     ops.append(_final(spec))
     return validate(ops)
+
+
+def _at_counted(spec: ChainSpec) -> list[Operation]:
+    """The target at a counted reference: count the reference objects along the anchor road, then
+    take the target's class among the objects next to the one counted ("the black car in front of
+    the second building from the end of X": the buildings fronting X, the second from its end, the
+    cars adjacent to it)."""
+    assert spec.counted is not None and spec.ordinal is not None and spec.primary is not None
+    ops = [
+        _op(OpMethod.GET_GEONODE_BY_NAME, spec.primary[:200]),
+        _children(EdgeRelation.ADJACENT_TO, EdgeRelation.CONTAINS),
+        _op(OpMethod.FILTER_BY_CLASS, spec.counted.value),
+        _landmark_filter(FilterRelation.FRONTS, spec.primary),
+        _ordinal_op(spec, spec.ordinal),
+        _children(EdgeRelation.ADJACENT_TO),
+        _op(OpMethod.FILTER_BY_CLASS, "vehicle" if spec.generic_vehicle else spec.target_class.value),
+    ]
+    colour = target_color(spec)
+    if colour is not None:
+        ops.append(_op(OpMethod.FILTER_BY_ATTRIBUTE, "color", colour.value))
+    if spec.driveway:  # in its driveway: next to a building, not parked on the road by it
+        ops.append(_op(OpMethod.FILTER_BY_RELATION, relation=FilterRelation.ADJACENT_TO.value, object_class="building"))
+    ops.extend(_neighbour_ops([n for n in spec.neighbours if n[1] is not spec.counted]))
+    ops.append(_final(spec))
+    return ops
 
 
 def _candidates(spec: ChainSpec, primary: LandmarkRole | None) -> list[Operation]:
@@ -326,6 +356,8 @@ def between_pair(spec: ChainSpec) -> tuple[str, str] | None:
 
 
 def _ordinal_op(spec: ChainSpec, o: Ordinal) -> Operation:
+    if o.from_side in ROAD_SIDES and o.along is not None:  # from the end / a corner of that road
+        return _op(OpMethod.SELECT_ORDINAL, position=o.position, from_side=o.from_side, along=o.along[:200])
     if o.from_landmark is None:
         return _op(OpMethod.SELECT_ORDINAL, o.position, o.from_side, o.unit)
     kw: dict[str, Any] = {"position": o.position, "from_landmark": o.from_landmark[:200]}

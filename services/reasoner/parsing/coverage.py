@@ -77,7 +77,7 @@ _CARRIED_BY: dict[Relation, tuple[str, ...]] = {
     Relation.ORDINAL: ("ordinal",),
     Relation.EDGE_OF_MAP: ("map_edge",),  # a count in from the map's edge
     Relation.ROW: ("row", "same_row"),
-    Relation.CORNER: ("near_corner",),
+    Relation.CORNER: ("near_corner", "corner"),  # a count from the road's corner (select_ordinal from_side)
     Relation.INSIDE: ("inside", "contains", "fronts", "with"),
     Relation.ON_ROAD: ("contains", "inside", "fronts", "adjacent_to"),
     Relation.NEAR: ("near", "adjacent_to", "contains", "near_corner"),

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from services.reasoner.opchain import Ordinal
 from services.reasoner.parsing.lexicon import MOST_SIDES, ORDINALS, SIDES
+from shared.schemas.vocab import ObjectClass
 
 #: "the northernmost row", "the top row": the first row from that side.
 ROW_ENDS: dict[str, str] = {**SIDES, **MOST_SIDES}
@@ -31,6 +32,9 @@ LOOKAHEAD = 5
 class Counts:
     objects: Ordinal | None  # which object of a line
     row: Ordinal | None  # which row of a lot
+    #: the class ``objects`` counts when it is not the target's: "the car in front of the second
+    #: house from the end of X" counts houses, and the target stands at the one counted
+    counted: ObjectClass | None = None
 
 
 def _position(word: str) -> int | str | None:

@@ -37,6 +37,7 @@ from services.reasoner.parsing.ordinals import Counts, find_counts
 from services.reasoner.parsing.phrases import Rewrite, canonical_tokens
 from services.reasoner.parsing.prototypes import read_unknown_phrases, shared_prototypes
 from services.reasoner.parsing.relations import cue_after, cue_before, relation_phrases, relation_tags, side_before
+from services.reasoner.parsing.road_counts import RoadCount, road_place_count
 from services.reasoner.parsing.roles import ROLE_RELATIONS, landmark_roles, second_of_between
 from services.reasoner.parsing.structure import counts_with_frames, egocentric_sides, reattach
 from services.reasoner.parsing.target import TargetReader, sentence_of
@@ -265,8 +266,16 @@ class _Analysis:
         starts = {m.start: m.name for m in self.mentions}
         return egocentric_sides(self.words, self.sents, starts.get, found)
 
-    def counts(self, primary: str | None, roles: dict[str, LandmarkRole]) -> Counts:
+    def counts(self, primary: str | None, roles: dict[str, LandmarkRole], t: ObjMention | None = None) -> Counts:
         starts = {m.start: m.name for m in self.mentions}
+        anchor_road = primary if primary is not None and self.roads.get(primary, False) else None
+
+        def along(words: Sequence[str]) -> RoadCount | None:
+            target = t.cls if t is not None else None
+            return road_place_count(
+                words, starts.get, lambda name: self.roads.get(name, False), anchor_road, self.objs, target
+            )
+
         origin = next(
             (r.name for r in roles.values() if r.name != primary and r.has(Role.CORNER)),
             None,
@@ -275,7 +284,7 @@ class _Analysis:
         for m in self.mentions:
             masked[m.start : m.end] = ["_"] * (m.end - m.start)
         counts, reasons = counts_with_frames(
-            masked, self.sents, starts.get, find_counts(masked, starts.get, origin), origin
+            masked, self.sents, starts.get, find_counts(masked, starts.get, origin), origin, along
         )
         self.frame_reasons = reasons
         return counts
@@ -353,7 +362,7 @@ class _Analysis:
         primary = self.primary(names, roles)
         rel, side = self.primary_cues(primary)
         surroundings = self.surroundings(t)
-        counts = self.counts(primary, roles)
+        counts = self.counts(primary, roles, t)
         driveway = self.driveway(t)
         neighbours = tuple(
             (s.relation, s.object_class, s.colors[0] if s.colors else None)
@@ -371,6 +380,7 @@ class _Analysis:
             primary_side=side,
             neighbours=neighbours,
             ordinal=counts.objects,
+            counted=counts.counted,
             roles=tuple(roles[n] for n in names if n in roles),
             row=counts.row,
             driveway=driveway,

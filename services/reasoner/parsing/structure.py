@@ -22,7 +22,11 @@ from services.reasoner.parsing.lexicon import ORDINALS
 from services.reasoner.parsing.objects import ObjMention, premodifier_start
 from services.reasoner.parsing.ordinals import Counts
 from services.reasoner.parsing.relations import cue_before
-from shared.schemas.vocab import Relation
+from services.reasoner.parsing.road_counts import RoadCount
+from shared.schemas.vocab import ObjectClass, Relation
+
+#: Reads a count along a road from its end or corner from the (masked) words.
+RoadCounter = Callable[[Sequence[str]], RoadCount | None]
 
 #: The target's relation to a head noun → its role towards the landmark that head is on.
 _PASSED_ON: dict[Relation, Role] = {
@@ -106,10 +110,17 @@ def counts_with_frames(
     landmark_at: Callable[[int], str | None],
     base: Counts,
     corner_origin: str | None,
+    along: RoadCounter | None = None,
 ) -> tuple[Counts, list[str]]:
-    """The counts with frames of reference applied, and the reasons a found count was not."""
+    """The counts with frames of reference applied, and the reasons a found count was not.
+
+    ``along``: reads a count along a road from its end or corner (:mod:`.road_counts`), tried after
+    a count from a house and before an extreme ("the second to last house on X" is counted from X's
+    end, not from the right of the candidates).
+    """
     reasons: list[str] = []
     objects = base.objects
+    counted: ObjectClass | None = None
     frame = travel_frame(words, sents, landmark_at)
     if frame is not None and frame.ordinal is not None:
         f = frame.ordinal
@@ -117,14 +128,21 @@ def counts_with_frames(
             position = objects.position if objects is not None else f.position
             objects = replace(f, position=position)
     if objects is None:
-        objects = from_house(words, landmark_at) or extreme(words) or _first_at_corner(words, corner_origin)
+        objects = from_house(words, landmark_at) or _first_at_corner(words, corner_origin)
+    if objects is None and along is not None:
+        on_road = along(words)
+        if on_road is not None:
+            objects, counted = on_road.ordinal, on_road.counted
+            reasons += [on_road.reason] if on_road.reason else []
+    if objects is None and not reasons:
+        objects = extreme(words)
     if objects is None:
         if frame is not None and frame.reason is not None:
             reasons.append(frame.reason)
-        why = uncountable(words)
+        why = None if reasons else uncountable(words)
         if why is not None:
             reasons.append(why)
-    return Counts(objects, base.row or _lane_row(words)), reasons
+    return Counts(objects, base.row or _lane_row(words), counted), reasons
 
 
 def _first_at_corner(words: Sequence[str], corner_origin: str | None) -> Ordinal | None:

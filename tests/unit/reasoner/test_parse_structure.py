@@ -167,8 +167,8 @@ def test_right_hand_is_kept() -> None:
         ("The topmost building on Hollybush Lane.", 1, "top"),
         ("The house farthest to the right on Hollybush Lane.", 1, "right"),
         ("The second bottom house on Hollybush Lane.", 2, "bottom"),
-        ("The second to last house on Hollybush Lane.", 2, "right"),
-        ("The penultimate house on Hollybush Lane.", 2, "right"),
+        ("The second to last house of the terrace.", 2, "right"),  # on a road: from its end (test_parse_road_counts)
+        ("The penultimate house of the terrace.", 2, "right"),
     ],
 )
 def test_extremes_are_counts_from_a_side(text: str, position: int, side: str) -> None:
@@ -230,7 +230,7 @@ def test_a_phrase_attaches_to_the_nearest_head_noun() -> None:
 
 
 def test_an_inexpressible_count_is_reported_with_its_reason() -> None:
-    d = PARSER.parse("The second house from the end of Hollybush Lane.", NAMES)
+    d = PARSER.parse("The second house from the end of the terrace near Greggs.", NAMES)
     unused = {u.relation: u.reason for u in d.unused}
     assert Relation.ORDINAL in unused and "end" in unused[Relation.ORDINAL]
     counted = PARSER.parse("The second house from the end of the map on Hollybush Lane.", NAMES)
