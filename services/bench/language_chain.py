@@ -32,7 +32,8 @@ _VEHICLE_NAMES = frozenset({"vehicle", "van", "truck", *(c.value for c in VEHICL
 #: ``side_of_road``: memory reads the side of a line-like landmark from its nearest outline point, i.e.
 #: which side of the carriageway; so is a count kept on the traveller's hand along a road
 #: (``select_ordinal(travel_side=…, along=<road>)``); a count from ``map_edge`` is at the map's
-#: edge (``edge_of_map``).
+#: edge (``edge_of_map``); a count from ``end`` / ``corner`` of the road ``along`` is at that
+#: road's end (``end_of``) / corner (``corner``).
 OP_KINDS: dict[str, frozenset[RelationKind]] = {
     "landmark:inside": frozenset({K.ON_ROAD, K.IN_LOT}),
     "landmark:fronts": frozenset({K.ON_ROAD, K.FACING}),
@@ -119,6 +120,8 @@ def _ordinal_facts(op: Operation, primary: str | None, lines: Iterable[str] = ()
     side = _kw(op, "from_side") if "from_side" in op.kwargs else (op.args[1] if len(op.args) > 1 else None)
     if side == "map_edge":
         out.add(Expressed(K.EDGE_OF_MAP, None))  # counted in from the map's edge: at it
+    if side in ("end", "corner") and _kw(op, "along"):  # counted along a road from its end / corner
+        out.add(Expressed(K.END_OF if side == "end" else K.CORNER, str(_kw(op, "along"))))
     return out
 
 
