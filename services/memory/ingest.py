@@ -5,12 +5,17 @@ the manager decides (buffering out-of-order ones). Anything that cannot be appli
 log line and counted by reason (unknown episode, invalid payload, key/episode mismatch, …); the
 producer or the orchestrator re-sends what was never acknowledged. A batch whose envelope does not
 carry the episode's run token is counted (``no_token`` / ``wrong_token``) and logged once per
-episode: a flood of forgeries must not become a flood of log lines.
+episode: a flood of forgeries must not become a flood of log lines. For the same reason batches of an
+*unknown* episode (made-up ids need no token to be tried) are counted every one but logged at most
+once per :data:`UNKNOWN_LOG_EVERY_S`, with how many were dropped since the last line.
 """
 
 from __future__ import annotations
 
 import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 from pydantic import ValidationError
 
@@ -24,8 +29,32 @@ from shared.schemas.observation import Envelope
 
 log = logging.getLogger("geonav.memory.ingest")
 
+UNKNOWN_LOG_EVERY_S = 10.0
 
-async def consume(sub: Subscription, manager: EpisodeManager, metrics: MemoryMetrics) -> None:
+
+@dataclass
+class Throttle:
+    """One log line per ``every_s`` for one kind of drop; :meth:`hit` says how many to report."""
+
+    every_s: float
+    clock: Callable[[], float] = time.monotonic
+    _since: int = 0
+    _last: float | None = field(default=None, repr=False)
+
+    def hit(self) -> int:
+        """Count one drop; the number dropped since the last line when a line is due now, else 0."""
+        self._since += 1
+        now = self.clock()
+        if self._last is not None and now - self._last < self.every_s:
+            return 0
+        self._last, count, self._since = now, self._since, 0
+        return count
+
+
+async def consume(
+    sub: Subscription, manager: EpisodeManager, metrics: MemoryMetrics, *, unknown: Throttle | None = None
+) -> None:
+    unknown = unknown or Throttle(UNKNOWN_LOG_EVERY_S)
     async for msg in sub:
         try:
             batch = DetectionBatch.model_validate_json(msg.payload)
@@ -51,7 +80,11 @@ async def consume(sub: Subscription, manager: EpisodeManager, metrics: MemoryMet
                 log.warning("dropped %s; later ones of this episode are only counted", exc.message)
         except NotFound:
             metrics.dropped.labels("unknown_episode").inc()
-            log.warning("dropped detections for unknown episode %s (step %d)", batch.episode_id, batch.step)
+            if count := unknown.hit():
+                log.warning(
+                    "dropped %d batch(es) for unknown episodes, the last %s (step %d); at most one line per %.0f s",
+                    count, batch.episode_id, batch.step, unknown.every_s,
+                )  # fmt: skip
         except GeoNavError as exc:
             metrics.dropped.labels(exc.code).inc()
             log.warning("dropped step %d of %s: %s", batch.step, batch.episode_id, exc.message)
