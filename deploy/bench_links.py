@@ -48,6 +48,7 @@ PONG = topics.applied("bench")
 PAYLOADS = {"2KiB": 2048, "768KiB-frame": 512 * 512 * 3}
 ZENOH = REPO / "deploy" / "zenoh"
 NO_SHM = {"GEONAV_ZENOH_SHARED_MEMORY": "false"}
+Login = tuple[str, str] | None
 
 
 def render(example: Path, out: Path, overrides: dict[str, Any]) -> Path:
@@ -116,28 +117,35 @@ def run_echo() -> None:
     threading.Event().wait()
 
 
-def round_trips(endpoint: str, login: tuple[str, str] | None, size: int, n: int) -> dict[str, float]:
+def round_trips(endpoint: str, login: Login, size: int, n: int, listen_login: Login = None) -> dict[str, float]:
+    """``listen_login``: the role that may read the echo's acks (under the ACL only the orchestrator
+    may; the pinger puts as perception), on a second session; None: the pinger's own session."""
     session = zenoh.open(build_config(settings(endpoint, login)))
-    got = threading.Event()
-    session.declare_subscriber(PONG, lambda _s: got.set())
-    pub = session.declare_publisher(PING, congestion_control=zenoh.CongestionControl.BLOCK)
-    payload = secrets.token_bytes(size)
-    deadline = time.monotonic() + 20
-    while not got.is_set():  # until the echo's subscription has crossed every router
-        if time.monotonic() > deadline:
-            raise RuntimeError("no echo")
-        pub.put(payload)
-        got.wait(0.1)
-    samples = []
-    for i in range(n + 20):
-        got.clear()
-        t0 = time.perf_counter_ns()
-        pub.put(payload)
-        if not got.wait(5):
-            raise RuntimeError("a round trip was lost")
-        if i >= 20:
-            samples.append((time.perf_counter_ns() - t0) / 1000)
-    session.close()  # type: ignore[no-untyped-call]
+    ears = zenoh.open(build_config(settings(endpoint, listen_login))) if listen_login else session
+    try:
+        got = threading.Event()
+        ears.declare_subscriber(PONG, lambda _s: got.set())
+        pub = session.declare_publisher(PING, congestion_control=zenoh.CongestionControl.BLOCK)
+        payload = secrets.token_bytes(size)
+        deadline = time.monotonic() + 20
+        while not got.is_set():  # until the echo's subscription has crossed every router
+            if time.monotonic() > deadline:
+                raise RuntimeError("no echo")
+            pub.put(payload)
+            got.wait(0.1)
+        samples = []
+        for i in range(n + 20):
+            got.clear()
+            t0 = time.perf_counter_ns()
+            pub.put(payload)
+            if not got.wait(5):
+                raise RuntimeError("a round trip was lost")
+            if i >= 20:
+                samples.append((time.perf_counter_ns() - t0) / 1000)
+    finally:  # an open session's threads would keep the process alive after an error
+        if ears is not session:
+            ears.close()  # type: ignore[no-untyped-call]
+        session.close()  # type: ignore[no-untyped-call]
     samples.sort()
     return {"median_us": round(statistics.median(samples), 1), "p90_us": round(samples[int(0.9 * len(samples))], 1)}
 
@@ -157,17 +165,18 @@ def make_certs(d: Path) -> None:
         openssl("x509", "-req", "-in", f"{name}.csr", *sign, "-out", f"{name}.pem")
 
 
-def topology(name: str, tmp: Path, stack: ExitStack) -> tuple[str, str, tuple[str, str] | None, tuple[str, str] | None]:
-    """Start the routers of one topology; returns (pinger endpoint, echo endpoint, pinger and echo logins)."""
+def topology(name: str, tmp: Path, stack: ExitStack) -> tuple[str, str, Login, Login, Login]:
+    """Start the routers of one topology; returns (pinger endpoint, echo endpoint, pinger, echo and
+    ack-reader logins)."""
     a, b = f"tcp/127.0.0.1:{free_port()}", f"tcp/127.0.0.1:{free_port()}"
     if name == "one-router":
         stack.enter_context(router("a", ZENOH / "router.json5", [a], tmp / "a.log"))
-        return a, a, None, None
+        return a, a, None, None, None
     if name == "two-routers":
         conf_b = render(ZENOH / "multihost" / "router-b.json5", tmp / "b.json5", {"connect/endpoints": [a]})
         stack.enter_context(router("a", ZENOH / "multihost" / "router-a.json5", [a], tmp / "a.log"))
         stack.enter_context(router("b", conf_b, [b], tmp / "b.log"))
-        return a, b, None, None
+        return a, b, None, None, None
     if name == "tls-link":
         make_certs(tmp)
         tls_ep = f"tls/localhost:{free_port()}"
@@ -194,9 +203,9 @@ def topology(name: str, tmp: Path, stack: ExitStack) -> tuple[str, str, tuple[st
         )
         stack.enter_context(router("a", conf_a, [a, tls_ep.replace("localhost", "127.0.0.1")], tmp / "a.log"))
         stack.enter_context(router("b", conf_b, [b], tmp / "b.log"))
-        return a, b, None, None
+        return a, b, None, None, None
     if name == "acl-router":
-        logins = {u: secrets.token_hex(8) for u in ("perception", "memory")}
+        logins = {u: secrets.token_hex(8) for u in ("perception", "memory", "orchestrator")}
         (tmp / "users.txt").write_text("".join(f"{u}:{p}\n" for u, p in logins.items()))
         conf = render(
             ZENOH / "auth" / "router-acl.json5",
@@ -204,7 +213,8 @@ def topology(name: str, tmp: Path, stack: ExitStack) -> tuple[str, str, tuple[st
             {"transport/auth/usrpwd/dictionary_file": str(tmp / "users.txt")},
         )
         stack.enter_context(router("a", conf, [a], tmp / "a.log"))
-        return a, a, ("perception", logins["perception"]), ("memory", logins["memory"])
+        acks = ("orchestrator", logins["orchestrator"])
+        return a, a, ("perception", logins["perception"]), ("memory", logins["memory"]), acks
     raise ValueError(name)
 
 
@@ -216,9 +226,9 @@ def run(quick: bool = False) -> dict[str, Any]:
     results: dict[str, Any] = {"round_trips_per_figure": n}
     for name in names:
         with tempfile.TemporaryDirectory() as tmp, ExitStack() as stack:
-            ping_ep, echo_ep, ping_login, echo_login = topology(name, Path(tmp), stack)
+            ping_ep, echo_ep, ping_login, echo_login, acks = topology(name, Path(tmp), stack)
             stack.enter_context(echo(echo_ep, echo_login))
-            results[name] = {label: round_trips(ping_ep, ping_login, size, n) for label, size in PAYLOADS.items()}
+            results[name] = {label: round_trips(ping_ep, ping_login, size, n, acks) for label, size in PAYLOADS.items()}
     return results
 
 
