@@ -53,6 +53,15 @@ class EventHub:
                 q.get_nowait()
             q.put_nowait(None)
 
+    def discard(self, episode_id: str) -> None:
+        """Forget a run another replica took over, unflushed events included (they are not its)."""
+        self._unflushed.pop(episode_id, None)
+        self._history.pop(episode_id, None)
+        for q in self._subs.pop(episode_id, set()):
+            if q.full():
+                q.get_nowait()
+            q.put_nowait(None)
+
     def is_live(self, episode_id: str) -> bool:
         return episode_id in self._history
 

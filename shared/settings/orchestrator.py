@@ -28,6 +28,13 @@ class OrchestratorSettings(ServiceSettings):
     #: ``postgresql://user:password@host/db`` shares the episode state between replicas; unset, the
     #: SQLite file above (a secret: it may carry the database password)
     database_url: SecretStr | None = None
+    #: This replica's name in the episode leases: stable across its restarts (the pod name in
+    #: Kubernetes), distinct between replicas sharing a database.
+    owner_id: Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9._:-]+$")] = "orchestrator"
+    #: An episode whose lease is not renewed this long is taken over by another replica (re-run from
+    #: the start); renewed every third of it.
+    lease_s: Annotated[float, Field(ge=1.0, le=3600.0)] = 15.0
+    claim_poll_s: Annotated[float, Field(gt=0.0, le=60.0)] = 1.0  # how often the store is asked for work
     parallel_episodes: Annotated[int, Field(ge=1, le=256)] = 4
     queue_size: Annotated[int, Field(ge=1, le=100_000)] = 256
     decision_interval: Annotated[int, Field(ge=1, le=200)] = 10

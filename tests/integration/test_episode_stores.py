@@ -138,9 +138,13 @@ def test_claims_are_disjoint_and_a_lapsed_lease_moves(open_db):
     assert a.renew("r1", lease_s=-1) == ["ep-1", "ep-2", "ep-3"]  # r1 stops renewing: lapsed at once
     assert b.claim("r2", lease_s=60, limit=10) == ["ep-1", "ep-2", "ep-3"]
     assert a.renew("r1", lease_s=60) == []  # taken over: r1 now knows it holds nothing
+    assert a.finish("ep-1", EpisodeState.FAILED, error="late", owner="r1") is False  # fenced off
+    assert b.status_of("ep-1") is EpisodeState.QUEUED
+    assert b.finish("ep-1", EpisodeState.FINISHED, metrics=METRICS, owner="r2") is True
     b.release("r2", "ep-5")
     b.release("r1", "ep-4")  # not r1's: nothing happens
     assert a.claim("r1", lease_s=60, limit=10) == ["ep-5"]
+    assert a.renew("r1", lease_s=60) == ["ep-5"]
 
 
 def test_concurrent_claimers_never_take_one_episode_twice(open_db):

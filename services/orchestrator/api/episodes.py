@@ -14,6 +14,7 @@ from pydantic import BaseModel
 
 from services.orchestrator.api.deps import BackendsDep, HubDep, PoolDep, StoreDep, require_token
 from services.orchestrator.runner.episode import sim_spec
+from services.orchestrator.storage import Event
 from shared.errors import InvalidInput
 from shared.schemas import EpisodeAccepted, EpisodePage, EpisodeRequest, EpisodeState, EpisodeView
 from shared.schemas.base import EpisodeId
@@ -168,39 +169,74 @@ async def stream_events(
     start = int(last_event_id) if last_event_id and last_event_id.isdigit() else after
 
     async def stream() -> AsyncIterator[bytes]:
-        q = hub.subscribe(episode_id) if hub.is_live(episode_id) else None
-        try:
-            seen = start
-            for e in hub.history(episode_id, after=start):
+        seen, idle = start, 0.0
+        while True:
+            if hub.is_live(episode_id):  # run here: the hub's history, then its live events
+                async for e in _live(hub, episode_id, seen, request):
+                    if e is KEEPALIVE:
+                        yield b": keep-alive\n\n"
+                        continue
+                    seen = e.seq
+                    yield _sse(e.seq, e.kind, e.data)
+                if store.status_of(episode_id) not in (EpisodeState.QUEUED, EpisodeState.RUNNING):
+                    break
+                continue  # taken over by another replica: follow it through the store
+            # ended, queued, or run by another replica: the store's events, followed until it ends
+            active = store.status_of(episode_id) in (EpisodeState.QUEUED, EpisodeState.RUNNING)
+            for e in store.events(episode_id, after=seen):
                 # Each check lets the loop run once, so a client gone mid-replay is noticed at the
                 # next event; without it the whole history is written into a dead socket (asyncio
                 # logs one warning per write).
                 if await request.is_disconnected():
                     return
-                seen = e.seq
+                seen, idle = e.seq, 0.0
                 yield _sse(e.seq, e.kind, e.data)
-            if q is None:
-                yield _sse(seen, "eof", {"status": store.status_of(episode_id).value})
+            if not active:
+                break
+            await asyncio.sleep(FOLLOW_POLL_S)
+            if await request.is_disconnected():
                 return
-            while True:
-                if await request.is_disconnected():
-                    return
-                try:
-                    event = await asyncio.wait_for(q.get(), 15.0)
-                except TimeoutError:
-                    yield b": keep-alive\n\n"
-                    continue
-                if event is None:
-                    yield _sse(seen, "eof", {"status": store.status_of(episode_id).value})
-                    return
-                if event.seq > seen:
-                    seen = event.seq
-                    yield _sse(event.seq, event.kind, event.data)
-        finally:
-            if q is not None:
-                hub.unsubscribe(episode_id, q)
+            idle += FOLLOW_POLL_S
+            if idle >= KEEPALIVE_S:
+                idle = 0.0
+                yield b": keep-alive\n\n"
+        if not await request.is_disconnected():
+            yield _sse(seen, "eof", {"status": store.status_of(episode_id).value})
 
     return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"})
+
+
+async def _live(hub: Any, episode_id: str, after: int, request: Request) -> AsyncIterator[Event]:
+    """A run of this replica: what it emitted so far, then each new event until it ends.
+
+    Subscribed before the history is read, so no event falls between the two (seq dedups)."""
+    q = hub.subscribe(episode_id)
+    try:
+        for e in hub.history(episode_id, after=after):
+            if await request.is_disconnected():
+                return
+            after = e.seq
+            yield e
+        while True:
+            if await request.is_disconnected():
+                return
+            try:
+                event = await asyncio.wait_for(q.get(), KEEPALIVE_S)
+            except TimeoutError:
+                yield KEEPALIVE
+                continue
+            if event is None:
+                return
+            if event.seq > after:
+                after = event.seq
+                yield event
+    finally:
+        hub.unsubscribe(episode_id, q)
+
+
+KEEPALIVE_S = 15.0  # a comment line this often on a quiet live stream
+KEEPALIVE = Event(-2, "keep-alive", {})
+FOLLOW_POLL_S = 1.0  # how often the store is read for a run of another replica
 
 
 def _sse(seq: int, kind: str, data: dict[str, Any]) -> bytes:

@@ -1,8 +1,10 @@
 """The run queue: N episodes in parallel, a bounded backlog, restart recovery, cancellation.
 
-Accepted episodes are rows in the store first and queue entries second, so the queue can be
-rebuilt from the store after a crash: queued episodes run in acceptance order and interrupted ones
-(status ``running``) are re-run from the start, deterministically, under the same id.
+Accepted episodes are rows in the store first and queue entries second: the queue is fed by
+:class:`~services.orchestrator.runner.claims.Claims`, which takes episodes from the store under a
+lease, so queued episodes run in acceptance order, interrupted ones (status ``running``, lease not
+renewed) are re-run from the start, deterministically, under the same id, and several replicas on
+one database never run one episode twice.
 """
 
 from __future__ import annotations
@@ -13,9 +15,10 @@ from typing import Any
 
 from services.orchestrator.backends import Backends
 from services.orchestrator.events import EventHub
+from services.orchestrator.runner.claims import Claims
 from services.orchestrator.runner.episode import EpisodeRunner
 from services.orchestrator.storage import EpisodeStore
-from shared.errors import Conflict, GeoNavError, TooManyRequests
+from shared.errors import Conflict, GeoNavError, TooManyRequests, Unavailable
 from shared.schemas import EpisodeState
 from shared.settings import OrchestratorSettings
 
@@ -31,23 +34,41 @@ class RunPool:
         self._queue: asyncio.Queue[str] = asyncio.Queue()
         self._workers: list[asyncio.Task[None]] = []
         self._running: dict[str, asyncio.Task[None]] = {}
+        self._lost: set[str] = set()
         self.completed = 0
+        self.claims = Claims(
+            store,
+            settings.owner_id,
+            lease_s=settings.lease_s,
+            poll_s=settings.claim_poll_s,
+            wanted=lambda: settings.parallel_episodes - self._queue.qsize() - len(self._running),
+            take=self._queue.put_nowait,
+            lost=self._on_lost,
+        )
 
     async def start(self) -> None:
-        recovered = self.store.unfinished()
-        for episode_id in recovered:
-            self._queue.put_nowait(episode_id)
-        if recovered:
-            log.info("recovered %d unfinished episode(s) from the store", len(recovered))
+        self.claims.start()
+        if self._queue.qsize():
+            log.info("took back %d unfinished episode(s) of %s", self._queue.qsize(), self.settings.owner_id)
         self._workers = [
             asyncio.create_task(self._work(i), name=f"runner-{i}") for i in range(self.settings.parallel_episodes)
         ]
 
     async def stop(self) -> None:
+        await self.claims.stop()
         for t in self._workers:
             t.cancel()
         await asyncio.gather(*self._workers, return_exceptions=True)
-        # Episodes cut short here stay "running" in the store and are re-run on the next start.
+        # Episodes cut short here stay "running" in the store, leased to this owner: re-run on its
+        # next start, or by another replica once the lease runs out.
+
+    def _on_lost(self, episode_ids: list[str]) -> None:
+        """Episodes another replica took over (or that were cancelled elsewhere): stop running them."""
+        for episode_id in episode_ids:
+            task = self._running.get(episode_id)
+            if task is not None:
+                self._lost.add(episode_id)
+                task.cancel()
 
     def admit(self) -> None:
         """Raise 429 when the backlog is full (checked before the episode is stored)."""
@@ -57,7 +78,8 @@ class RunPool:
             raise TooManyRequests(f"run queue is full ({active} episodes queued or running)", retry_after=retry)
 
     def submit(self, episode_id: str) -> None:
-        self._queue.put_nowait(episode_id)
+        """An episode was stored: claim it (or whatever is older) now."""
+        self.claims.wake()
 
     def queue_depth(self) -> int:
         return self._queue.qsize()
@@ -78,8 +100,9 @@ class RunPool:
     async def _work(self, index: int) -> None:
         while True:
             episode_id = await self._queue.get()
-            if self.store.status_of(episode_id) not in (EpisodeState.QUEUED, EpisodeState.RUNNING):
-                continue  # cancelled while queued
+            if episode_id not in self.claims.held() or not self._still_active(episode_id):
+                self.claims.done(episode_id)
+                continue  # cancelled while queued, or taken over
             task = asyncio.create_task(self._run_one(episode_id), name=f"episode-{episode_id}")
             self._running[episode_id] = task
             try:
@@ -90,8 +113,19 @@ class RunPool:
                     task.cancel()
                     raise
                 # otherwise the episode alone was cancelled; _run_one recorded it
+            except Unavailable as exc:  # the store went away while it ended: its lease lapses, it re-runs
+                log.warning("episode %s not recorded, the store is unavailable: %s", episode_id, exc.message)
             finally:
                 self._running.pop(episode_id, None)
+                self._lost.discard(episode_id)
+                self.claims.done(episode_id)
+                self.claims.wake()
+
+    def _still_active(self, episode_id: str) -> bool:
+        try:
+            return self.store.status_of(episode_id) in (EpisodeState.QUEUED, EpisodeState.RUNNING)
+        except Unavailable:
+            return False  # its lease will lapse; whoever claims it next runs it
 
     async def _run_one(self, episode_id: str) -> None:
         request = self.store.request_of(episode_id)
@@ -105,7 +139,7 @@ class RunPool:
             if kind == "step":
                 progress["n"] += 1
                 if progress["n"] % 10 == 0 or data.get("step", 0) <= 1:
-                    self.store.update_info(
+                    self._progress(
                         episode_id,
                         step=data["step"],
                         pose=data["pose"],
@@ -113,7 +147,7 @@ class RunPool:
                         distance=data.get("distance_to_goal"),
                     )
             elif kind == "start":
-                self.store.update_info(
+                self._progress(
                     episode_id, map_name=data["map"], instruction=data["instruction"], difficulty=data["difficulty"]
                 )
 
@@ -121,6 +155,9 @@ class RunPool:
         try:
             metrics = await runner.run_task()
         except asyncio.CancelledError:
+            if episode_id in self._lost:  # another replica runs it now: write nothing more
+                self.hub.discard(episode_id)
+                return
             if self.store.status_of(episode_id) is EpisodeState.CANCELLED:
                 self._record_progress(episode_id)
                 self.hub.emit(episode_id, "status", {"status": "cancelled"})
@@ -132,7 +169,7 @@ class RunPool:
         except GeoNavError as exc:
             log.warning("episode %s failed: %s", episode_id, exc.message)
             self._record_progress(episode_id)
-            self.store.finish(episode_id, EpisodeState.FAILED, error=exc.message)
+            self.store.finish(episode_id, EpisodeState.FAILED, error=exc.message, owner=self.settings.owner_id)
             self.hub.emit(episode_id, "status", {"status": "failed", "error": exc.message})
             self.hub.close(episode_id)
             await self._release(episode_id)
@@ -140,7 +177,8 @@ class RunPool:
         except Exception as exc:  # a bug must fail this episode, not the runner
             log.exception("episode %s crashed", episode_id)
             self._record_progress(episode_id)
-            self.store.finish(episode_id, EpisodeState.FAILED, error=f"internal error: {type(exc).__name__}: {exc}")
+            error = f"internal error: {type(exc).__name__}: {exc}"
+            self.store.finish(episode_id, EpisodeState.FAILED, error=error, owner=self.settings.owner_id)
             self.hub.emit(episode_id, "status", {"status": "failed", "error": str(exc)})
             self.hub.close(episode_id)
             await self._release(episode_id)
@@ -149,11 +187,21 @@ class RunPool:
         last = metrics.distances[-1] if metrics is not None and metrics.distances else None
         steps = metrics.steps if metrics is not None else runner.steps
         self.store.update_info(episode_id, step=steps, distance=last, usage=usage.as_dict() if usage else None)
-        self.store.finish(episode_id, EpisodeState.FINISHED, metrics=metrics)
+        if not self.store.finish(episode_id, EpisodeState.FINISHED, metrics=metrics, owner=self.settings.owner_id):
+            log.warning("episode %s finished here but another replica holds it now; its result stands", episode_id)
+            self.hub.discard(episode_id)
+            return
         self.hub.emit(episode_id, "status", {"status": "finished"})
         self.hub.close(episode_id)
         self.completed += 1
         await self._release(episode_id)
+
+    def _progress(self, episode_id: str, **fields: Any) -> None:
+        """Refresh the row's live fields; a store that is down costs this refresh, not the run."""
+        try:
+            self.store.update_info(episode_id, **fields)
+        except Unavailable as exc:
+            log.info("progress of %s not stored (%s)", episode_id, exc.message)
 
     def _record_progress(self, episode_id: str) -> None:
         """Store how far a run that ends early really got (its last applied step, pose, stage).

@@ -116,8 +116,14 @@ class EpisodeStore(Protocol):
     def update_info(self, episode_id: str, **fields: Any) -> None: ...
 
     def finish(
-        self, episode_id: str, status: EpisodeState, *, metrics: EpisodeMetrics | None = None, error: str | None = None
-    ) -> None: ...
+        self,
+        episode_id: str,
+        status: EpisodeState,
+        *,
+        metrics: EpisodeMetrics | None = None,
+        error: str | None = None,
+        owner: str | None = None,
+    ) -> bool: ...
 
     def status_of(self, episode_id: str) -> EpisodeState: ...
 

@@ -188,13 +188,24 @@ class SqlEpisodeStore(ABC):
         self._exec(f"UPDATE episodes SET {cols} WHERE id = ?", (*sets.values(), episode_id))
 
     def finish(
-        self, episode_id: str, status: EpisodeState, *, metrics: EpisodeMetrics | None = None, error: str | None = None
-    ) -> None:
-        self._exec(
+        self,
+        episode_id: str,
+        status: EpisodeState,
+        *,
+        metrics: EpisodeMetrics | None = None,
+        error: str | None = None,
+        owner: str | None = None,
+    ) -> bool:
+        """Record the end; with ``owner``, only while that owner holds the episode (the fence that
+        keeps a replica which lost its lease from overwriting the result of the one that took over).
+        Whether the row was written."""
+        fence, args = ("", ()) if owner is None else (" AND owner = ?", (owner,))
+        rows = self._rows(
             f"UPDATE episodes SET status = ?, finished_at = {self.now_sql}, metrics = ?, error = ?, owner = NULL,"
-            " lease_until = NULL WHERE id = ?",
-            (status.value, metrics.model_dump_json() if metrics else None, error, episode_id),
+            f" lease_until = NULL WHERE id = ?{fence} RETURNING id",
+            (status.value, metrics.model_dump_json() if metrics else None, error, episode_id, *args),
         )
+        return bool(rows)
 
     def status_of(self, episode_id: str) -> EpisodeState:
         row = self._one("SELECT status FROM episodes WHERE id = ?", (episode_id,))
