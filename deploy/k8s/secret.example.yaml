@@ -11,7 +11,6 @@
 #     --from-literal=zenoh-memory="$ZENOH_PASSWORD_MEMORY" \
 #     --from-literal=zenoh-reasoner="$ZENOH_PASSWORD_REASONER" \
 #     --from-literal=zenoh-orchestrator="$ZENOH_PASSWORD_ORCHESTRATOR" \
-#     --from-literal=zenoh-perception-worker="$ZENOH_PASSWORD_PERCEPTION_WORKER" \
 #     --from-literal=llm-api-key="$OPENAI_API_KEY"          # only with the LLM reasoner backend
 #
 # api-token   -> GEONAV_API_TOKEN on the orchestrator (required: it refuses a non-loopback bind
@@ -21,6 +20,10 @@
 # zenoh-users -> the router's usrpwd dictionary (one `user:password` per line, mounted as a file).
 # zenoh-<role> -> GEONAV_ZENOH_PASSWORD of that role's pods (GEONAV_ZENOH_USER=<role>); the router
 #                refuses sessions without a login and runs the per-role ACL (router-acl.json5).
+# The workers' logins (one per StatefulSet ordinal) and every pod's TLS key and certificate are two
+# more Secrets, made from the directories `geonav secrets` writes:
+#   kubectl -n geonav create secret generic geonav-tls --from-file=/tmp/geonav-secrets/tls
+#   kubectl -n geonav create secret generic geonav-worker-logins --from-file=/tmp/geonav-secrets/worker-logins
 # llm-api-key -> GEONAV_REASONER_LLM_API_KEY on the reasoner (optional; leave the key out rather
 #                than setting it empty).
 apiVersion: v1
@@ -38,5 +41,4 @@ stringData:
   zenoh-memory: REPLACE-ME
   zenoh-reasoner: REPLACE-ME
   zenoh-orchestrator: REPLACE-ME
-  zenoh-perception-worker: REPLACE-ME
   # llm-api-key: REPLACE-ME

@@ -32,6 +32,7 @@ VLLM = "vllm"  # the inference engine (GPU variant): not a geonav process, check
 SUPPORTED_KUSTOMIZE_KEYS = {"apiVersion", "kind", "namespace", "resources", "images", "patches"}
 
 Obj = dict[str, Any]
+WORKLOADS = ("Deployment", "StatefulSet")  # the workers are a StatefulSet (a login per ordinal)
 
 
 table = load_settings_table()
@@ -56,7 +57,7 @@ def build(root: Path) -> list[Obj]:
                 o["metadata"]["namespace"] = k["namespace"]
     for image in k.get("images", []):
         for o in objs:
-            for c in pod_containers(o):
+            for c in [*pod_containers(o), *init_containers(o)]:
                 name, _, _ = c["image"].partition(":")
                 if name == image["name"]:
                     c["image"] = f"{image.get('newName', name)}:{image['newTag']}"
@@ -110,7 +111,7 @@ def json_patch(doc: Obj, op: dict[str, Any]) -> None:
 
 
 def pod_spec(o: Obj) -> Obj | None:
-    if o["kind"] == "Deployment":
+    if o["kind"] in WORKLOADS:
         spec: Obj = o["spec"]["template"]["spec"]
         return spec
     return None
@@ -119,6 +120,11 @@ def pod_spec(o: Obj) -> Obj | None:
 def pod_containers(o: Obj) -> list[Obj]:
     spec = pod_spec(o)
     return list(spec["containers"]) if spec else []
+
+
+def init_containers(o: Obj) -> list[Obj]:
+    spec = pod_spec(o)
+    return list(spec.get("initContainers", [])) if spec else []
 
 
 def key(o: Obj) -> tuple[str, str, str, str]:
@@ -131,8 +137,8 @@ def manifests(request: pytest.FixtureRequest) -> tuple[str, list[Obj]]:
 
 
 def deployments(objs: list[Obj]) -> dict[str, Obj]:
-    """The geonav processes' Deployments (the vLLM engine is left out)."""
-    return {o["metadata"]["name"]: o for o in objs if o["kind"] == "Deployment" and o["metadata"]["name"] != VLLM}
+    """The geonav processes' workloads, Deployments and the workers' StatefulSet (vLLM left out)."""
+    return {o["metadata"]["name"]: o for o in objs if o["kind"] in WORKLOADS and o["metadata"]["name"] != VLLM}
 
 
 def by_kind(objs: list[Obj], kind: str) -> dict[str, Obj]:
@@ -230,7 +236,7 @@ def test_the_router_listens_where_its_probe_and_service_look(manifests):
     _, objs = manifests
     (c,) = pod_containers(deployments(objs)["router"])
     (listen,) = json.loads(container_env(c)["GEONAV_ROUTER_LISTEN"])
-    assert listen.startswith("tcp/0.0.0.0:")
+    assert listen.startswith("tls/0.0.0.0:")  # mutual TLS only
     port = int(listen.rsplit(":", 1)[1])
     assert named_port(c, c["readinessProbe"]["tcpSocket"]["port"]) == port
     assert named_port(c, c["livenessProbe"]["tcpSocket"]["port"]) == port
@@ -241,7 +247,7 @@ def test_services_select_their_pods_and_urls_resolve(manifests):
     _, objs = manifests
     deps = deployments(objs)
     services = {n: s for n, s in by_kind(objs, "Service").items() if n != VLLM}
-    assert set(services) == {"router", *HTTP_SERVICES}
+    assert set(services) == {"router", *HTTP_SERVICES, "perception-worker"}  # the workers': headless
     ports = {}
     for name, s in services.items():
         labels = deps[name]["spec"]["template"]["metadata"]["labels"]
@@ -254,7 +260,7 @@ def test_services_select_their_pods_and_urls_resolve(manifests):
         (c,) = pod_containers(d)
         env = container_env(c)
         if served(d) != "router":
-            assert env["GEONAV_ZENOH_ENDPOINT"] == f"tcp/router:{ports['router']}"
+            assert env["GEONAV_ZENOH_ENDPOINT"] == f"tls/router:{ports['router']}"
         for var, value in env.items():
             if var.startswith("GEONAV_ORCHESTRATOR_") and var.endswith("_URL"):
                 target = var.removeprefix("GEONAV_ORCHESTRATOR_").removesuffix("_URL").lower()
@@ -289,7 +295,7 @@ def test_secrets_are_referenced_never_shipped(manifests):
     logins = {}
     for name, d in deployments(objs).items():
         for e in pod_containers(d)[0].get("env", []):
-            if "valueFrom" in e:
+            if "secretKeyRef" in e.get("valueFrom", {}):
                 ref = e["valueFrom"]["secretKeyRef"]
                 assert ref["name"] == example["metadata"]["name"]
                 assert ref.get("optional") or ref["key"] in example["stringData"], (name, ref)
@@ -314,7 +320,14 @@ def test_gpu_workers_request_a_gpu_and_scale_on_their_own(manifests):
     env = container_env(c)
     assert "replicas" not in worker["spec"]  # owned by the HorizontalPodAutoscaler
     (hpa,) = [o for o in objs if o["kind"] == "HorizontalPodAutoscaler"]
-    assert hpa["spec"]["scaleTargetRef"] == {"apiVersion": "apps/v1", "kind": "Deployment", "name": "perception-worker"}
+    assert hpa["spec"]["scaleTargetRef"] == {
+        "apiVersion": "apps/v1",
+        "kind": "StatefulSet",
+        "name": "perception-worker",
+    }
+    from services.cli.stack_acl import K8S_WORKERS
+
+    assert hpa["spec"]["maxReplicas"] <= K8S_WORKERS  # every ordinal the autoscaler may make has a login
     assert 1 <= hpa["spec"]["minReplicas"] < hpa["spec"]["maxReplicas"]
     if variant == "gpu":
         assert c["resources"]["requests"]["nvidia.com/gpu"] == c["resources"]["limits"]["nvidia.com/gpu"] == 1
@@ -356,8 +369,9 @@ def test_pods_are_bounded_unprivileged_and_their_claims_exist(manifests):
         assert spec["securityContext"]["runAsNonRoot"] is True
         assert spec["securityContext"]["runAsUser"] == dockerfile_uid
         (c,) = spec["containers"]
-        assert c["securityContext"]["allowPrivilegeEscalation"] is False
-        assert c["securityContext"]["readOnlyRootFilesystem"] is True
+        for each in (c, *spec.get("initContainers", [])):
+            assert each["securityContext"]["allowPrivilegeEscalation"] is False
+            assert each["securityContext"]["readOnlyRootFilesystem"] is True
         assert {m["mountPath"] for m in c["volumeMounts"]} >= {"/tmp"}
         for part in ("requests", "limits"):
             assert {"cpu", "memory"} <= set(c["resources"][part]), (name, part)
@@ -378,11 +392,11 @@ def test_pods_are_bounded_unprivileged_and_their_claims_exist(manifests):
 
 def test_every_process_logs_in_to_the_bus_as_its_role(manifests):
     """The router runs the per-role ACL with the Secret's dictionary; each pod has its role's login."""
-    from services.cli.stack_acl import DEPLOY_HEADER, K8S_USERS_FILE, deploy_config
+    from services.cli.stack_acl import DEPLOY_HEADER, K8S_USERS_FILE, k8s_config
 
     _, objs = manifests
     cm = next(o for o in objs if o["kind"] == "ConfigMap" and o["metadata"]["name"] == "zenoh-router")
-    assert cm["data"]["router-acl.json5"] == DEPLOY_HEADER + json.dumps(deploy_config(K8S_USERS_FILE), indent=2) + "\n"
+    assert cm["data"]["router-acl.json5"] == DEPLOY_HEADER + json.dumps(k8s_config(), indent=2) + "\n"
     for name, d in deployments(objs).items():
         c = pod_containers(d)[0]
         if c["command"][-1] == "router":
@@ -404,6 +418,8 @@ def test_every_process_logs_in_to_the_bus_as_its_role(manifests):
             continue  # vLLM: not on the bus
         role = c["command"][-1]
         env = {e["name"]: e for e in c["env"]}
+        if role == "perception-worker":
+            continue  # its own login per ordinal: test_each_worker_pod_has_its_own_login
         assert env["GEONAV_ZENOH_USER"]["value"] == role, name
         assert env["GEONAV_ZENOH_PASSWORD"]["valueFrom"]["secretKeyRef"]["key"] == f"zenoh-{role}", name
 
@@ -457,3 +473,74 @@ def test_the_gpu_variant_serves_the_reasoner_model_through_vllm(manifests):
     assert reasoner_env["GEONAV_REASONER_BACKEND"] == "llm"
     assert reasoner_env["GEONAV_REASONER_LLM_BASE_URL"] == f"http://{VLLM}:{p['port']}/v1"
     assert reasoner_env["GEONAV_REASONER_LLM_MODEL"] == args["served-model-name"]
+
+
+def test_every_bus_process_speaks_mutual_tls_with_only_its_own_key(manifests):
+    """Each pod mounts read-only, of the Secret geonav-tls, the stack CA and its own key and
+    certificate (the names `geonav secrets` writes); the router listens with them and requires one."""
+    from services.cli.stack_acl import DEPLOY_TLS, TLS_DIR, k8s_config
+
+    _, objs = manifests
+    assert k8s_config()["transport"]["link"]["tls"] == DEPLOY_TLS and DEPLOY_TLS["enable_mtls"] is True
+    for name, d in deployments(objs).items():
+        if name == "perception-worker":
+            continue  # its own login per ordinal: test_each_worker_pod_has_its_own_login
+        spec = pod_spec(d)
+        assert spec is not None
+        (c,) = spec["containers"]
+        (mount,) = [m for m in c["volumeMounts"] if m["name"] == "tls"]
+        assert mount["mountPath"] == TLS_DIR and mount["readOnly"] is True
+        (vol,) = [v for v in spec["volumes"] if v["name"] == "tls"]
+        assert vol["secret"]["secretName"] == "geonav-tls"
+        items = {i["path"]: i["key"] for i in vol["secret"]["items"]}
+        assert items == {"ca.pem": "ca.pem", "tls.crt": f"{name}.pem", "tls.key": f"{name}.key"}, name
+        if name != "router":
+            env = container_env(c)
+            assert (env["GEONAV_ZENOH_TLS_ROOT_CA"], env["GEONAV_ZENOH_TLS_CERTIFICATE"]) == (
+                f"{TLS_DIR}/ca.pem",
+                f"{TLS_DIR}/tls.crt",
+            )
+            assert env["GEONAV_ZENOH_TLS_PRIVATE_KEY"] == f"{TLS_DIR}/tls.key"
+
+
+def test_each_worker_pod_has_its_own_login(manifests):
+    """StatefulSet pod perception-worker-<i> is worker perception-worker-<i>, logs in as
+    worker-perception-worker-<i> with the password and certificate its init container copied, and
+    the router's ACL lets that login answer only its own job key."""
+    from services.cli.stack_acl import K8S_WORKERS, k8s_config, k8s_worker_ids, worker_user
+    from shared import topics
+
+    _, objs = manifests
+    sts = by_kind(objs, "StatefulSet")["perception-worker"]
+    assert sts["spec"]["serviceName"] == "perception-worker"
+    assert by_kind(objs, "Service")["perception-worker"]["spec"]["clusterIP"] == "None"
+    spec = pod_spec(sts)
+    assert spec is not None
+    (c,) = spec["containers"]
+    (init,) = spec["initContainers"]
+    env = {e["name"]: e for e in c["env"]}
+    assert env["GEONAV_WORKER_WORKER_ID"]["valueFrom"] == {"fieldRef": {"fieldPath": "metadata.name"}}
+    assert env["GEONAV_ZENOH_USER"]["value"] == "worker-$(GEONAV_WORKER_WORKER_ID)"
+    assert "GEONAV_ZENOH_PASSWORD" not in env
+    own = {m["name"]: m for m in c["volumeMounts"]}
+    assert own["login"]["readOnly"] is True and "all-logins" not in own  # never every ordinal's secrets
+    for var in ("GEONAV_ZENOH_PASSWORD_FILE", "GEONAV_ZENOH_TLS_CERTIFICATE", "GEONAV_ZENOH_TLS_PRIVATE_KEY"):
+        assert env[var]["value"].startswith(own["login"]["mountPath"] + "/"), var
+    vols = {v["name"]: v for v in spec["volumes"]}
+    assert vols["all-logins"]["secret"]["secretName"] == "geonav-worker-logins"
+    assert vols["login"]["emptyDir"]["medium"] == "Memory"
+    assert {m["name"] for m in init["volumeMounts"]} == {"all-logins", "login"}
+    script = init["command"][-1]
+    for name in ("$POD_NAME.password", "$POD_NAME.pem", "$POD_NAME.key", "ca.pem"):
+        assert name in script  # the files geonav secrets writes into worker-logins/
+    # the ACL: one login per ordinal, each answering only its own job key
+    acl = k8s_config()["access_control"]
+    ids = k8s_worker_ids()
+    assert len(ids) == K8S_WORKERS and ids[0] == "perception-worker-0"
+    users = {u for s in acl["subjects"] for u in s["usernames"]}
+    assert "perception-worker" not in users and {worker_user(w) for w in ids} <= users
+    rules = {r["id"]: r for r in acl["rules"]}
+    for wid in ids:
+        (policy,) = [p for p in acl["policies"] if p["id"] == worker_user(wid)]
+        keys = [k for rid in policy["rules"] if "reply" in rules[rid]["messages"] for k in rules[rid]["key_exprs"]]
+        assert keys == [topics.worker_job(wid)]

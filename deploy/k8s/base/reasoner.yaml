@@ -31,7 +31,10 @@ spec:
           imagePullPolicy: IfNotPresent
           command: ["geonav", "serve", "reasoner"]
           env:
-            - {name: GEONAV_ZENOH_ENDPOINT, value: tcp/router:7447}
+            - {name: GEONAV_ZENOH_ENDPOINT, value: tls/router:7447}  # mutual TLS (docs/reliability.md, "Trust model")
+            - {name: GEONAV_ZENOH_TLS_ROOT_CA, value: /etc/geonav/tls/ca.pem}
+            - {name: GEONAV_ZENOH_TLS_CERTIFICATE, value: /etc/geonav/tls/tls.crt}
+            - {name: GEONAV_ZENOH_TLS_PRIVATE_KEY, value: /etc/geonav/tls/tls.key}
             - {name: GEONAV_REASONER_HOST, value: 0.0.0.0}
             - {name: GEONAV_REASONER_DATA_DIR, value: /var/lib/geonav/data}
             - {name: GEONAV_REASONER_BACKEND, value: offline}
@@ -73,7 +76,16 @@ spec:
           volumeMounts:
             - {name: data, mountPath: /var/lib/geonav/data}
             - {name: tmp, mountPath: /tmp}
+            - {name: tls, mountPath: /etc/geonav/tls, readOnly: true}
       volumes:
+        - name: tls  # its own key and certificate and the stack CA: no other item of the Secret
+          secret:
+            secretName: geonav-tls
+            items:
+              - {key: ca.pem, path: ca.pem}
+              - {key: reasoner.pem, path: tls.crt}
+              - {key: reasoner.key, path: tls.key}
+            defaultMode: 0440  # root:fsGroup (10001): this pod's user reads it, no one else
         - name: data
           emptyDir: {}
         - name: tmp

@@ -7,7 +7,7 @@ kind: Kustomization
 resources:
   - ../../base
 patches:
-  - target: {group: apps, version: v1, kind: Deployment, name: perception-worker}
+  - target: {group: apps, version: v1, kind: StatefulSet, name: perception-worker}
     patch: |-
       - op: replace
         path: /spec/template/spec/containers/0/image
@@ -15,15 +15,18 @@ patches:
       - op: replace
         path: /spec/template/spec/containers/0/env
         value:
-          - {name: GEONAV_ZENOH_ENDPOINT, value: tcp/router:7447}
+          - name: GEONAV_WORKER_WORKER_ID  # the pod name, perception-worker-<ordinal> (see base)
+            valueFrom: {fieldRef: {fieldPath: metadata.name}}
+          - {name: GEONAV_ZENOH_ENDPOINT, value: tls/router:7447}
+          - {name: GEONAV_ZENOH_TLS_ROOT_CA, value: /run/geonav/login/ca.pem}
+          - {name: GEONAV_ZENOH_TLS_CERTIFICATE, value: /run/geonav/login/tls.crt}
+          - {name: GEONAV_ZENOH_TLS_PRIVATE_KEY, value: /run/geonav/login/tls.key}
           - {name: GEONAV_WORKER_BACKEND, value: classical}
           - {name: GEONAV_WORKER_TORCH_THREADS, value: "1"}
           - {name: GEONAV_WORKER_HOST, value: 0.0.0.0}
           - {name: GEONAV_WORKER_PORT, value: "8110"}
-          - {name: GEONAV_ZENOH_USER, value: perception-worker}  # its bus login (docs/reliability.md, "Trust model")
-          - name: GEONAV_ZENOH_PASSWORD
-            valueFrom:
-              secretKeyRef: {name: geonav-secrets, key: zenoh-perception-worker, optional: false}
+          - {name: GEONAV_ZENOH_USER, value: worker-$(GEONAV_WORKER_WORKER_ID)}  # its own bus login (docs/reliability.md, "Trust model")
+          - {name: GEONAV_ZENOH_PASSWORD_FILE, value: /run/geonav/login/password}
       - op: replace
         path: /spec/template/spec/containers/0/resources
         value:
@@ -36,10 +39,13 @@ patches:
         path: /spec/template/spec/containers/0/volumeMounts
         value:
           - {name: tmp, mountPath: /tmp}
+          - {name: login, mountPath: /run/geonav/login, readOnly: true}
       - op: replace
         path: /spec/template/spec/volumes
         value:
           - {name: tmp, emptyDir: {}}
+          - {name: all-logins, secret: {secretName: geonav-worker-logins, defaultMode: 0440}}
+          - {name: login, emptyDir: {medium: Memory, sizeLimit: 1Mi}}
       - op: remove
         path: /spec/template/spec/tolerations
   - patch: |-
