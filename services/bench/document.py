@@ -177,9 +177,14 @@ def navigation(nav: Mapping[str, Any] | None, rows: Sequence[Row], written: Sequ
         "### Failure taxonomy",
         "Unsuccessful GeoNav runs (every repeat counts) by the first mode that explains them, in this "
         "order (`services/bench/taxonomy.py`): the run did not finish; the parse anchored on the wrong "
-        "landmark; the target never came into view; it did but no scene-graph node of a compatible class is "
-        "near it; a node exists but Localize chose another; Localize chose the right spot but the UAV "
-        "stopped more than 20 m away.",
+        "landmark (compared through the parser's own landmark grounding, so a repaired spelling is not "
+        "wrong); the target never came into view (the camera footprint over the map's own ground level); it "
+        "did but no scene-graph node of a compatible class is near it; a node exists but with none of the "
+        "colours the parse asked for (colour filtered); the chain counts and Localize chose a neighbour of "
+        "the target's class (counted wrong); the parse found a relation the chain could not carry "
+        "(relation dropped); otherwise a node exists but Localize chose another (wrong node); Localize "
+        "chose the right spot but the UAV stopped more than 20 m away. Runs classified before a mode "
+        "existed count under the mode that then explained them.",
         "",
         tables.failure_table(tables.failures(rows)),
         "",
@@ -201,6 +206,13 @@ def first_command(text: str) -> str | None:
     return next((c for c in found if "bench" in c), found[0] if found else None)
 
 
+def _page_commands() -> dict[str, str]:
+    """The measuring command each generated page names (its renderer's provenance line)."""
+    from services.bench import pages
+
+    return {p.name: p.command for p in pages.PAGES}
+
+
 def services_section(docs_dir: Path, out_dir: Path) -> str:
     """Links (relative to the document in ``out_dir``) to ``docs_dir/benchmarks/*.md``, with their commands."""
     folder = docs_dir / "benchmarks"
@@ -208,7 +220,7 @@ def services_section(docs_dir: Path, out_dir: Path) -> str:
     for f in sorted(folder.glob("*.md")) if folder.is_dir() else []:
         text = f.read_text(errors="replace")
         title = next((ln.lstrip("# ").strip() for ln in text.splitlines() if ln.startswith("#")), f.stem)
-        command = first_command(text)
+        command = _page_commands().get(f.stem) or first_command(text)
         cmd = f" — `{command}`" if command else ""
         link = Path(os.path.relpath(f.resolve(), out_dir.resolve())).as_posix()
         items.append(f"- [{title}]({link}){cmd}")
@@ -216,7 +228,8 @@ def services_section(docs_dir: Path, out_dir: Path) -> str:
         return "(no per-service benchmark files)"
     return "\n".join(
         [
-            "Each service's own measurements, with their machine and command, stay in their files:",
+            "Each service's own measurements, with their machine, load and command, each page rendered from the "
+            "results file beside it by `geonav bench pages` (run by `make bench`):",
             "",
             *items,
         ]

@@ -116,14 +116,17 @@ def test_render_without_results_says_so(tmp_path: Path) -> None:
 
 
 def test_per_service_files_are_linked_with_their_command(tmp_path: Path) -> None:
+    from services.bench import pages
+
     (tmp_path / "benchmarks").mkdir()
-    (tmp_path / "benchmarks" / "memory.md").write_text(
-        "# Memory\n\n    .venv/bin/python -m services.memory.bench --quick\n"
-    )
+    (tmp_path / "benchmarks" / "tool.md").write_text("# Tool\n\n    .venv/bin/python -m services.tool.bench --quick\n")
+    (tmp_path / "benchmarks" / "memory.md").write_text("# Memory\n\nMeasured by `something else`\n")
     out = tmp_path / "quick"
     out.mkdir()
     text = document.services_section(tmp_path, out)
-    assert "[Memory](../benchmarks/memory.md) — `.venv/bin/python -m services.memory.bench --quick`" in text
+    assert "[Tool](../benchmarks/tool.md) — `.venv/bin/python -m services.tool.bench --quick`" in text
+    memory = next(p for p in pages.PAGES if p.name == "memory")
+    assert f"[Memory](../benchmarks/memory.md) — `{memory.command}`" in text  # a generated page: its command
 
 
 def test_write_keeps_the_other_half(tmp_path: Path) -> None:
