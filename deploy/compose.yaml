@@ -1,14 +1,16 @@
 # GeoNav on one Docker host: the Zenoh router, the five services and scalable perception workers.
 #
-#   geonav secrets --out deploy/secrets          # tokens + a Zenoh login per role, once (git-ignored)
+#   geonav secrets --out deploy/secrets          # tokens, Zenoh logins, stack CA + certificates, once (git-ignored)
 #   docker compose -f deploy/compose.yaml --env-file deploy/secrets/compose.env up -d --build \
 #       --scale perception-worker=4
 #   curl -H "Authorization: Bearer $(grep -Po '^GEONAV_API_TOKEN=\K.*' deploy/secrets/compose.env)" \
 #       http://127.0.0.1:8105/v1/episodes
 #
-# The bus is authenticated: the router loads deploy/secrets/router-acl.json5 (the per-role ACL of
-# deploy/zenoh/auth/router-acl.json5) and each process logs in as its role with its
-# ZENOH_PASSWORD_<ROLE>; a session without a login is refused (docs/reliability.md, "Trust model").
+# The bus is authenticated and encrypted: the router loads deploy/secrets/router-acl.json5 (the
+# per-role ACL of deploy/zenoh/auth/router-acl.json5, on mutual TLS) and each process logs in as its
+# role with its ZENOH_PASSWORD_<ROLE> and presents its own certificate (deploy/secrets/tls/); a
+# session without both is refused (docs/reliability.md, "Trust model"). Workers scale without fixed
+# ids, so they share the perception-worker login and certificate here (Kubernetes gives each its own).
 #
 # GPU workers (NVIDIA container toolkit; model directories under ${MODELS_DIR:-./models}):
 #   docker compose -f deploy/compose.yaml --profile gpu up -d --scale perception-worker=0 --scale perception-worker-gpu=2
@@ -19,10 +21,11 @@
 #   GEONAV_REASONER_LLM_MODEL=geonav-reasoner docker compose -f deploy/compose.yaml --profile gpu up -d
 #
 # Settings are environment variables only (deploy/README.md lists every one). Every service binds
-# 0.0.0.0 inside its container and reaches the router at tcp/router:7447; only the orchestrator's
+# 0.0.0.0 inside its container and reaches the router at tls/router:7447 (mutual TLS); only the orchestrator's
 # API (and the router, for linking other hosts) is published, on 127.0.0.1 unless you say otherwise.
 # Interpolated variables that are not GEONAV settings: IMAGE, GPU_IMAGE, API_PUBLISH, ROUTER_PUBLISH,
-# MODELS_DIR, VLLM_IMAGE, and ZENOH_PASSWORD_<ROLE> (GEONAV_ZENOH_PASSWORD of that role's processes).
+# MODELS_DIR, VLLM_IMAGE, SECRETS_GID (the group the containers read the secrets with) and
+# ZENOH_PASSWORD_<ROLE> (GEONAV_ZENOH_PASSWORD of that role's processes).
 
 name: geonav
 
@@ -32,11 +35,19 @@ x-service: &service
     context: ..
     dockerfile: deploy/Dockerfile
   init: true  # reaps children and forwards SIGTERM; every process also handles SIGTERM itself
+  # The files `geonav secrets` makes are bind-mounted with their host owner and mode (0640): the
+  # containers' uid 10001 reads them as a member of the host user's group.
+  group_add: ["${SECRETS_GID:?run geonav secrets and pass --env-file deploy/secrets/compose.env}"]
   restart: unless-stopped
   stop_grace_period: 15s
 
+# Every link to the router is mutual TLS: the stack CA and each process's own key and certificate
+# (made by `geonav secrets` into deploy/secrets/tls/, mounted read-only at /etc/geonav/tls).
 x-bus: &bus
-  GEONAV_ZENOH_ENDPOINT: tcp/router:7447
+  GEONAV_ZENOH_ENDPOINT: tls/router:7447
+  GEONAV_ZENOH_TLS_ROOT_CA: /etc/geonav/tls/ca.pem
+  GEONAV_ZENOH_TLS_CERTIFICATE: /etc/geonav/tls/tls.crt
+  GEONAV_ZENOH_TLS_PRIVATE_KEY: /etc/geonav/tls/tls.key
 
 # GEONAV_STACK_TOKEN on each HTTP service is the internal APIs' bearer: a service bound to 0.0.0.0
 # refuses to start without it, and the orchestrator sends it to the others (docs/reliability.md,
@@ -53,12 +64,15 @@ services:
     <<: *service
     command: ["serve", "router"]
     environment:
-      GEONAV_ROUTER_LISTEN: '["tcp/0.0.0.0:7447"]'
+      GEONAV_ROUTER_LISTEN: '["tls/0.0.0.0:7447"]'  # mutual TLS only (router-acl.json5: enable_mtls)
       GEONAV_ROUTER_CONFIG_FILE: /run/geonav/router-acl.json5
       GEONAV_ROUTER_INSTANCE_ID: router
     volumes:  # made by `geonav secrets`; read-only, outside the image
       - ./secrets/router-acl.json5:/run/geonav/router-acl.json5:ro
       - ./secrets/zenoh-users.txt:/run/geonav/zenoh-users.txt:ro
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/router.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/router.key:/etc/geonav/tls/tls.key:ro
     ports:
       # Published for routers on other hosts (deploy/README.md, multi-host); loopback by default.
       - "${ROUTER_PUBLISH:-127.0.0.1:7447}:7447"
@@ -78,6 +92,9 @@ services:
       GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_SIMULATOR_DATA_DIR: /var/lib/geonav/data
     volumes:
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/simulator.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/simulator.key:/etc/geonav/tls/tls.key:ro
       - data:/var/lib/geonav/data
     depends_on:
       router: {condition: service_healthy}
@@ -96,6 +113,9 @@ services:
       GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_PERCEPTION_DATA_DIR: /var/lib/geonav/data
     volumes:
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/perception.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/perception.key:/etc/geonav/tls/tls.key:ro
       - data:/var/lib/geonav/data
     depends_on:
       router: {condition: service_healthy}
@@ -116,6 +136,9 @@ services:
       GEONAV_MEMORY_DATA_DIR: /var/lib/geonav/data
       GEONAV_MEMORY_DB_PATH: /var/lib/geonav/state/memory.sqlite
     volumes:
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/memory.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/memory.key:/etc/geonav/tls/tls.key:ro
       - data:/var/lib/geonav/data
       - state:/var/lib/geonav/state
     depends_on:
@@ -140,6 +163,9 @@ services:
       GEONAV_REASONER_LLM_MODEL:
       GEONAV_REASONER_LLM_API_KEY:
     volumes:
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/reasoner.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/reasoner.key:/etc/geonav/tls/tls.key:ro
       - data:/var/lib/geonav/data
     depends_on:
       router: {condition: service_healthy}
@@ -167,6 +193,9 @@ services:
     ports:
       - "${API_PUBLISH:-127.0.0.1:8105}:8105"
     volumes:
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/orchestrator.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/orchestrator.key:/etc/geonav/tls/tls.key:ro
       - data:/var/lib/geonav/data
       - state:/var/lib/geonav/state
     depends_on:
@@ -194,6 +223,10 @@ services:
       GEONAV_WORKER_HOST: 0.0.0.0  # /health, /live, /metrics inside the compose network only
       GEONAV_WORKER_PORT: "8110"
       GEONAV_WORKER_TORCH_THREADS: "1"
+    volumes:  # the shared worker identity: compose replicas have no ordinal (docs/reliability.md)
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/perception-worker.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/perception-worker.key:/etc/geonav/tls/tls.key:ro
     depends_on:
       router: {condition: service_healthy}
     healthcheck:
@@ -223,6 +256,9 @@ services:
       GEONAV_WORKER_HOST: 0.0.0.0
       GEONAV_WORKER_PORT: "8110"
     volumes:
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/perception-worker.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/perception-worker.key:/etc/geonav/tls/tls.key:ro
       - ${MODELS_DIR:-./models}:/models:ro
     deploy:
       resources:

@@ -17,7 +17,7 @@ time, into a 0700 directory (``deploy/secrets/`` is git-ignored):
 
 Files are 0600, except those compose bind-mounts into its containers: a bind mount keeps the host's
 owner and mode and compose cannot change them, and the containers run as uid 10001, so those are
-0640 and every compose service joins the host user's group (``group_add: GEONAV_SECRETS_GID``). The
+0640 and every compose service joins the host user's group (``group_add: SECRETS_GID``). The
 0700 directories keep every other host user out either way.
 
 Compose workers scale without fixed ids (``--scale``), so there they share the ``perception-worker``
@@ -100,7 +100,7 @@ def write_deploy_secrets(
     variables = {
         "GEONAV_API_TOKEN": secrets.token_urlsafe(32),
         "GEONAV_STACK_TOKEN": secrets.token_urlsafe(32),
-        "GEONAV_SECRETS_GID": str(os.getgid()),
+        "SECRETS_GID": str(os.getgid()),
         **{env_name(u): passwords[u] for u in (*DEPLOY_ROLES, SHARED_WORKER, LINK_ROUTER)},
     }
     write_private(out / "compose.env", "".join(f"{k}={v}\n" for k, v in variables.items()))

@@ -86,6 +86,7 @@ RAW = yaml.safe_load(COMPOSE.read_text())
 SECRETS = {
     "GEONAV_API_TOKEN": "t0ken",
     "GEONAV_STACK_TOKEN": "st4ck",
+    "SECRETS_GID": "1000",
     **{
         f"ZENOH_PASSWORD_{role.upper().replace('-', '_')}": f"pw-{role}"
         for role in (
@@ -157,6 +158,49 @@ def test_the_api_token_is_required():
             interpolate(RAW, {k: v for k, v in SECRETS.items() if k != required})
 
 
+def tls_mounts(identity: str) -> dict[str, str]:
+    """Container path -> host file of one identity's TLS material (what `geonav secrets` writes)."""
+    return {
+        "/etc/geonav/tls/ca.pem": "./secrets/tls/ca.pem",
+        "/etc/geonav/tls/tls.crt": f"./secrets/tls/{identity}.pem",
+        "/etc/geonav/tls/tls.key": f"./secrets/tls/{identity}.key",
+    }
+
+
+def test_every_process_speaks_mutual_tls_with_only_its_own_key(compose, tmp_path):
+    """Each container mounts read-only the stack CA and its own key and certificate, files that
+    `geonav secrets` writes, readable through the host user's group; the router requires a
+    certificate (enable_mtls in the config `geonav secrets` writes)."""
+    import stat
+
+    import zenoh
+
+    from services.cli.deploy_secrets import write_deploy_secrets
+    from services.cli.stack_acl import DEPLOY_TLS
+
+    variables = write_deploy_secrets(tmp_path / "secrets", workers=1)
+    conf = zenoh.Config.from_file(str(tmp_path / "secrets" / "router-acl.json5"))
+    assert json.loads(conf.get_json("transport/link/tls")) | DEPLOY_TLS == json.loads(
+        conf.get_json("transport/link/tls")
+    )
+    assert variables["SECRETS_GID"] == str(os.getgid())
+    for name, svc in services(compose).items():
+        identity = "router" if served(svc) == "router" else served(svc)
+        assert svc["group_add"] == [SECRETS["SECRETS_GID"]], name
+        mounts = {v.split(":")[1]: (v.split(":")[0], v.split(":")[2:]) for v in svc["volumes"] if "/tls/" in v}
+        assert {k: v[0] for k, v in mounts.items()} == tls_mounts(identity), name
+        assert all(v[1] == ["ro"] for v in mounts.values()), name
+        for host in tls_mounts(identity).values():
+            path = tmp_path / host.removeprefix("./")
+            assert path.is_file() and stat.S_IMODE(path.stat().st_mode) == 0o640, (name, host)
+        if identity != "router":
+            env = environment(svc)
+            assert env["GEONAV_ZENOH_ENDPOINT"] == "tls/router:7447"
+            assert {env[f"GEONAV_ZENOH_TLS_{k}"] for k in ("ROOT_CA", "CERTIFICATE", "PRIVATE_KEY")} == set(
+                tls_mounts(identity)
+            )
+
+
 def test_every_process_logs_in_to_the_bus_as_its_role(compose):
     """The router loads the per-role ACL made by `geonav secrets`; each process has its role's login."""
     from services.cli.deploy_secrets import env_name
@@ -170,6 +214,7 @@ def test_every_process_logs_in_to_the_bus_as_its_role(compose):
             assert mounts == {
                 "/run/geonav/router-acl.json5": "./secrets/router-acl.json5",
                 "/run/geonav/zenoh-users.txt": "./secrets/zenoh-users.txt",
+                **tls_mounts("router"),
             }
             continue
         assert env["GEONAV_ZENOH_USER"] == process, name
@@ -192,7 +237,7 @@ def test_variables_are_settings_the_process_reads(compose, monkeypatch):
         if process in HTTP_SERVICES:
             assert settings.host == "0.0.0.0", name
         if process != "router":
-            assert table.settings_class("BusSettings")().endpoint == "tcp/router:7447", name
+            assert table.settings_class("BusSettings")().endpoint == "tls/router:7447", name
     for var in variables(RAW):
         if var.startswith("GEONAV_"):
             assert any(var in table.env_names(p) for p in table.PROCESSES), f"${{{var}}} is not a setting"
@@ -233,7 +278,8 @@ def test_healthchecks_probe_each_process_where_it_serves(compose):
         path, port = probe_target(svc)
         env = environment(svc)
         if process == "router":
-            assert path == "tcp" and f"tcp/0.0.0.0:{port}" in yaml.safe_load(env["GEONAV_ROUTER_LISTEN"] or "[]")
+            # a TCP connect to the TLS listener (no handshake): enough to tell the port is open
+            assert path == "tcp" and f"tls/0.0.0.0:{port}" in yaml.safe_load(env["GEONAV_ROUTER_LISTEN"] or "[]")
         elif process == "perception-worker":
             assert path == "/health" and env["GEONAV_WORKER_PORT"] == str(port), name
         else:
@@ -343,7 +389,7 @@ def test_the_host_b_override_makes_the_router_dial_host_a(monkeypatch):
         if var.startswith("GEONAV_"):
             monkeypatch.delenv(var)
     monkeypatch.setenv("GEONAV_ROUTER_CONNECT", str(env["GEONAV_ROUTER_CONNECT"]))
-    assert table.settings_class("RouterSettings")().connect == ["tcp/host-a.example.org:7447"]
+    assert table.settings_class("RouterSettings")().connect == ["tls/host-a.example.org:7447"]
 
 
 def test_the_gpu_profile_serves_the_reasoner_model_through_vllm(compose):
