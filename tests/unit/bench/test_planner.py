@@ -86,3 +86,20 @@ def test_the_bench_sections_refuse_ledger_seeds_and_price_every_part(tmp_path: P
     assert len(t1.work) == 3 * 12  # three agents × the whole (12-episode) split
     with pytest.raises(ConfigError, match="tuning ledger"):
         fullplan.sections(QUICK, world, fullplan.MatrixSettings(seeds=(61, 101)), quick=True)
+
+
+def test_the_quick_plan_fits_its_three_minutes_on_the_reference_machine(tmp_path: Path) -> None:
+    """``make bench-quick`` promises 3 minutes: its required sections, priced at the reference speed on
+    a world of the quick world's size (6 easy test_unseen episodes), stay inside; the full plan's
+    headline is untouched by the quick cuts (both headline rows, three agents, 200 steps)."""
+    from services.bench import fullplan, report
+    from services.bench.navreport import QUICK
+
+    world = tmp_path / "w"
+    (world / "citynav").mkdir(parents=True)
+    (world / "citynav" / "citynav_test_unseen_easy.json").write_text("[" + ",".join(["{}"] * 6) + "]")
+    required = [s for s in fullplan.sections(QUICK, world, fullplan.QUICK_MATRIX, quick=True) if s.required]
+    s = schedule(required, report.QUICK_LIMIT_S, Machine(1.0, 2))
+    assert s.kept == ("perf", "t1_test", "headline") and s.estimate_s <= report.QUICK_LIMIT_S
+    full = fullplan.FULL_MATRIX
+    assert len(full.headline) == 2 and len(full.agents) == 3 and full.max_steps == 200
