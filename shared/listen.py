@@ -26,7 +26,7 @@ def bind_socket(host: str, port: int, backlog: int = 2048) -> socket.socket:
     sock = socket.socket(family, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     # Accepted sockets inherit this; without it uvicorn's split header/body writes meet Nagle + delayed
-    # ACK and every request takes ~44 ms instead of ~0.4 ms (measured in docs/benchmarks/simulator.md).
+    # ACK and every request takes ~44 ms instead of ~0.4 ms (measured on loopback when this was added).
     sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     try:
         sock.bind((host, port))

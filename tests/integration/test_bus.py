@@ -15,6 +15,7 @@ from shared.errors import BusError
 from shared.schemas import AppliedAck
 from shared.settings import BusSettings
 from tests.support.procs import Proc, free_port
+from tests.support.routes import until_answered, until_subscribed
 
 pytestmark = [pytest.mark.integration, pytest.mark.anyio]
 
@@ -23,11 +24,13 @@ async def test_pubsub_of_a_512px_rgb_frame(bus_settings):
     a = await Bus.open(bus_settings, "a")
     b = await Bus.open(bus_settings, "b")
     try:
-        sub = b.subscribe(topics.observation("e1"), maxsize=8)
-        await asyncio.sleep(0.2)
+        sub = b.subscribe(topics.observation("e1"), maxsize=64)
+        await until_subscribed(a, topics.observation("e1"), sub, probe=b"probe")
         frame = np.random.default_rng(1).integers(0, 255, (512, 512, 3), dtype=np.uint8).tobytes()
         await a.put(topics.observation("e1"), frame, attachment=b'{"step":1}')
-        msg = await asyncio.wait_for(sub.__aiter__().__anext__(), 5)
+        it = sub.__aiter__()
+        while (msg := await asyncio.wait_for(it.__anext__(), 5)).payload == b"probe":
+            pass
         assert msg.payload == frame and msg.attachment == b'{"step":1}'
         assert msg.key == topics.observation("e1")
     finally:
@@ -45,7 +48,7 @@ async def test_async_query_reply(bus_settings):
 
     try:
         server.declare_queryable(topics.worker_job("w1"), handler)
-        await asyncio.sleep(0.2)
+        await until_answered(client, topics.worker_job("w1"))
         replies = await asyncio.gather(
             *(client.get(topics.worker_job("w1"), payload=f"job{i}".encode()) for i in range(20))
         )
@@ -68,7 +71,7 @@ async def test_queryable_errors_become_error_replies(bus_settings):
 
     try:
         server.declare_queryable(topics.worker_job("w2"), handler)
-        await asyncio.sleep(0.2)
+        await until_answered(client, topics.worker_job("w2"))
         (reply,) = await client.get(topics.worker_job("w2"), payload=b"x")
         assert not reply.ok and b"bad frame" in reply.payload
     finally:
@@ -154,9 +157,12 @@ async def test_round_trip_of_a_frame_through_the_router(bus_settings):
                 await b.put("geonav/test/pong", m.payload)
 
         task = asyncio.create_task(pump())
-        await asyncio.sleep(0.2)
-        frame = bytes(512 * 512 * 3)
+        await until_subscribed(a, "geonav/test/ping", back, probe=b"probe")  # both ways routed
+        await asyncio.sleep(0.2)  # not for a route: the last probes' echoes land, then are read
         it = back.__aiter__()
+        for _ in range(back.received - back.dropped):
+            await it.__anext__()
+        frame = bytes(512 * 512 * 3)
         times = []
         for _ in range(30):
             t = time.perf_counter()
