@@ -13,6 +13,7 @@ from services.orchestrator.api.episodes import router as episodes_router
 from services.orchestrator.api.pages import mount_viewer
 from services.orchestrator.backends import Backends
 from services.orchestrator.events import EventHub
+from services.orchestrator.readiness import StoreReadiness
 from services.orchestrator.runner.pool import RunPool
 from services.orchestrator.storage import open_store
 from shared.errors import ConfigError
@@ -36,6 +37,7 @@ def _runtime(settings: OrchestratorSettings):  # type: ignore[no-untyped-def]
     @asynccontextmanager
     async def part(app: FastAPI) -> AsyncIterator[None]:
         store = open_store(settings)
+        app.state.health.add("store", StoreReadiness(store))  # 503 with the reason while the database is down
         registry = app.state.metrics_registry
         dropped = Counter(
             "orchestrator_acks_dropped_total", "Memory acks not counted, by reason", ["reason"], registry=registry
