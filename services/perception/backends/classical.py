@@ -11,7 +11,8 @@ Per frame:
    decided by roofing colour, pitch or a cast shadow; small roofs (sheds) as compact blobs in
    gardens.
 4. **Vehicles** (:mod:`vehicles`): contrast against the nearest ground surface (:mod:`contrast`)
-   off roofs and vegetation, box seeds and a two-stage box fit; car or van/truck by size.
+   off roofs and vegetation, box seeds and a two-stage box fit; car or van/truck by size, then by
+   the roof seen along the vehicle (:mod:`vehicle_kinds`).
 5. **Regions** (:mod:`regions`): tree crowns, green space, streets (one per direction), parking
    lots (paved blocks with parked vehicles).
 6. **Detections** (:mod:`output`): canvas → frame → world in one projection, colours and
@@ -44,6 +45,7 @@ from services.perception.backends.contrast import ContrastParams, surface_contra
 from services.perception.backends.masks import MaskParams, compute_masks, ground_surfaces
 from services.perception.backends.output import CanvasObject, build_detections, grid_samples, grid_samples_batch
 from services.perception.backends.regions import Region, RegionParams, find_regions
+from services.perception.backends.vehicle_kinds import KindParams, name_kinds, roof_runs
 from services.perception.backends.vehicles import VehicleBoxes, VehicleParams, find_vehicles, plausible
 from services.perception.detector import DETECTORS, Detector, RGBImage
 from services.perception.phrases import labels_by_class
@@ -72,6 +74,7 @@ class ClassicalDetector(Detector):
         self.small_roofs = SmallRoofParams()
         self.contrast = ContrastParams()
         self.vehicles = VehicleParams()
+        self.kinds = KindParams()
         self.regions = RegionParams()
         #: called with a stage name as each stage ends (the benchmark's per-stage timing); None: off
         self.clock: Callable[[str], None] | None = None
@@ -108,7 +111,9 @@ class ClassicalDetector(Detector):
             zone = u8(cv2.erode(u8(zone), _SQUARE3))
             contrast = surface_contrast(canvas, surface, zone, self.contrast)
             boxes = find_vehicles(canvas, contrast.evidence, zone, self.vehicles)
-            boxes = plausible(frame, canvas, boxes, masks.value_sums, self.vehicles)
+            kinds = roof_runs(frame, canvas, boxes, self.kinds, contrast.ground(boxes.cx, boxes.cy))
+            kept = plausible(frame, canvas, boxes, masks.value_sums, self.vehicles, keep=kinds.van_roof(self.kinds))
+            boxes = name_kinds(boxes.take(kept), kinds.take(kept), self.kinds)
             shade = contrast.shade(boxes.cx, boxes.cy)
             objects += [o for o in _vehicle_objects(boxes, shade) if o.label in wanted]
         tick("vehicles")

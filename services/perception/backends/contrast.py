@@ -43,6 +43,13 @@ class Contrast:
     near: NDArray[np.uint8]  # the ground colour near each pixel (3 channels)
     far: NDArray[np.uint8]  # the ground colour over a wide neighbourhood
 
+    def ground(self, xs: NDArray[np.float64], ys: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The ground's colour (K×3, 0..255) near (xs, ys)."""
+        h, w = self.near.shape[:2]
+        xi = np.clip(np.rint(xs).astype(np.int64), 0, w - 1)
+        yi = np.clip(np.rint(ys).astype(np.int64), 0, h - 1)
+        return np.asarray(self.near[yi, xi], np.float64)
+
     def shade(self, xs: NDArray[np.float64], ys: NDArray[np.float64]) -> NDArray[np.float64]:
         """Illumination of the ground at (xs, ys) relative to the wide neighbourhood (≤ 1 in shade).
 

@@ -76,6 +76,18 @@ class VehicleBoxes:
     def __len__(self) -> int:
         return len(self.cx)
 
+    def take(self, idx: NDArray[np.intp]) -> VehicleBoxes:
+        """The boxes at ``idx``, in that order."""
+        return VehicleBoxes(
+            self.cx[idx],
+            self.cy[idx],
+            self.length[idx],
+            self.width[idx],
+            self.horizontal[idx],
+            [self.label[j] for j in idx.tolist()],
+            self.score[idx],
+        )
+
     def corners(self, i: int) -> FloatArray:
         """The four corners (x, y) of box ``i`` at the pixel edges."""
         return np.asarray(self.all_corners()[i], dtype=np.float64)
@@ -339,17 +351,25 @@ def body_structure(frame: NDArray[np.uint8], canvas: Canvas, boxes: VehicleBoxes
 
 
 def plausible(
-    frame: NDArray[np.uint8], canvas: Canvas, boxes: VehicleBoxes, value: BoxSums, p: VehicleParams
-) -> VehicleBoxes:
-    """Drop light, featureless boxes: a paved strip or patch, not a vehicle.
+    frame: NDArray[np.uint8],
+    canvas: Canvas,
+    boxes: VehicleBoxes,
+    value: BoxSums,
+    p: VehicleParams,
+    keep: BoolArray | None = None,
+) -> NDArray[np.intp]:
+    """The indices of the boxes that stand: light, featureless boxes are a paved strip or patch,
+    not a vehicle.
 
     A vehicle brighter than the ground around it has dark glass across its body; a stretch of
     pavement, a driveway or a patio does not. A box darker than its ground is either black paint
     (very dark: black paint and tinted glass look alike from above) or a car with some structure;
-    a uniform, only moderately dark box is a patch of shade.
+    a uniform, only moderately dark box is a patch of shade. ``keep`` marks boxes kept whatever
+    their structure: a van's long roof has its glass at one end only, often outside a box fitted
+    short (:func:`vehicle_kinds.roof_runs`).
     """
     if not len(boxes):
-        return boxes
+        return np.zeros(0, np.intp)
     structure, bright = body_structure(frame, canvas, boxes)
     x0, x1, y0, y1 = _box(boxes.cx, boxes.cy, boxes.length + 2.0, boxes.width + 2.0, boxes.horizontal)
     r = p.ring_px
@@ -362,13 +382,7 @@ def plausible(
     # a box darker than its ground is black paint (very dark) or has some structure; a uniform,
     # only moderately dark box is a patch of shade
     dark_ok = (bright <= p.dark_max_luminance) | (structure >= p.dark_min_structure)
-    keep = np.nonzero((~light & dark_ok) | (light & (structure >= p.min_structure)))[0]
-    return VehicleBoxes(
-        boxes.cx[keep],
-        boxes.cy[keep],
-        boxes.length[keep],
-        boxes.width[keep],
-        boxes.horizontal[keep],
-        [boxes.label[j] for j in keep],
-        boxes.score[keep],
-    )
+    ok = (~light & dark_ok) | (light & (structure >= p.min_structure))
+    if keep is not None:
+        ok |= keep
+    return np.asarray(np.nonzero(ok)[0], np.intp)

@@ -80,6 +80,26 @@ class Scene:
             self.rect(x + d[0] * offset * length, y + d[1] * offset * length, extent * length, width - 0.2, GLASS, turn)
         return self._px(x, y)
 
+    def van(
+        self, x: float, y: float, colour: tuple[int, int, int], *, length: float = 5.6, front: float = 1.0
+    ) -> tuple[float, float]:
+        """A van along the street: one long roof, the windscreen near the ``front`` end (+1: towards
+        +x) with the bonnet beyond it, and a shadow."""
+        width = 2.0
+        self.rect(x + 0.35, y + 0.5, length, width, tuple(c * 0.62 for c in ASPHALT))  # shadow
+        self.rect(x, y, length, width, tuple(c * 0.82 for c in colour))
+        self.rect(x, y, length - 0.24, width - 0.24, colour)
+        self.rect(x + front * 0.35 * length, y, 0.1 * length, width - 0.24, GLASS)  # windscreen
+        return self._px(x, y)
+
+    def box(self, x: float, y: float, colour: tuple[int, int, int], *, length: float = 4.6) -> tuple[float, float]:
+        """A windowless car-sized box with its shadow off one end: the shape of a van's roof without
+        the van (the glass of a van is its windscreen, the dark beyond this one is ground in shade)."""
+        width = 1.9
+        self.rect(x + 0.6, y + 0.35, length, width, tuple(c * 0.55 for c in ASPHALT))  # shadow
+        self.rect(x, y, length, width, colour)
+        return self._px(x, y)
+
     def house(
         self, x: float, y: float, width: float, depth: float, colour: tuple[int, int, int]
     ) -> tuple[float, float]:
