@@ -11,12 +11,16 @@
 #     --from-literal=zenoh-memory="$ZENOH_PASSWORD_MEMORY" \
 #     --from-literal=zenoh-reasoner="$ZENOH_PASSWORD_REASONER" \
 #     --from-literal=zenoh-orchestrator="$ZENOH_PASSWORD_ORCHESTRATOR" \
+#     --from-literal=orchestrator-database-url="postgresql://geonav:PASSWORD@db.example.org:5432/geonav" \
 #     --from-literal=llm-api-key="$OPENAI_API_KEY"          # only with the LLM reasoner backend
 #
 # api-token   -> GEONAV_API_TOKEN on the orchestrator (required: it refuses a non-loopback bind
 #                without one; clients send `Authorization: Bearer <token>`).
 # stack-token -> GEONAV_STACK_TOKEN on simulator, perception, memory, reasoner and orchestrator: the
 #                bearer of the internal HTTP APIs (required: they refuse a non-loopback bind without it).
+# orchestrator-database-url -> GEONAV_ORCHESTRATOR_DATABASE_URL of every orchestrator replica: the
+#                PostgreSQL database they share (required; libpq URI, e.g. ?sslmode=verify-full).
+#                overlays/cnpg takes the DSN from the CloudNativePG cluster's own Secret instead.
 # zenoh-users -> the router's usrpwd dictionary (one `user:password` per line, mounted as a file).
 # zenoh-<role> -> GEONAV_ZENOH_PASSWORD of that role's pods (GEONAV_ZENOH_USER=<role>); the router
 #                refuses sessions without a login and runs the per-role ACL (router-acl.json5).
@@ -41,4 +45,5 @@ stringData:
   zenoh-memory: REPLACE-ME
   zenoh-reasoner: REPLACE-ME
   zenoh-orchestrator: REPLACE-ME
+  orchestrator-database-url: REPLACE-ME-with-postgresql://user:password@host:5432/geonav
   # llm-api-key: REPLACE-ME

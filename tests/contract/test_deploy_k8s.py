@@ -26,7 +26,11 @@ from tests.support.deploy import load_settings_table
 
 REPO = Path(__file__).resolve().parents[2]
 K8S = REPO / "deploy" / "k8s"
-VARIANTS = {"gpu": K8S, "cpu": K8S / "overlays" / "cpu"}
+#: cnpg: the CPU variant with its PostgreSQL run by the CloudNativePG operator (an optional overlay)
+VARIANTS = {"gpu": K8S, "cpu": K8S / "overlays" / "cpu", "cnpg": K8S / "overlays" / "cnpg"}
+#: Custom resources: no schema ships with kubernetes-validate; test_the_cnpg_overlay_runs_postgres checks them
+CRD_GROUPS = {"postgresql.cnpg.io"}
+DSN = "GEONAV_ORCHESTRATOR_DATABASE_URL"  # a database, not a service of the stack
 KUBERNETES_VERSION = "1.33.0"  # schemas shipped by kubernetes-validate 1.37 (offline)
 VLLM = "vllm"  # the inference engine (GPU variant): not a geonav process, checked by its own tests
 SUPPORTED_KUSTOMIZE_KEYS = {"apiVersion", "kind", "namespace", "resources", "images", "patches"}
@@ -183,6 +187,8 @@ def test_the_builder_here_agrees_with_kustomize(variant):
 def test_every_object_is_valid_for_kubernetes(manifests):
     _, objs = manifests
     for o in objs:
+        if str(o["apiVersion"]).split("/")[0] in CRD_GROUPS:
+            continue
         kubernetes_validate.validate(o, KUBERNETES_VERSION, strict=True)
 
 
@@ -262,7 +268,7 @@ def test_services_select_their_pods_and_urls_resolve(manifests):
         if served(d) != "router":
             assert env["GEONAV_ZENOH_ENDPOINT"] == f"tls/router:{ports['router']}"
         for var, value in env.items():
-            if var.startswith("GEONAV_ORCHESTRATOR_") and var.endswith("_URL"):
+            if var.startswith("GEONAV_ORCHESTRATOR_") and var.endswith("_URL") and var != DSN:
                 target = var.removeprefix("GEONAV_ORCHESTRATOR_").removesuffix("_URL").lower()
                 assert value == f"http://{target}:{ports[target]}"
 
@@ -287,7 +293,7 @@ def test_every_variable_is_a_setting_the_process_reads(manifests, monkeypatch):
 
 
 def test_secrets_are_referenced_never_shipped(manifests):
-    _, objs = manifests
+    variant, objs = manifests
     assert not [o for o in objs if o["kind"] == "Secret"]
     example = yaml.safe_load((K8S / "secret.example.yaml").read_text())
     assert all(v.startswith("REPLACE-ME") for v in example["stringData"].values())
@@ -297,6 +303,10 @@ def test_secrets_are_referenced_never_shipped(manifests):
         for e in pod_containers(d)[0].get("env", []):
             if "secretKeyRef" in e.get("valueFrom", {}):
                 ref = e["valueFrom"]["secretKeyRef"]
+                if ref["name"] == CNPG_APP_SECRET:  # made by the operator, not by the user
+                    assert (variant, e["name"], ref["key"]) == ("cnpg", "GEONAV_ORCHESTRATOR_DATABASE_URL", "uri")
+                    refs[e["name"]] = ref
+                    continue
                 assert ref["name"] == example["metadata"]["name"]
                 assert ref.get("optional") or ref["key"] in example["stringData"], (name, ref)
                 refs[e["name"]] = ref
@@ -307,8 +317,14 @@ def test_secrets_are_referenced_never_shipped(manifests):
         "GEONAV_STACK_TOKEN",
         "GEONAV_ZENOH_PASSWORD",
         "GEONAV_REASONER_LLM_API_KEY",
+        "GEONAV_ORCHESTRATOR_DATABASE_URL",
     }
-    for required in ("GEONAV_API_TOKEN", "GEONAV_STACK_TOKEN", "GEONAV_ZENOH_PASSWORD"):
+    for required in (
+        "GEONAV_API_TOKEN",
+        "GEONAV_STACK_TOKEN",
+        "GEONAV_ZENOH_PASSWORD",
+        "GEONAV_ORCHESTRATOR_DATABASE_URL",
+    ):
         assert refs[required]["optional"] is False
     assert refs["GEONAV_REASONER_LLM_API_KEY"]["optional"] is True
 
@@ -345,13 +361,15 @@ def test_disruption_budgets_cover_the_scaled_deployments(manifests):
     _, objs = manifests
     deps = deployments(objs)
     pdbs = by_kind(objs, "PodDisruptionBudget")
-    assert set(pdbs) == {"perception-worker", "reasoner"}
+    assert set(pdbs) == {"perception-worker", "reasoner", "orchestrator"}
     for name, pdb in pdbs.items():
         assert (
             pdb["spec"]["selector"]["matchLabels"].items()
             <= deps[name]["spec"]["template"]["metadata"]["labels"].items()
         )
     assert deps["reasoner"]["spec"]["replicas"] > pdb_min(pdbs["reasoner"])
+    # a drain takes one orchestrator replica at a time, and another is left serving
+    assert pdbs["orchestrator"]["spec"]["maxUnavailable"] == 1 < deps["orchestrator"]["spec"]["replicas"]
 
 
 def pdb_min(pdb: Obj) -> int:
@@ -438,7 +456,7 @@ def test_the_gpu_variant_serves_the_reasoner_model_through_vllm(manifests):
     variant, objs = manifests
     reasoner_env = container_env(pod_containers(deployments(objs)["reasoner"])[0])
     engines = [o for o in objs if o["metadata"]["name"] == VLLM]
-    if variant == "cpu":
+    if variant != "gpu":
         assert not engines and reasoner_env["GEONAV_REASONER_BACKEND"] == "offline"
         return
     d = by_kind(objs, "Deployment")[VLLM]
@@ -544,3 +562,71 @@ def test_each_worker_pod_has_its_own_login(manifests):
         (policy,) = [p for p in acl["policies"] if p["id"] == worker_user(wid)]
         keys = [k for rid in policy["rules"] if "reply" in rules[rid]["messages"] for k in rules[rid]["key_exprs"]]
         assert keys == [topics.worker_job(wid)]
+
+
+# --- orchestrator replicas on PostgreSQL (issue 21) ------------------------------------------------
+
+CNPG_APP_SECRET = "geonav-postgres-app"  # the Secret CloudNativePG makes for Cluster geonav-postgres
+
+
+def test_orchestrator_replicas_share_one_database_under_their_pod_names(manifests):
+    """N replicas of a StatefulSet: each pod's name is its owner name in the leases (stable across
+    its restarts, distinct between replicas), the DSN comes from a Secret, and nothing is SQLite."""
+    _, objs = manifests
+    sts = deployments(objs)["orchestrator"]
+    assert sts["kind"] == "StatefulSet" and sts["spec"]["replicas"] >= 2
+    assert sts["spec"]["podManagementPolicy"] == "Parallel"
+    spec = pod_spec(sts)
+    assert spec is not None
+    (c,) = spec["containers"]
+    env = {e["name"]: e for e in c["env"]}
+    assert env["GEONAV_ORCHESTRATOR_OWNER_ID"]["valueFrom"] == {"fieldRef": {"fieldPath": "metadata.name"}}
+    ref = env["GEONAV_ORCHESTRATOR_DATABASE_URL"]["valueFrom"]["secretKeyRef"]
+    assert ref["optional"] is False
+    assert "GEONAV_ORCHESTRATOR_DB_PATH" not in env  # a SQLite file is one process's, never shared
+    assert not [v for v in spec["volumes"] if "persistentVolumeClaim" in v]
+    assert "orchestrator-state" not in by_kind(objs, "PersistentVolumeClaim")
+    lease = float(env["GEONAV_ORCHESTRATOR_LEASE_S"]["value"])
+    # a replica is unready (and gets no requests) well before another would take its runs over
+    probe = c["readinessProbe"]
+    assert probe["httpGet"]["path"] == "/health" and probe["periodSeconds"] * probe["failureThreshold"] <= lease
+    (spread,) = spec["topologySpreadConstraints"]
+    assert spread["labelSelector"]["matchLabels"].items() <= sts["spec"]["template"]["metadata"]["labels"].items()
+    svc = by_kind(objs, "Service")["orchestrator"]
+    assert svc["spec"].get("type", "ClusterIP") == "ClusterIP"  # any replica answers any request
+
+
+def test_orchestrator_health_names_the_store(manifests):
+    """What the readiness probe reads: the app registers the store's check beside the bus's."""
+    import inspect
+
+    from services.orchestrator import app
+
+    assert 'health.add("store", StoreReadiness(store))' in inspect.getsource(app)
+
+
+def test_the_cnpg_overlay_runs_postgres_and_points_the_replicas_at_it(manifests):
+    variant, objs = manifests
+    clusters = [o for o in objs if o["kind"] == "Cluster"]
+    if variant != "cnpg":
+        assert not clusters  # the other variants take an external DSN from geonav-secrets
+        return
+    (cluster,) = clusters
+    assert cluster["apiVersion"] == "postgresql.cnpg.io/v1"
+    assert f"{cluster['metadata']['name']}-app" == CNPG_APP_SECRET
+    assert cluster["metadata"]["namespace"] == "geonav"
+    spec = cluster["spec"]
+    allowed = {"instances", "imageName", "primaryUpdateStrategy", "enablePDB", "bootstrap", "storage", "resources"}
+    assert set(spec) <= allowed, set(spec) - allowed  # fields of the CloudNativePG 1.27 Cluster spec
+    assert spec["instances"] >= 3 and spec["enablePDB"] is True  # a primary and two replicas to fail over to
+    image, _, tag = spec["imageName"].rpartition(":")
+    assert image == "ghcr.io/cloudnative-pg/postgresql" and tag[0].isdigit() and "latest" not in tag
+    assert spec["storage"]["size"].endswith("Gi")
+    assert set(spec["bootstrap"]) == {"initdb"} and spec["bootstrap"]["initdb"]["database"] == "geonav"
+    (c,) = pod_containers(deployments(objs)["orchestrator"])
+    env = {e["name"]: e for e in c["env"]}
+    assert env["GEONAV_ORCHESTRATOR_DATABASE_URL"]["valueFrom"]["secretKeyRef"] == {
+        "name": CNPG_APP_SECRET,
+        "key": "uri",
+        "optional": False,
+    }

@@ -1,5 +1,6 @@
 # Persistent state. Each claim is ReadWriteOnce and belongs to one single-replica Deployment with
-# the Recreate strategy: SQLite files are never opened by two pods at once.
+# the Recreate strategy: SQLite files are never opened by two pods at once. The orchestrator has
+# none: its replicas keep their episodes in PostgreSQL (orchestrator.yaml).
 apiVersion: v1
 kind: PersistentVolumeClaim
 metadata:
@@ -23,18 +24,6 @@ spec:
   resources:
     requests:
       storage: 5Gi  # memory.sqlite (applied batches and snapshots)
----
-apiVersion: v1
-kind: PersistentVolumeClaim
-metadata:
-  name: orchestrator-state
-  namespace: geonav
-  labels: {app.kubernetes.io/name: orchestrator, app.kubernetes.io/part-of: geonav}
-spec:
-  accessModes: [ReadWriteOnce]
-  resources:
-    requests:
-      storage: 1Gi  # orchestrator.sqlite (episodes, runs, results)
 ---
 # The Grounding DINO and SAM directories (Hugging Face format), read by every GPU worker. Fill it
 # once (deploy/README.md); ReadOnlyMany needs a storage class that offers it (NFS, CephFS, a
