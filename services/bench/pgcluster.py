@@ -1,6 +1,7 @@
-"""A throwaway PostgreSQL cluster for the tests: Debian's server binaries, a temp directory, loopback.
+"""A throwaway PostgreSQL cluster: Debian's server binaries, a temp directory, loopback.
 
-Why a real server and not a mock: what the PostgreSQL store relies on (row locks with SKIP LOCKED,
+A tool of the scaling bench (:mod:`services.bench.scale`) and of the tests (``tests/support/postgres.py``
+re-exports it). Why a real server and not a mock: what the PostgreSQL store relies on (row locks with SKIP LOCKED,
 unique violations as conflicts, transactions across connections) is exactly what a mock would
 pretend. ``initdb`` refuses to run as root, so as root the cluster belongs to the ``postgres`` system
 user (created by the Debian package); otherwise to whoever runs the tests. ``fsync=off``: the
