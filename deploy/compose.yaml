@@ -20,12 +20,23 @@
 #   GEONAV_REASONER_BACKEND=llm GEONAV_REASONER_LLM_BASE_URL=http://vllm:8000/v1 \
 #   GEONAV_REASONER_LLM_MODEL=geonav-reasoner docker compose -f deploy/compose.yaml --profile gpu up -d
 #
+# Two orchestrator replicas on one PostgreSQL (`--profile scale`): the official postgres image with its
+# data on the `pgdata` volume, and `orchestrator-2` beside `orchestrator`, on its own port (API2_PUBLISH,
+# 127.0.0.1:8106): any replica answers any request; each episode is run by one replica under a lease
+# in the database (deploy/README.md, "Replicas"). Both replicas read ORCHESTRATOR_DATABASE_URL:
+#   export POSTGRES_PASSWORD=$(openssl rand -hex 24)
+#   export ORCHESTRATOR_DATABASE_URL=postgresql://geonav:$POSTGRES_PASSWORD@postgres:5432/geonav
+#   docker compose -f deploy/compose.yaml --env-file deploy/secrets/compose.env --profile scale up -d
+# Without it `orchestrator` stays on its SQLite file and `orchestrator-2` cannot log in (its /health
+# says so); memory and the simulator stay one replica each.
+#
 # Settings are environment variables only (deploy/README.md lists every one). Every service binds
 # 0.0.0.0 inside its container and reaches the router at tls/router:7447 (mutual TLS); only the orchestrator's
 # API (and the router, for linking other hosts) is published, on 127.0.0.1 unless you say otherwise.
 # Interpolated variables that are not GEONAV settings: IMAGE, GPU_IMAGE, API_PUBLISH, ROUTER_PUBLISH,
-# MODELS_DIR, VLLM_IMAGE, SECRETS_GID (the group the containers read the secrets with) and
-# ZENOH_PASSWORD_<ROLE> (GEONAV_ZENOH_PASSWORD of that role's processes).
+# MODELS_DIR, VLLM_IMAGE, SECRETS_GID (the group the containers read the secrets with),
+# ZENOH_PASSWORD_<ROLE> (GEONAV_ZENOH_PASSWORD of that role's processes), and for the scale profile
+# POSTGRES_PASSWORD, ORCHESTRATOR_DATABASE_URL, API2_PUBLISH and POSTGRES_IMAGE.
 
 name: geonav
 
@@ -58,6 +69,20 @@ x-healthy: &healthy
   timeout: 3s
   retries: 6
   start_period: 300s  # failures only count after it; the first 200 from /health ends it early
+
+# What every orchestrator replica shares: its login, tokens and the services it drives.
+x-orchestrator-env: &orchestrator-env
+  GEONAV_ORCHESTRATOR_HOST: 0.0.0.0
+  GEONAV_ZENOH_USER: orchestrator
+  GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_ORCHESTRATOR:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
+  GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
+  # Required: the orchestrator refuses a non-loopback bind without a token.
+  GEONAV_API_TOKEN: ${GEONAV_API_TOKEN:?set GEONAV_API_TOKEN to a long random string, e.g. the output of openssl rand -hex 32}
+  GEONAV_ORCHESTRATOR_DATA_DIR: /var/lib/geonav/data
+  GEONAV_ORCHESTRATOR_SIMULATOR_URL: http://simulator:8101
+  GEONAV_ORCHESTRATOR_PERCEPTION_URL: http://perception:8102
+  GEONAV_ORCHESTRATOR_MEMORY_URL: http://memory:8103
+  GEONAV_ORCHESTRATOR_REASONER_URL: http://reasoner:8104
 
 services:
   router:
@@ -177,19 +202,9 @@ services:
     <<: *service
     command: ["serve", "orchestrator"]
     environment:
-      <<: *bus
-      GEONAV_ORCHESTRATOR_HOST: 0.0.0.0
-      GEONAV_ZENOH_USER: orchestrator
-      GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_ORCHESTRATOR:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
-      GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
-      # Required: the orchestrator refuses a non-loopback bind without a token.
-      GEONAV_API_TOKEN: ${GEONAV_API_TOKEN:?set GEONAV_API_TOKEN to a long random string, e.g. the output of openssl rand -hex 32}
-      GEONAV_ORCHESTRATOR_DATA_DIR: /var/lib/geonav/data
-      GEONAV_ORCHESTRATOR_DB_PATH: /var/lib/geonav/state/orchestrator.sqlite
-      GEONAV_ORCHESTRATOR_SIMULATOR_URL: http://simulator:8101
-      GEONAV_ORCHESTRATOR_PERCEPTION_URL: http://perception:8102
-      GEONAV_ORCHESTRATOR_MEMORY_URL: http://memory:8103
-      GEONAV_ORCHESTRATOR_REASONER_URL: http://reasoner:8104
+      <<: [*bus, *orchestrator-env]
+      # its SQLite file on the state volume, unless the scale profile's shared database is named
+      GEONAV_ORCHESTRATOR_DATABASE_URL: ${ORCHESTRATOR_DATABASE_URL:-sqlite:///var/lib/geonav/state/orchestrator.sqlite}
     ports:
       - "${API_PUBLISH:-127.0.0.1:8105}:8105"
     volumes:
@@ -207,6 +222,55 @@ services:
     healthcheck:
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8105/health', timeout=2)"]
       <<: *healthy
+
+  # The second replica (`--profile scale`): the same process under its own owner name, on its own
+  # port, on the database both replicas share. Its default DSN cannot log in and names the variable.
+  orchestrator-2:
+    <<: *service
+    profiles: ["scale"]
+    command: ["serve", "orchestrator"]
+    environment:
+      <<: [*bus, *orchestrator-env]
+      GEONAV_ORCHESTRATOR_OWNER_ID: orchestrator-2  # `orchestrator` keeps the default owner name, orchestrator
+      GEONAV_ORCHESTRATOR_DATABASE_URL: ${ORCHESTRATOR_DATABASE_URL:-postgresql://set-ORCHESTRATOR_DATABASE_URL@postgres:5432/geonav}
+    ports:
+      - "${API2_PUBLISH:-127.0.0.1:8106}:8105"
+    volumes:
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/orchestrator.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/orchestrator.key:/etc/geonav/tls/tls.key:ro
+      - data:/var/lib/geonav/data
+    depends_on:
+      router: {condition: service_healthy}
+      simulator: {condition: service_healthy}
+      perception: {condition: service_healthy}
+      memory: {condition: service_healthy}
+      reasoner: {condition: service_healthy}
+      postgres: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8105/health', timeout=2)"]
+      <<: *healthy
+
+  # The replicas' shared database (`--profile scale`): the official image (Debian), pinned, its data
+  # on a volume, reachable inside the compose network only. The image refuses to initialise without
+  # POSTGRES_PASSWORD.
+  postgres:
+    image: ${POSTGRES_IMAGE:-postgres:17.5-bookworm}
+    profiles: ["scale"]
+    restart: unless-stopped
+    stop_grace_period: 30s  # a clean shutdown checkpoints instead of replaying the WAL at the next start
+    environment:
+      POSTGRES_USER: geonav
+      POSTGRES_DB: geonav
+      POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:-}
+    volumes:
+      - pgdata:/var/lib/postgresql/data
+    healthcheck:
+      test: ["CMD", "pg_isready", "-h", "127.0.0.1", "-U", "geonav", "-d", "geonav"]
+      interval: 5s
+      timeout: 3s
+      retries: 6
+      start_period: 60s
 
   # CPU workers (classical OpenCV backend). No container_name and no published port, so
   # `--scale perception-worker=N` works; each worker's id defaults to <hostname>-<pid>, and the
@@ -311,3 +375,4 @@ services:
 volumes:
   data: {}   # the data directory: the simulator's world (generated on first start) and other files
   state: {}  # the SQLite files of memory and the orchestrator
+  pgdata: {}  # the scale profile's PostgreSQL cluster (episodes, events, results of every replica)

@@ -18,6 +18,7 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import pytest
 import yaml
@@ -30,6 +31,9 @@ REPO = Path(__file__).resolve().parents[2]
 COMPOSE = REPO / "deploy" / "compose.yaml"
 GPU_WORKER = "perception-worker-gpu"
 VLLM = "vllm"  # an inference engine, not a geonav process: its own tests below
+POSTGRES = "postgres"  # the scale profile's database, not a geonav process: its own test below
+REPLICA = "orchestrator-2"  # the scale profile's second orchestrator
+SCALE = {"POSTGRES_PASSWORD": "pgpw", "ORCHESTRATOR_DATABASE_URL": "postgresql://geonav:pgpw@postgres:5432/geonav"}
 VAR = re.compile(
     r"\$\$|\$\{(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:(?P<op>:?[-?])(?P<arg>[^}]*))?\}|\$(?P<bare>[A-Za-z_]\w*)"
 )
@@ -110,8 +114,8 @@ def compose() -> dict[str, Any]:
 
 
 def services(doc: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """The geonav processes (the vLLM engine is left out)."""
-    return {k: v for k, v in doc["services"].items() if k != VLLM}
+    """The geonav processes (the vLLM engine and PostgreSQL are left out)."""
+    return {k: v for k, v in doc["services"].items() if k not in (VLLM, POSTGRES)}
 
 
 def served(svc: dict[str, Any]) -> str:
@@ -131,7 +135,7 @@ def test_every_process_is_a_geonav_serve_command(compose):
     s = services(compose)
     assert {served(v) for v in s.values()} == set(ALL_SERVICES)
     for name, svc in s.items():
-        assert served(svc) == (name if name != GPU_WORKER else "perception-worker")
+        assert served(svc) == {GPU_WORKER: "perception-worker", REPLICA: "orchestrator"}.get(name, name)
 
 
 def test_workers_scale_no_fixed_names_or_host_ports(compose):
@@ -141,7 +145,7 @@ def test_workers_scale_no_fixed_names_or_host_ports(compose):
             assert "ports" not in svc and "hostname" not in svc, name
             assert "GEONAV_WORKER_WORKER_ID" not in environment(svc)  # <hostname>-<pid>: unique per container
     published = {n for n, svc in services(compose).items() if svc.get("ports")}
-    assert published == {"router", "orchestrator"}
+    assert published == {"router", "orchestrator", REPLICA}
     for name in published:
         for mapping in services(compose)[name]["ports"]:
             assert mapping.startswith("127.0.0.1:"), f"{name} is published beyond loopback by default"
@@ -257,10 +261,11 @@ def test_start_order_waits_for_health(compose):
         assert isinstance(deps, dict), name
         for dep, cond in deps.items():
             assert cond == {"condition": "service_healthy"}, (name, dep)
-            assert "healthcheck" in s[dep]
+            assert "healthcheck" in compose["services"][dep]
         if name != "router":
             assert "router" in deps, name
     assert set(s["orchestrator"]["depends_on"]) == {"router", *HTTP_SERVICES} - {"orchestrator"}
+    assert set(s[REPLICA]["depends_on"]) == {*s["orchestrator"]["depends_on"], POSTGRES}
 
 
 def probe_target(svc: dict[str, Any]) -> tuple[str, int]:
@@ -334,13 +339,22 @@ def mounts(svc: dict[str, Any]) -> dict[str, tuple[str, bool]]:
     return out
 
 
+def files(env: dict[str, str | None]) -> dict[str, str | None]:
+    """The environment with a ``sqlite://`` database URL read as the file it names (``_DB_PATH``)."""
+    out = dict(env)
+    for var, value in env.items():
+        if value is not None and value.startswith("sqlite://"):
+            out[var.removesuffix("_DATABASE_URL") + "_DB_PATH"] = urlsplit(value).path
+    return out
+
+
 def test_data_and_sqlite_files_live_on_volumes(compose):
     declared = set(compose["volumes"])
     for name, svc in services(compose).items():
         m = mounts(svc)
         for source, _ in m.values():
             assert source in declared or source.startswith(("./", "/")), (name, source)
-        for var, value in environment(svc).items():
+        for var, value in files(environment(svc)).items():
             if value is not None and var.endswith(("_DATA_DIR", "_DB_PATH")):
                 (hit,) = [t for t in m if value == t or value.startswith(t + "/")]
                 assert m[hit][0] == ("state" if var.endswith("_DB_PATH") else "data"), (name, var)
@@ -350,7 +364,7 @@ def test_the_gpu_profile_reserves_a_gpu_for_gpu_workers(compose):
     s = services(compose)
     gpu = s[GPU_WORKER]
     assert gpu["profiles"] == ["gpu"]
-    assert [n for n, svc in s.items() if "profiles" in svc] == [GPU_WORKER]
+    assert [n for n, svc in s.items() if "gpu" in svc.get("profiles", [])] == [GPU_WORKER]
     (device,) = gpu["deploy"]["resources"]["reservations"]["devices"]
     assert device["driver"] == "nvidia" and "gpu" in device["capabilities"] and device["count"] >= 1
     env = environment(gpu)
@@ -414,3 +428,61 @@ def test_the_gpu_profile_serves_the_reasoner_model_through_vllm(compose):
     header = COMPOSE.read_text()
     assert f"GEONAV_REASONER_LLM_BASE_URL=http://{VLLM}:{args['port']}/v1" in header
     assert f"GEONAV_REASONER_LLM_MODEL={args['served-model-name']}" in header
+
+
+def test_the_scale_profile_runs_two_orchestrators_on_one_postgres():
+    """`--profile scale`: postgres (the official Debian image, pinned, data on a volume, not published)
+    and a second orchestrator; with ORCHESTRATOR_DATABASE_URL both replicas share that database under
+    distinct owner names, each on its own loopback port."""
+    doc = interpolate(RAW, {**SECRETS, **SCALE})
+    s = doc["services"]
+    assert s[REPLICA]["profiles"] == s[POSTGRES]["profiles"] == ["scale"]
+    assert [n for n, svc in s.items() if "scale" in svc.get("profiles", [])] == [REPLICA, POSTGRES]
+    a, b = environment(s["orchestrator"]), environment(s[REPLICA])
+    assert (
+        a["GEONAV_ORCHESTRATOR_DATABASE_URL"]
+        == b["GEONAV_ORCHESTRATOR_DATABASE_URL"]
+        == SCALE["ORCHESTRATOR_DATABASE_URL"]
+    )
+    owners = [
+        env.get("GEONAV_ORCHESTRATOR_OWNER_ID") or table.settings_class("OrchestratorSettings")().owner_id
+        for env in (a, b)
+    ]
+    assert len(set(owners)) == 2, owners  # one name would let both replicas renew the same leases
+    assert {k: v for k, v in a.items() if k not in ("GEONAV_ORCHESTRATOR_OWNER_ID",)} == {
+        k: v for k, v in b.items() if k != "GEONAV_ORCHESTRATOR_OWNER_ID"
+    }, "the replicas differ in their owner name only"
+    ports = [m.rsplit(":", 1)[0] for svc in (s["orchestrator"], s[REPLICA]) for m in svc["ports"]]
+    assert len(set(ports)) == 2 and all(p.startswith("127.0.0.1:") for p in ports)
+    assert "state" not in {src for src, _ in mounts(s[REPLICA]).values()}  # no SQLite file of its own
+    pg = s[POSTGRES]
+    image, _, tag = pg["image"].partition(":")
+    assert image == "postgres" and tag[0].isdigit() and tag.endswith("-bookworm"), pg["image"]
+    assert "ports" not in pg and "build" not in pg
+    (data,) = [
+        src
+        for src, (tgt, _) in ((v.split(":")[0], (v.split(":")[1], 0)) for v in pg["volumes"])
+        if tgt == "/var/lib/postgresql/data"
+    ]
+    assert data in doc["volumes"]
+    dsn = urlsplit(SCALE["ORCHESTRATOR_DATABASE_URL"])
+    env = environment(pg)
+    assert (dsn.hostname, dsn.port) == (POSTGRES, 5432)
+    assert (dsn.username, dsn.password, dsn.path) == (
+        env["POSTGRES_USER"],
+        env["POSTGRES_PASSWORD"],
+        f"/{env['POSTGRES_DB']}",
+    )
+    assert pg["healthcheck"]["test"][:2] == ["CMD", "pg_isready"]
+
+
+def test_without_the_database_url_the_default_stays_sqlite_and_the_replica_says_why():
+    s = interpolate(RAW, SECRETS)["services"]
+    url = environment(s["orchestrator"])["GEONAV_ORCHESTRATOR_DATABASE_URL"]
+    assert url is not None and url.startswith("sqlite:///") and urlsplit(url).path.startswith("/var/lib/geonav/state/")
+    other = urlsplit(environment(s[REPLICA])["GEONAV_ORCHESTRATOR_DATABASE_URL"] or "")
+    assert other.scheme == "postgresql" and other.username == "set-ORCHESTRATOR_DATABASE_URL"
+    assert environment(s[POSTGRES])["POSTGRES_PASSWORD"] == ""  # the image refuses to initialise
+    from services.orchestrator.storage.postgres import redacted
+
+    assert "set-ORCHESTRATOR_DATABASE_URL" in redacted(other.geturl())  # what its /health reason shows
