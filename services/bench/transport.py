@@ -65,21 +65,45 @@ def _http_echo(port: int) -> None:
     uvicorn.run(echo_app, host="127.0.0.1", port=port, log_level="warning")
 
 
-async def _until_echoed(bus: Bus, replies: AsyncIterator[BusMessage]) -> None:
+class _Replies:
+    """The echo's replies, read with a timeout that loses nothing.
+
+    Why a queue: ``asyncio.wait_for(anext(subscription), t)`` cancels the async generator's pending
+    step when it times out, which finalises the generator, and every later read then raises
+    StopAsyncIteration (the speed report died so on a loaded machine when the first hello took
+    longer than 0.2 s). A pump task moves replies into a queue; ``queue.get`` is safe to cancel."""
+
+    def __init__(self, replies: AsyncIterator[BusMessage]) -> None:
+        self._queue: asyncio.Queue[BusMessage] = asyncio.Queue()
+        self._pump = asyncio.create_task(self._run(replies), name="bench-echo-replies")
+
+    async def _run(self, replies: AsyncIterator[BusMessage]) -> None:
+        async for msg in replies:
+            self._queue.put_nowait(msg)
+
+    async def next(self, timeout: float) -> BusMessage:
+        return await asyncio.wait_for(self._queue.get(), timeout)
+
+    async def close(self) -> None:
+        self._pump.cancel()
+        await asyncio.gather(self._pump, return_exceptions=True)
+
+
+async def _until_echoed(bus: Bus, replies: _Replies) -> None:
     """Ping with a small payload until one comes back: then the echo's subscription is routed to us
     and ours to the echo's session. A hello answered late is skipped by its tag afterwards."""
     deadline = time.monotonic() + READY_WITHIN_S
     while True:
         await bus.put(PING, HELLO, attachment=HELLO)
         try:
-            await asyncio.wait_for(anext(replies), 0.2)
+            await replies.next(0.2)
             return
         except TimeoutError:
             if time.monotonic() > deadline:
                 raise BusTimeout(f"no Zenoh echo within {READY_WITHIN_S:.0f} s of its start") from None
 
 
-async def _round_trip(bus: Bus, replies: AsyncIterator[BusMessage], seq: int, payload: bytes) -> float | None:
+async def _round_trip(bus: Bus, replies: _Replies, seq: int, payload: bytes) -> float | None:
     """Seconds for frame ``seq`` to come back; None when it was dropped (not back in time)."""
     tag = seq.to_bytes(4, "big")
     t = time.perf_counter()
@@ -87,7 +111,7 @@ async def _round_trip(bus: Bus, replies: AsyncIterator[BusMessage], seq: int, pa
     deadline = t + LOST_AFTER_S
     while (left := deadline - time.perf_counter()) > 0:
         try:
-            msg = await asyncio.wait_for(anext(replies), left)
+            msg = await replies.next(left)
         except TimeoutError:
             return None
         if msg.attachment == tag:
@@ -99,18 +123,21 @@ async def _measure_zenoh(endpoint: str, n: int, payload: bytes) -> tuple[list[fl
     """Round-trip times of the ``n`` frames after the warm-up, and how many of them were lost."""
     bus = await Bus.open(BusSettings(endpoint=endpoint), "bench")
     try:
-        replies = bus.subscribe(PONG, maxsize=16).__aiter__()
-        await _until_echoed(bus, replies)
-        times, lost = [], 0
-        for i in range(n + WARMUP):
-            took = await _round_trip(bus, replies, i, payload)
-            if i < WARMUP:
-                continue
-            if took is None:
-                lost += 1
-            else:
-                times.append(took)
-        return times, lost
+        replies = _Replies(bus.subscribe(PONG, maxsize=16).__aiter__())
+        try:
+            await _until_echoed(bus, replies)
+            times, lost = [], 0
+            for i in range(n + WARMUP):
+                took = await _round_trip(bus, replies, i, payload)
+                if i < WARMUP:
+                    continue
+                if took is None:
+                    lost += 1
+                else:
+                    times.append(took)
+            return times, lost
+        finally:
+            await replies.close()
     finally:
         await bus.close()
 

@@ -29,7 +29,7 @@ async def test_a_late_reply_is_not_taken_for_the_frame_measured(bus_settings):
     bench = await Bus.open(bus_settings, "bench")
     try:
         pings = echo.subscribe(transport.PING, maxsize=16)
-        replies = bench.subscribe(transport.PONG, maxsize=16).__aiter__()
+        replies = transport._Replies(bench.subscribe(transport.PONG, maxsize=16).__aiter__())
 
         async def answer() -> None:
             async for msg in pings:
@@ -41,6 +41,7 @@ async def test_a_late_reply_is_not_taken_for_the_frame_measured(bus_settings):
         took = await transport._round_trip(bench, replies, 7, b"frame")
         assert took is not None and took < transport.LOST_AFTER_S
         task.cancel()
+        await replies.close()
     finally:
         await bench.close()
         await echo.close()
@@ -50,7 +51,9 @@ async def test_a_frame_nobody_answers_is_counted_lost(bus_settings, monkeypatch)
     monkeypatch.setattr(transport, "LOST_AFTER_S", 0.3)
     bench = await Bus.open(bus_settings, "bench")
     try:
-        replies = bench.subscribe(transport.PONG, maxsize=16).__aiter__()
+        replies = transport._Replies(bench.subscribe(transport.PONG, maxsize=16).__aiter__())
         assert await transport._round_trip(bench, replies, 0, b"frame") is None
+        assert await transport._round_trip(bench, replies, 1, b"frame") is None  # and the next read works
+        await replies.close()
     finally:
         await bench.close()

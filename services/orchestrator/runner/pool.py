@@ -155,10 +155,11 @@ class RunPool:
         try:
             metrics = await runner.run_task()
         except asyncio.CancelledError:
-            if episode_id in self._lost:  # another replica runs it now: write nothing more
+            cancelled = self.store.status_of(episode_id) is EpisodeState.CANCELLED
+            if episode_id in self._lost and not cancelled:  # another replica runs it now: write nothing more
                 self.hub.discard(episode_id)
                 return
-            if self.store.status_of(episode_id) is EpisodeState.CANCELLED:
+            if cancelled:  # through this replica's API or another's
                 self._record_progress(episode_id)
                 self.hub.emit(episode_id, "status", {"status": "cancelled"})
                 self.hub.close(episode_id)
@@ -218,6 +219,9 @@ class RunPool:
                 return
 
     async def _release(self, episode_id: str) -> None:
+        """Its end is recorded: no longer this replica's to renew (before the await, so a renewal
+        meanwhile cannot read the finished run as taken over and cancel the release)."""
+        self.claims.done(episode_id)
         try:
             await self.backends.release(episode_id)
         except GeoNavError as exc:
