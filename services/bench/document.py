@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from services.bench import figures, machine, matrix_doc, tables
+from services.bench import figures, machine, matrix_doc, scale_doc, tables
 from services.bench.budget import DIFFICULTIES, SPLITS
 from services.bench.docfmt import cores, hsg_size, ms, num, table
 from services.bench.document_speed import speed
@@ -319,6 +319,10 @@ def render(
         "## 2. Speed (`geonav bench perf`)",
         "",
         speed(perf, written),
+        "",
+        "## 2b. Orchestrator replicas (`geonav bench scale`)",
+        "",
+        scale_doc.section(out_dir),
         "",
         "## 3. Per-service benchmarks",
         "",

@@ -3,7 +3,7 @@
 Required: the speed report, Table 1 on test_unseen and the matrix's headline rows (the held-out
 combination and the tuned reference on every fresh seed). Optional, in this order: Table 1 on the
 validation splits, each other matrix combination (on every seed, or not at all), Tables 3 and 5,
-the sensor-noise repeats, the per-service pages.
+the sensor-noise repeats, the orchestrator-replica scaling (``geonav bench scale``), the per-service pages.
 """
 
 from __future__ import annotations
@@ -21,6 +21,9 @@ from services.simulator.synth.combos import HELD_OUT, Combination
 #: Serial seconds of one matrix world: generation of a 2-block world and a stack start.
 WORLD_FIXED_S = 25.0
 PERF_S = {"full": 150.0, "quick": 45.0}
+#: ``geonav bench scale``: a stack start, four passes over 12 (quick: 6) short episodes and the lease
+#: run out once; 150 s on the 2-core machine at load 10 (docs/benchmarks.md, section 2b), serial.
+SCALE_S = {"full": 160.0, "quick": 80.0}
 MATRIX_AGENTS = (budget.GEONAV, budget.GREEDY, budget.RANDOM)
 
 
@@ -82,6 +85,14 @@ def sections(nav: NavSettings, nav_world: Path, m: MatrixSettings, *, quick: boo
     ]
     out += [matrix_section(f"matrix {c.label}", f"matrix row {c.label}", False, [c], m) for c in others]
     out += [nav_section(n) for n in ("t3", "t5", "noise", *(["llm"] if llm else []))]
+    out.append(
+        Section(
+            "scale",
+            "orchestrator replicas, 1 vs 2, and the hand-over",
+            False,
+            fixed_s=SCALE_S["quick" if quick else "full"],
+        )
+    )
     page_cost = sum(p.cost_s for p in pages.PAGES) * (0.2 if quick else 1.0)
     out.append(Section("pages", "the per-service pages (docs/benchmarks/*.md)", False, fixed_s=page_cost))
     return out

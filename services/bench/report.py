@@ -68,7 +68,7 @@ def plan(args: argparse.Namespace) -> planner.Schedule:
     world = ensure_world(NavPlan(world=nav.world.path, seed=nav.world.seed, blocks=nav.world.blocks))
     m = fullplan.QUICK_MATRIX if args.quick else fullplan.FULL_MATRIX
     sections = fullplan.sections(nav, world, m, quick=args.quick, llm=llm_configured(args.env))
-    wanted = {"perf": {"perf"}, "report": {s.name for s in sections} - {"perf", "pages"}}.get(args.what)
+    wanted = {"perf": {"perf"}, "report": {s.name for s in sections} - {"perf", "pages", "scale"}}.get(args.what)
     if wanted is not None:
         sections = planner.only(wanted, sections)
     if args.quick and args.budget_s is None:
@@ -105,6 +105,7 @@ def run_all(args: argparse.Namespace) -> tuple[Path, dict[str, str]]:
         ("perf", "perf", lambda: perf(args, schedule.machine)),
         ("t1_test", "nav", lambda: navigation(args, schedule)),
         ("headline", "", lambda: matrix(args, schedule, target)),
+        ("scale", "", lambda: _scale(target, args.quick)),
         ("pages", "", lambda: _pages(target, args.quick)),
     ]
     for section, key, step in steps:
@@ -121,6 +122,13 @@ def run_all(args: argparse.Namespace) -> tuple[Path, dict[str, str]]:
             out[key] = result
     out["failed"] = failed
     return write(target, out, quick=args.quick), failed
+
+
+def _scale(target: Path, quick: bool) -> None:
+    """``geonav bench scale`` into ``target/benchmarks/scale.json`` (rendered with the rest by :func:`write`)."""
+    from services.bench import scale, scale_doc
+
+    scale_doc.save(target, {"quick": quick, **scale.run(scale.QUICK if quick else scale.FULL, *scale.RUN_DIRS)})
 
 
 def _pages(target: Path, quick: bool) -> None:

@@ -159,6 +159,22 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     pg.add_argument("--rerender", action="store_true", help="re-render every page from its file, measure nothing")
     pg.set_defaults(handler=_pages)
 
+    sc = bsub.add_parser(
+        "scale",
+        help="episodes/min with 1 and 2 orchestrator replicas on a throwaway PostgreSQL, and the hand-over time",
+        description="One stack, the same episodes through one replica, then two, then two with one killed "
+        "(-9) mid-run; writes DOCS/benchmarks/scale.json and re-renders DOCS/benchmarks.md from the results files.",
+    )
+    sc.add_argument(
+        "--docs", type=Path, default=None, help="docs directory (default docs; .geonav/bench/quick with --quick)"
+    )
+    sc.add_argument(
+        "--quick", action="store_true", help="6 episodes of 15 steps, a 5 s lease (a check, not the figures)"
+    )
+    sc.add_argument("--run-dir", type=Path, default=Path(".geonav/bench/scale-run"))  # scale.RUN_DIRS
+    sc.add_argument("--data-dir", type=Path, default=Path(".geonav/bench/scale-data"))
+    sc.set_defaults(handler=_scale)
+
     rd = bsub.add_parser(
         "readme",
         help="re-render docs/benchmarks.md and README's headline block from the results files (no benchmark run)",
@@ -236,6 +252,21 @@ def _load_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--blocks", type=int, default=4, help="blocks of the world (default 4)")
     p.add_argument("--quick", action="store_true", help="12 episodes of 15 steps (a check, not the figures)")
     p.add_argument("--json", dest="json_out", type=Path, default=None, help="write the result here")
+
+
+def _scale(args: argparse.Namespace) -> int:
+    from services.bench import pgcluster, report, scale, scale_doc
+
+    if (why := pgcluster.unavailable_reason()) is not None:
+        print(f"geonav bench scale: {why}", file=sys.stderr)
+        return 2
+    docs = args.docs or (report.QUICK_OUT if args.quick else Path("docs"))
+    result = {"quick": args.quick, **scale.run(scale.QUICK if args.quick else scale.FULL, args.run_dir, args.data_dir)}
+    scale_doc.save(docs, result)
+    print(scale_doc.markdown(result))
+    if (docs / report.RESULTS).exists():
+        report.write(docs, {}, quick=False)  # a re-render: every other section keeps its numbers
+    return 0
 
 
 def _language(args: argparse.Namespace) -> int:
