@@ -23,7 +23,7 @@
 # Two orchestrator replicas on one PostgreSQL (`--profile scale`): the official postgres image with its
 # data on the `pgdata` volume, and `orchestrator-2` beside `orchestrator`, on its own port (API2_PUBLISH,
 # 127.0.0.1:8106): any replica answers any request; each episode is run by one replica under a lease
-# in the database (deploy/README.md, "Replicas"). Both replicas read ORCHESTRATOR_DATABASE_URL:
+# in the database (deploy/README.md §4.1). Both replicas read ORCHESTRATOR_DATABASE_URL:
 #   export POSTGRES_PASSWORD=$(openssl rand -hex 24)
 #   export ORCHESTRATOR_DATABASE_URL=postgresql://geonav:$POSTGRES_PASSWORD@postgres:5432/geonav
 #   docker compose -f deploy/compose.yaml --env-file deploy/secrets/compose.env --profile scale up -d
