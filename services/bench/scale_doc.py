@@ -63,9 +63,10 @@ def markdown(r: dict[str, Any]) -> str:
         table(["orchestrators", "in flight", "finished", "wall s", "episodes/min", "same results"], rows),
         "",
         f"Two replicas over one: **{num(r.get('speedup_2_over_1'), 2)}×** episodes/min; over one replica with "
-        f"as many episodes in flight: **{num(r.get('speedup_2_over_1_wide'), 2)}×**. The other services are "
-        "one replica each on the same cores, so what a second orchestrator adds here is episodes in flight; "
-        "its own gain (the second ratio) is what one orchestrator process would have been short of.",
+        f"as many episodes in flight: **{num(r.get('speedup_2_over_1_wide'), 2)}×**. The first ratio is mostly "
+        "the doubled episodes in flight (which one replica also gets from `GEONAV_ORCHESTRATOR_PARALLEL_EPISODES`); "
+        "the second is what a second orchestrator process adds by itself (1.00× would be nothing) while memory, "
+        "the simulator and perception are one replica each on the same cores.",
         "",
         "**Hand-over after `kill -9`** of one replica while it runs episodes (no lease handed back), lease "
         f"{num(s.get('lease_s'), 0)} s (`GEONAV_ORCHESTRATOR_LEASE_S`), claim poll {num(s.get('claim_poll_s'), 1)} s:",
@@ -82,9 +83,10 @@ def markdown(r: dict[str, Any]) -> str:
         ),
         *_no_step(h),
         "",
-        "The hand-over is the lease running out, the next claim poll and the episode's start on the "
-        "survivor; a replica restarted under the same owner name (a StatefulSet pod) renews first and "
-        "takes its episodes back at once instead (docs/reliability.md).",
+        "The hand-over is the lease running out (between two thirds of it and all of it after the kill: it is "
+        "renewed every third), the next claim poll, a free slot on the survivor (it runs "
+        f"{s.get('parallel')} at once) and the episode's start; a replica restarted under the same owner name (a "
+        "StatefulSet pod) renews first and takes its episodes back at once instead (docs/reliability.md).",
     ]
     return "\n".join(lines)
 
