@@ -49,6 +49,7 @@ async def memory_part(app: FastAPI) -> AsyncIterator[None]:
             task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await task
+        await manager.drain()  # the applies of acknowledged steps still write their snapshots
         await store.close()
 
 

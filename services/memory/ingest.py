@@ -74,7 +74,7 @@ async def consume(
             log.warning("dropped detections of %s published on %s", batch.episode_id, msg.key)
             continue
         try:
-            await manager.submit(batch, msg.payload, run_token_of(msg.attachment))
+            await manager.take(batch, msg.payload, run_token_of(msg.attachment))
         except ForgedBatch as exc:
             if exc.first:
                 log.warning("dropped %s; later ones of this episode are only counted", exc.message)

@@ -2,10 +2,14 @@
 
 Per episode, batches are taken strictly in step order: the batch of ``next_step`` is appended to the
 log (one small SQLite write), acknowledged at once (``AppliedAck`` on the bus, BLOCK put), and then
-folded into the SCM and HSG off the event loop; a read of the episode (query, layers, summary…) waits
-until every acknowledged step is folded in (:meth:`EpisodeManager.settled`), so no reader sees the
-state before an acknowledged step. The apply (milliseconds) overlaps the orchestrator's next step
-instead of sitting between the detections and the ack. A batch of an earlier step is a duplicate
+folded into the SCM and HSG off the event loop by a task of its own, chained after the episode's
+previous apply; a read of the episode (query, layers, summary…) waits until every acknowledged step
+is folded in (:meth:`EpisodeManager.settled`), so no reader sees the state before an acknowledged
+step. The apply (milliseconds) overlaps the orchestrator's next step instead of sitting between the
+detections and the ack, and the bus consumer does not wait for it either (:meth:`EpisodeManager.take`):
+with eight episodes in flight, a batch used to queue behind the applies of the other seven. Reads and
+applies exclude each other (``Slot.state``), the log append and the ack only each other (``Slot.lock``),
+so a query no longer holds back the next step's ack. A batch of an earlier step is a duplicate
 (re-acknowledged with ``duplicate=True``, nothing changes); a later step is held until the steps
 before it arrive (a bounded buffer). A failed append changes nothing (the batch was not taken); a
 batch the graph cannot take after its ack is kept, and replayed, without its detections.
@@ -75,10 +79,18 @@ class NoAcks:
 class Slot:
     memory: EpisodeMemory
     init_hash: str
-    lock: asyncio.Lock = field(default_factory=asyncio.Lock)
+    lock: asyncio.Lock = field(default_factory=asyncio.Lock)  # step order: the log append and the ack
+    state: asyncio.Lock = field(default_factory=asyncio.Lock)  # the memory itself: one apply or one read
+    applying: asyncio.Task[None] | None = None  # the episode's last scheduled apply (they run in order)
     pending: dict[int, DetectionBatch] = field(default_factory=dict)
     since_snapshot: int = 0
     forgeries_logged: bool = False  # a batch without the run token was logged (once per episode)
+    #: The step the log takes next: ahead of ``memory.next_step`` while logged batches wait for their apply.
+    next_log: int = -1
+
+    def __post_init__(self) -> None:
+        if self.next_log < 0:
+            self.next_log = self.memory.next_step
 
     @property
     def run_token(self) -> str | None:
@@ -161,7 +173,8 @@ class EpisodeManager:
         old = self._slots.get(episode_id)
         if old is not None:
             fresh.pending = old.pending
-            fresh.lock = old.lock
+            fresh.lock, fresh.state, fresh.applying = old.lock, old.state, old.applying
+            fresh.next_log = max(fresh.next_log, old.next_log)  # a batch logged while the store was read
         self._slots[episode_id] = fresh
 
     def _gauges(self) -> None:
@@ -219,6 +232,7 @@ class EpisodeManager:
         async with self._admin:
             slot = self.get(episode_id)
             async with slot.lock:
+                await self._applied(episode_id)
                 await self.store.run(self.store.store.delete_episode, episode_id)
                 self._slots.pop(episode_id, None)
             self._gauges()
@@ -232,13 +246,36 @@ class EpisodeManager:
         if slot is not None and slot.lock.locked():
             async with slot.lock:
                 pass
+        await self._applied(episode_id)
+
+    async def _applied(self, episode_id: str) -> None:
+        """Wait for the episode's scheduled applies (callable under the slot's lock)."""
+        while (slot := self._slots.get(episode_id)) is not None and slot.applying is not None:
+            task = slot.applying
+            if task.done():
+                break
+            await asyncio.wait([task])  # an apply never raises; a cancelled one (shutdown) ends the wait too
+
+    async def drain(self) -> None:
+        """Wait for every scheduled apply (before the store closes)."""
+        for episode_id in list(self._slots):
+            await self.settled(episode_id)
 
     async def submit(self, batch: DetectionBatch, raw: bytes | None = None, run_token: str | None = None) -> AppliedAck:
-        """Log, acknowledge and apply (in order), buffer (future step) or re-acknowledge (duplicate).
+        """:meth:`take`, then wait for the apply; the returned ack counts ``objects_total`` after the
+        step's own detections (the published one, sent before the apply, cannot)."""
+        ack = await self.take(batch, raw, run_token)
+        if ack.buffered or ack.duplicate:
+            return ack
+        await self.settled(batch.episode_id)
+        return ack.model_copy(update={"objects_total": len(self.get(batch.episode_id).memory.graph.objects)})
+
+    async def take(self, batch: DetectionBatch, raw: bytes | None = None, run_token: str | None = None) -> AppliedAck:
+        """Log and acknowledge (in order) and schedule the apply, buffer (future step) or
+        re-acknowledge (duplicate); returns the ack as published, without waiting for the apply.
 
         ``raw`` is the batch as it arrived (stored as is, not serialised again); ``run_token`` is
-        the one its envelope carried. The returned ack is the one published, with ``objects_total``
-        counted after the step's own detections.
+        the one its envelope carried.
 
         Origin before order: a batch without the episode's run token is refused
         (:class:`ForgedBatch`) before it is compared with ``next_step`` or the buffer, so it is never
@@ -264,18 +301,17 @@ class EpisodeManager:
             raise InvalidInput(f"step {batch.step} is before the episode's first step {slot.memory.init.first_step}")
         async with slot.lock:
             slot = self.get(batch.episode_id)  # a reload may have replaced it while we waited
-            mem = slot.memory
-            if batch.step < mem.next_step:
+            if batch.step < slot.next_log:
                 self.metrics.batches.labels("duplicate").inc()
                 ack = self._ack(slot, batch, duplicate=True)
                 await self.acks.publish(ack, slot.run_token)
                 return ack
-            if batch.step > mem.next_step:
+            if batch.step > slot.next_log:
                 if batch.step not in slot.pending and len(slot.pending) >= self.settings.max_buffered_steps:
                     self.metrics.dropped.labels("buffer_full").inc()
                     raise TooManyRequests(
                         f"episode {batch.episode_id}: {len(slot.pending)} future steps already held "
-                        f"while waiting for step {mem.next_step}"
+                        f"while waiting for step {slot.next_log}"
                     )
                 slot.pending.setdefault(batch.step, batch)
                 self.metrics.batches.labels("buffered").inc()
@@ -283,12 +319,11 @@ class EpisodeManager:
             first = await self._take(slot, batch, raw)
             while True:
                 slot = self.get(batch.episode_id)
-                nxt = slot.pending.pop(slot.memory.next_step, None)
+                nxt = slot.pending.pop(slot.next_log, None)
                 if nxt is None:
                     break
                 await self._take(slot, nxt, None)
-        self._gauges()
-        return first.model_copy(update={"objects_total": len(self.get(batch.episode_id).memory.graph.objects)})
+        return first
 
     def _ack(self, slot: Slot, batch: DetectionBatch, **flags: bool) -> AppliedAck:
         return AppliedAck(
@@ -300,7 +335,7 @@ class EpisodeManager:
         )
 
     async def _take(self, slot: Slot, batch: DetectionBatch, raw: bytes | None) -> AppliedAck:
-        """Append to the log, acknowledge, then apply (the caller holds the slot's lock)."""
+        """Append to the log, acknowledge, then schedule the apply (the caller holds the slot's lock)."""
         t0 = time.perf_counter()
         blob = raw if raw is not None else batch.to_bytes()
         try:
@@ -310,11 +345,28 @@ class EpisodeManager:
             self.metrics.dropped.labels("store_error").inc()
             raise
         self.metrics.commit_seconds.observe(time.perf_counter() - t0)
+        slot.next_log = batch.step + 1
         ack = self._ack(slot, batch)
         await self.acks.publish(ack, slot.run_token)
-        await self._apply(slot, batch)
-        self.metrics.batches.labels("applied").inc()
+        slot.applying = asyncio.create_task(
+            self._apply_after(slot.applying, batch), name=f"memory-apply-{batch.episode_id}-{batch.step}"
+        )
         return ack
+
+    async def _apply_after(self, previous: asyncio.Task[None] | None, batch: DetectionBatch) -> None:
+        """The apply of one logged batch, once the episode's previous one is done."""
+        if previous is not None and not previous.done():
+            await asyncio.wait([previous])
+        slot = self._slots.get(batch.episode_id)
+        if slot is None:  # deleted meanwhile
+            return
+        async with slot.state:
+            slot = self._slots.get(batch.episode_id)  # a reload may have replaced it while we waited
+            if slot is None or batch.step < slot.memory.next_step:  # deleted, or replayed by a reload
+                return
+            await self._apply(slot, batch)
+        self.metrics.batches.labels("applied").inc()
+        self._gauges()
 
     async def _apply(self, slot: Slot, batch: DetectionBatch) -> None:
         """Fold a logged batch in (worker thread), then snapshot every ``snapshot_every`` steps."""
@@ -347,7 +399,8 @@ class EpisodeManager:
         """``fn(memory)`` in a worker thread, with no step being applied meanwhile: a query or a
         render takes milliseconds, and on the event loop it held every other request, bus batch and
         ack of the service for as long."""
-        async with self.get(episode_id).lock:
+        await self.settled(episode_id)
+        async with self.get(episode_id).state:
             mem = self.get(episode_id).memory  # a reload may have replaced it while we waited
             return await asyncio.to_thread(fn, mem)
 

@@ -3,8 +3,22 @@
 Tables: ``episodes`` (the init body and its hash), ``batches`` (every accepted DetectionBatch,
 append-only, keyed (episode, step): the log) and ``snapshots`` (the latest state per episode, written
 after the batch it follows). A batch is committed before its ack is published, so an acknowledged
-step survives ``kill -9`` (and, with ``synchronous=FULL``, power loss); recovery is the snapshot plus
-the batches after it.
+step survives ``kill -9``; recovery is the snapshot plus the batches after it.
+
+Durability is ``synchronous=NORMAL`` by default (``GEONAV_MEMORY_SQLITE_SYNCHRONOUS``). In WAL mode a
+NORMAL commit is a write into the OS page cache, which outlives the process: ``kill -9`` of memory
+(promise 3 of docs/reliability.md, its fault tests) loses nothing. What it gives up is power loss
+or a kernel crash of memory's host, which may roll back the last commits (the database stays
+consistent; the WAL is fsynced at each checkpoint). FULL fsyncs every commit, and that fsync sat on
+every step's critical path between the detections and the ack: measured on the shared 2-core machine
+(2026-12-21, load 10–12, 363 appends of real 30–40 kB batches interleaved), FULL 3.75 ms median /
+19.3 ms p99 per append against NORMAL 0.20 ms / 19.9 ms (the p99 of both is the page cache under the
+machine's load); the stack run before measured FULL at 0.5–1.1 ms median, 8.5 ms p99. The power loss
+NORMAL does not cover costs no wrong result: when the whole host goes down the orchestrator re-runs
+the interrupted episodes from the start with a new run token (memory's lost tail is discarded with
+the old episode), and when only memory's host does, the orchestrator's republished step waits in the
+future-step buffer for the lost steps and the episode fails at that step after its retries, never
+with a different graph. A deployment that would rather pay the fsync sets FULL.
 
 All calls run on one dedicated thread (:class:`AsyncStore`): SQLite connections are not shared
 across threads, and the event loop never waits on an fsync.
@@ -62,7 +76,7 @@ class StoredEpisode:
 class Store:
     """Synchronous SQLite access (use from one thread)."""
 
-    def __init__(self, path: Path, synchronous: str = "FULL") -> None:
+    def __init__(self, path: Path, synchronous: str = "NORMAL") -> None:
         self.path = path
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -189,7 +203,7 @@ class AsyncStore:
         self._pool = pool
 
     @classmethod
-    async def open(cls, path: Path, synchronous: str = "FULL") -> AsyncStore:
+    async def open(cls, path: Path, synchronous: str = "NORMAL") -> AsyncStore:
         pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="memory-store")
         try:
             store = await asyncio.get_running_loop().run_in_executor(pool, Store, path, synchronous)

@@ -101,7 +101,8 @@ class MemorySettings(ServiceSettings):
     # persistence: every applied batch is committed before its ack; a snapshot every N steps
     # makes restarts replay at most N batches per episode.
     snapshot_every: Annotated[int, Field(ge=1, le=100_000)] = 25
-    sqlite_synchronous: Literal["NORMAL", "FULL"] = "FULL"  # FULL also survives power loss
+    # NORMAL survives kill -9 of the process, FULL also a power loss, at an fsync per step (store.py)
+    sqlite_synchronous: Literal["NORMAL", "FULL"] = "NORMAL"
     max_buffered_steps: Annotated[int, Field(ge=1, le=10_000)] = 64  # future steps held per episode
     max_body_bytes: Annotated[int, Field(ge=1024)] = 32 * 1024 * 1024  # HTTP request body limit (413 above)
 

@@ -250,3 +250,36 @@ async def test_a_query_runs_off_the_event_loop(tmp_path, monkeypatch):
     await task
     assert waited == [True]
     await store.close()
+
+
+async def test_take_acknowledges_without_waiting_for_the_apply_and_other_episodes_go_on(tmp_path, monkeypatch):
+    """The bus consumer calls take(): with one episode's apply stuck, its next step is still logged and
+    acknowledged in order, another episode's batch is not held behind it, and a read waits for both."""
+    m, acks, store = await make(tmp_path)
+    await m.create("e1", INIT)
+    await m.create("e2", INIT)
+    mem = m.get("e1").memory
+    real, gate = mem.apply, threading.Event()
+
+    def gated(batch: DetectionBatch) -> object:
+        assert gate.wait(10.0)
+        return real(batch)
+
+    monkeypatch.setattr(mem, "apply", gated)
+    assert not (await m.take(b(0))).buffered
+    assert not (await m.take(b(1))).buffered  # step 1 follows the logged step 0, not the applied state
+    assert (await m.take(b(1))).duplicate
+    await m.submit(b(0, "e2"))
+    assert [(a.episode_id, a.step, a.duplicate) for a in acks.acks] == [
+        ("e1", 0, False),
+        ("e1", 1, False),
+        ("e1", 1, True),
+        ("e2", 0, False),
+    ]
+    reader = asyncio.create_task(m.read("e1", lambda mm: mm.last_applied))
+    await asyncio.sleep(0)
+    assert not reader.done()  # the gate is closed: no apply has finished
+    gate.set()
+    assert await reader == 1
+    await m.drain()
+    await store.close()
