@@ -22,7 +22,7 @@ from services.simulator.synth.combos import HELD_OUT, Combination
 WORLD_FIXED_S = 25.0
 PERF_S = {"full": 150.0, "quick": 45.0}
 #: ``geonav bench scale``: a stack start, four passes over 12 (quick: 6) short episodes and the lease
-#: run out once; 150 s on the 2-core machine at load 10 (docs/benchmarks.md, section 2b), serial.
+#: run out once: 161 s on the 2-core machine at load 10-15 (docs/benchmarks.md, section 2b), serial.
 SCALE_S = {"full": 160.0, "quick": 80.0}
 MATRIX_AGENTS = (budget.GEONAV, budget.GREEDY, budget.RANDOM)
 
