@@ -163,7 +163,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "scale",
         help="episodes/min with 1 and 2 orchestrator replicas on a throwaway PostgreSQL, and the hand-over time",
         description="One stack, the same episodes through one replica, one replica with twice the episodes in "
-        "flight, two replicas, then two with one killed (-9) mid-run; writes DOCS/benchmarks/scale.json and re-renders DOCS/benchmarks.md from the results files.",
+        "flight, two replicas, then two with one killed (-9) mid-run; writes DOCS/benchmarks/scale.json and "
+        "re-renders DOCS/benchmarks.md from the results files.",
     )
     sc.add_argument(
         "--docs", type=Path, default=None, help="docs directory (default docs; .geonav/bench/quick with --quick)"
