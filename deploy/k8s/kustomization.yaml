@@ -8,6 +8,10 @@
 #   kubectl -n geonav create secret generic geonav-worker-logins --from-file=deploy/secrets/worker-logins
 #   kubectl apply -k deploy/k8s                 # or: kubectl apply -k deploy/k8s/overlays/cpu
 #
+# The orchestrator replicas share a PostgreSQL database: an external one named by the key
+# orchestrator-database-url of geonav-secrets, or one run in the cluster by CloudNativePG
+# (overlays/cnpg; deploy/README.md §4.1).
+#
 # Every Zenoh link is mutual TLS (tls/router:7447): each pod mounts its own key and certificate
 # from geonav-tls; each worker pod of the StatefulSet gets its own login from geonav-worker-logins.
 # secret.example.yaml is deliberately not a resource: no secret ships with the manifests.

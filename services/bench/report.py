@@ -126,8 +126,10 @@ def run_all(args: argparse.Namespace) -> tuple[Path, dict[str, str]]:
 
 def _scale(target: Path, quick: bool) -> None:
     """``geonav bench scale`` into ``target/benchmarks/scale.json`` (rendered with the rest by :func:`write`)."""
-    from services.bench import scale, scale_doc
+    from services.bench import pgcluster, scale, scale_doc
 
+    if (why := pgcluster.unavailable_reason()) is not None:
+        raise RuntimeError(why)  # recorded as the section's failure; its last results are kept
     scale_doc.save(target, {"quick": quick, **scale.run(scale.QUICK if quick else scale.FULL, *scale.RUN_DIRS)})
 
 
