@@ -44,7 +44,7 @@ def _runtime(settings: OrchestratorSettings):  # type: ignore[no-untyped-def]
         )
         backends = Backends(settings, get_bus(app), on_ack_drop=lambda why: dropped.labels(why).inc())
         await backends.start()
-        hub = EventHub(store)
+        hub = EventHub(store, settings.owner_id)
         pool = RunPool(settings, store, hub, backends)
         Gauge("geonav_episodes_queued", "episodes waiting to run", registry=registry).set_function(pool.queue_depth)
         Gauge("geonav_episodes_running", "episodes running", registry=registry).set_function(

@@ -17,8 +17,9 @@ FLUSH_EVERY = 20
 
 
 class EventHub:
-    def __init__(self, store: EpisodeStore) -> None:
+    def __init__(self, store: EpisodeStore, owner: str | None = None) -> None:
         self._store = store
+        self._owner = owner  # writes are fenced to the runs this replica holds
         self._history: dict[str, list[Event]] = {}
         self._unflushed: dict[str, list[Event]] = defaultdict(list)
         self._subs: dict[str, set[asyncio.Queue[Event | None]]] = defaultdict(set)
@@ -43,7 +44,7 @@ class EventHub:
 
     def flush(self, episode_id: str) -> None:
         pending = self._unflushed.pop(episode_id, [])
-        self._store.append_events(episode_id, pending)
+        self._store.append_events(episode_id, pending, owner=self._owner)
 
     def close(self, episode_id: str) -> None:
         self.flush(episode_id)

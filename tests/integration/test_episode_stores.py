@@ -140,7 +140,13 @@ def test_claims_are_disjoint_and_a_lapsed_lease_moves(open_db):
     assert a.renew("r1", lease_s=60) == []  # taken over: r1 now knows it holds nothing
     assert a.finish("ep-1", EpisodeState.FAILED, error="late", owner="r1") is False  # fenced off
     assert b.status_of("ep-1") is EpisodeState.QUEUED
+    a.append_events("ep-1", [Event(0, "step", {"by": "r1"})], owner="r1")  # fenced off too
+    a.update_info("ep-1", owner="r1", step=99)
+    b.append_events("ep-1", [Event(0, "step", {"by": "r2"})], owner="r2")
     assert b.finish("ep-1", EpisodeState.FINISHED, metrics=METRICS, owner="r2") is True
+    b.append_events("ep-1", [Event(1, "status", {"status": "finished"})], owner="r2")  # after the end: still r2's
+    assert [e.data for e in b.events("ep-1")] == [{"by": "r2"}, {"status": "finished"}]
+    assert b.get("ep-1").step == 0
     b.release("r2", "ep-5")
     b.release("r1", "ep-4")  # not r1's: nothing happens
     assert a.claim("r1", lease_s=60, limit=10) == ["ep-5"]

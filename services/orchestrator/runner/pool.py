@@ -187,7 +187,8 @@ class RunPool:
         usage = getattr(runner, "usage", None)
         last = metrics.distances[-1] if metrics is not None and metrics.distances else None
         steps = metrics.steps if metrics is not None else runner.steps
-        self.store.update_info(episode_id, step=steps, distance=last, usage=usage.as_dict() if usage else None)
+        usage_now = usage.as_dict() if usage else None
+        self.store.update_info(episode_id, owner=self.settings.owner_id, step=steps, distance=last, usage=usage_now)
         if not self.store.finish(episode_id, EpisodeState.FINISHED, metrics=metrics, owner=self.settings.owner_id):
             log.warning("episode %s finished here but another replica holds it now; its result stands", episode_id)
             self.hub.discard(episode_id)
@@ -200,7 +201,7 @@ class RunPool:
     def _progress(self, episode_id: str, **fields: Any) -> None:
         """Refresh the row's live fields; a store that is down costs this refresh, not the run."""
         try:
-            self.store.update_info(episode_id, **fields)
+            self.store.update_info(episode_id, owner=self.settings.owner_id, **fields)
         except Unavailable as exc:
             log.info("progress of %s not stored (%s)", episode_id, exc.message)
 
@@ -214,7 +215,12 @@ class RunPool:
             if event.kind == "step":
                 d = event.data
                 self.store.update_info(
-                    episode_id, step=d["step"], pose=d["pose"], stage=d.get("stage"), distance=d.get("distance_to_goal")
+                    episode_id,
+                    owner=self.settings.owner_id,
+                    step=d["step"],
+                    pose=d["pose"],
+                    stage=d.get("stage"),
+                    distance=d.get("distance_to_goal"),
                 )
                 return
 

@@ -177,7 +177,8 @@ class SqlEpisodeStore(ABC):
             raise NotFound(f"episode {episode_id!r} not found")
         return int(row["attempts"])
 
-    def update_info(self, episode_id: str, **fields: Any) -> None:
+    def update_info(self, episode_id: str, *, owner: str | None = None, **fields: Any) -> None:
+        """Refresh the live fields; with ``owner``, only while that owner holds the episode."""
         sets = {k: v for k, v in fields.items() if k in INFO_FIELDS}
         if not sets:
             return
@@ -185,7 +186,8 @@ class SqlEpisodeStore(ABC):
             if k in sets and sets[k] is not None and not isinstance(sets[k], str):
                 sets[k] = json.dumps(sets[k])
         cols = ", ".join(f"{k} = ?" for k in sets)  # names from INFO_FIELDS only
-        self._exec(f"UPDATE episodes SET {cols} WHERE id = ?", (*sets.values(), episode_id))
+        fence, args = ("", ()) if owner is None else (" AND owner = ?", (owner,))
+        self._exec(f"UPDATE episodes SET {cols} WHERE id = ?{fence}", (*sets.values(), episode_id, *args))
 
     def finish(
         self,
@@ -198,10 +200,11 @@ class SqlEpisodeStore(ABC):
     ) -> bool:
         """Record the end; with ``owner``, only while that owner holds the episode (the fence that
         keeps a replica which lost its lease from overwriting the result of the one that took over).
-        Whether the row was written."""
+        Whether the row was written. The owner stays on the row (the lease goes): its last events,
+        flushed after this, pass the same fence, and an ended episode is never claimable anyway."""
         fence, args = ("", ()) if owner is None else (" AND owner = ?", (owner,))
         rows = self._rows(
-            f"UPDATE episodes SET status = ?, finished_at = {self.now_sql}, metrics = ?, error = ?, owner = NULL,"
+            f"UPDATE episodes SET status = ?, finished_at = {self.now_sql}, metrics = ?, error = ?,"
             f" lease_until = NULL WHERE id = ?{fence} RETURNING id",
             (status.value, metrics.model_dump_json() if metrics else None, error, episode_id, *args),
         )
@@ -241,21 +244,30 @@ class SqlEpisodeStore(ABC):
         return sorted(r["id"] for r in rows)
 
     def release(self, owner: str, episode_id: str) -> None:
+        """Give an active episode back unrun (another replica may claim it at once)."""
         self._exec(
             "UPDATE episodes SET owner = NULL, lease_until = NULL WHERE id = ? AND owner = ?", (episode_id, owner)
         )
 
     # --- events ----------------------------------------------------------------------------
 
-    def append_events(self, episode_id: str, events: Iterable[Event]) -> None:
-        rows = [(episode_id, e.seq, e.kind, json.dumps(e.data)) for e in events]
-        if rows:
-            with self._transaction():
-                self._exec_many(
-                    "INSERT INTO events (episode_id, seq, kind, data) VALUES (?, ?, ?, ?) ON CONFLICT (episode_id, seq)"
-                    " DO UPDATE SET kind = excluded.kind, data = excluded.data",
-                    rows,
-                )
+    def append_events(self, episode_id: str, events: Iterable[Event], *, owner: str | None = None) -> None:
+        """Store events (a rewritten seq replaces its row); with ``owner``, only while that owner
+        holds the episode, so a replica that lost its lease cannot overwrite the new run's events."""
+        rows: list[tuple[Any, ...]] = [(episode_id, e.seq, e.kind, json.dumps(e.data)) for e in events]
+        if not rows:
+            return
+        upsert = " ON CONFLICT (episode_id, seq) DO UPDATE SET kind = excluded.kind, data = excluded.data"
+        if owner is None:
+            sql = "INSERT INTO events (episode_id, seq, kind, data) VALUES (?, ?, ?, ?)" + upsert
+        else:
+            sql = (
+                "INSERT INTO events (episode_id, seq, kind, data) SELECT ?, ?, ?, ?"
+                " WHERE EXISTS (SELECT 1 FROM episodes WHERE id = ? AND owner = ?)" + upsert
+            )
+            rows = [(*r, episode_id, owner) for r in rows]
+        with self._transaction():
+            self._exec_many(sql, rows)
 
     def events(self, episode_id: str, *, after: int = -1, kinds: tuple[str, ...] | None = None) -> list[Event]:
         sql = "SELECT seq, kind, data FROM events WHERE episode_id = ? AND seq > ?"
