@@ -12,8 +12,10 @@
 * **From a house.** "3 houses to the right of the house at the intersection with X", "2 doors down
   from the house facing X": the house at X is the first from X, so the target is the (n+1)-th.
 
-What none of these can say — a count "from the edge of the map", "from the end of the road", "towards
-X" (the count's origin is the far end) — is returned as a reason, so the parse can report it.
+What none of these can say — a count "from the edge of the map", "from the end of the road" when no
+road is named or on (:mod:`.road_counts` reads those that are), "towards X" (the count's origin is the
+far end) — is returned as a reason, so the parse can report it. "(keep) X behind you" is a traveller
+coming from X, like "coming from X".
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from dataclasses import dataclass
 
 from services.reasoner.opchain import Ordinal
 from services.reasoner.parsing.lexicon import COMPASS, NUMBER_WORDS, OPPOSITE, ORDINALS, SIDES
+from services.reasoner.parsing.ordinals import ROW_WORDS
 
 MOTION = frozenset(
     {
@@ -121,11 +124,21 @@ def _origin(words: Sequence[str], a: int, b: int, landmark_at: LandmarkAt) -> tu
         elif w in ("after", "past") and k + 1 < b and (name := landmark_at(_skip_det(words, k + 1, b))) is not None:
             if origin is None or towards:
                 origin, towards = name, False  # "the second house on the right after X": counted on from X
+        elif origin is None and (name := landmark_at(k)) is not None and _behind_you(words, k, b):
+            origin, towards = name, False  # "(keep / with) X behind you": the traveller has come from X
         elif w in INTO and k + 1 < b:
             name = landmark_at(_skip_det(words, k + 1, b))
             if name is not None and along is None and name != origin:
                 along = name
     return origin, along, towards
+
+
+def _behind_you(words: Sequence[str], k: int, b: int) -> bool:
+    """ "X behind you", "X at your back" after the mention starting at ``k``."""
+    e = k + 1
+    while e < b and words[e] == "_":  # the rest of the (masked) name
+        e += 1
+    return words[e : e + 2] == ["behind", "you"] or words[e : e + 3] == ["at", "your", "back"]
 
 
 def _skip_det(words: Sequence[str], k: int, b: int) -> int:
@@ -174,6 +187,8 @@ def extreme(words: Sequence[str]) -> Ordinal | None:
         nxt = words[i + 1] if i + 1 < n else ""
         nxt2 = words[i + 2] if i + 2 < n else ""
         glued = w.removesuffix("most")
+        if nxt in ROW_WORDS:
+            continue  # "the easternmost row": which row (a row count), not which object of it
         if w.endswith("most") and glued in _EXTREME_SIDES and glued:
             return Ordinal(_count_before(words, i), _EXTREME_SIDES[glued])
         if w in _EXTREME_SIDES and (nxt == "most" or (nxt == "-" and nxt2 == "most")):

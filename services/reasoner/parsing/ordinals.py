@@ -83,10 +83,23 @@ def find_counts(
         elif not is_row and nxt in _CORNER_WORDS and corner_origin is not None:
             objects = objects or Ordinal(pos, from_landmark=corner_origin)
         elif not is_row and (name := landmark_at(k)) is not None:
-            objects = objects or Ordinal(pos, from_landmark=name)
+            objects = objects or Ordinal(pos, from_landmark=name, along=_end_of(words, k, landmark_at))
     if row is None:
         row = _row_phrase(words)
     return Counts(objects, row)
+
+
+def _end_of(words: Sequence[str], k: int, landmark_at: Callable[[int], str | None]) -> str | None:
+    """ "(from) the X end of Y" / "the X corner of Y": the count runs along Y from its end at X."""
+    e = k + 1
+    while e < len(words) and words[e] == "_":  # the rest of X's (masked) name
+        e += 1
+    if e + 1 >= len(words) or words[e] not in ("end", "corner", "side") or words[e + 1] != "of":
+        return None
+    f = e + 2
+    while f < len(words) and words[f] in ("the", "a"):
+        f += 1
+    return landmark_at(f) if f < len(words) else None
 
 
 _EDGE_WORDS = frozenset({"edge", "corner", "border", "side", "end", "boundary"})

@@ -30,6 +30,7 @@ from services.reasoner.opchain import ChainSpec, LandmarkRole, Ordinal, Role, be
 from services.reasoner.parsing.colors import body_colors, groups, part_colors
 from services.reasoner.parsing.coverage import UnusedRelation, unused_relations
 from services.reasoner.parsing.front import at_its_front
+from services.reasoner.parsing.junctions import meeting_corners
 from services.reasoner.parsing.landmarks import LandmarkGrounder, Mention, is_road_name
 from services.reasoner.parsing.lexicon import DETERMINERS
 from services.reasoner.parsing.objects import ObjMention, find_objects, premodifier_start
@@ -234,7 +235,7 @@ class _Analysis:
             before = _before_skipping_dets(self.words, m.start, 4)
             if before[-1:] == ["from"] and before[-2:-1] not in (["across"], ["away"], ["street"], ["road"]):
                 score -= 3.0
-            if self.roads.get(name, False) and before[-1:] and before[-1] in ("on", "along", "off", "onto", "down"):
+            if self.roads.get(name, False) and before[-1:] and before[-1] in _ON_A_ROAD:
                 score += 0.5
             if "lot" in before[-3:] or "parking" in before[-3:]:
                 score += 1.5
@@ -264,6 +265,7 @@ class _Analysis:
             lambda name: self.roads.get(name, False),
         )
         starts = {m.start: m.name for m in self.mentions}
+        found = meeting_corners(self.words, self.mentions, found, lambda name: self.roads.get(name, False))
         return egocentric_sides(self.words, self.sents, starts.get, found)
 
     def counts(self, primary: str | None, roles: dict[str, LandmarkRole], t: ObjMention | None = None) -> Counts:
@@ -363,6 +365,7 @@ class _Analysis:
         rel, side = self.primary_cues(primary)
         surroundings = self.surroundings(t)
         counts = self.counts(primary, roles, t)
+        roles = _on_the_counted_road(roles, counts, self.roads)
         driveway = self.driveway(t)
         neighbours = tuple(
             (s.relation, s.object_class, s.colors[0] if s.colors else None)
@@ -420,6 +423,22 @@ class _Analysis:
             spec=spec,
             unused=tuple(unused),
         )
+
+
+def _on_the_counted_road(
+    roles: dict[str, LandmarkRole], counts: Counts, roads: dict[str, bool]
+) -> dict[str, LandmarkRole]:
+    """A count along a road ("second from the Y end of X, on the south side") stands the target
+    on that road's frontage: X is a road the target is on, whatever else was said of it."""
+    along = counts.objects.along if counts.objects is not None else None
+    role = roles.get(along) if along is not None else None
+    if role is None or role.has(Role.ON) or not roads.get(role.name, False):
+        return roles
+    return {**roles, role.name: replace(role, roles=role.roles | {Role.ON})}
+
+
+#: Words before a road's name that put the target on it ("going into X": the road counted along).
+_ON_A_ROAD = frozenset({"on", "along", "off", "onto", "down", "into"})
 
 
 def _anchors(roles: Iterable[LandmarkRole]) -> dict[Relation, str]:

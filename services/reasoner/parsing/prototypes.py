@@ -46,6 +46,8 @@ CANONICAL: dict[Relation, tuple[str, ...]] = {
     Relation.NEXT_TO: ("next", "to"),
     Relation.NEAR: ("near",),
 }
+#: Words of a phrase about the traveller rather than about the target.
+_TRAVELLER = frozenset({"you", "your", "yourself"})
 _STOPS = frozenset({".", ",", ";", ":", "!", "?", "is", "are", "was", "it", "that", "which", "and"})
 MAX_PHRASE = 6
 
@@ -112,6 +114,8 @@ def phrase_before(words: Sequence[str], start: int) -> tuple[int, int] | None:
     span = words[i:j]
     if len(span) < 2 or not any(w in PREPOSITIONS for w in span):
         return None
+    if _TRAVELLER & set(span):
+        return None  # "behind you going into X": the traveller's frame (read by .frames), not a relation to X
     return i, j
 
 

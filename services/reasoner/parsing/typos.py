@@ -52,6 +52,7 @@ CUE_WORDS: tuple[str, ...] = (
     "next",
     "near",
     "close",
+    "meets",
     *ORDINALS,
 )
 _KNOWN = frozenset(NOUNS) | frozenset(PARTS) | frozenset(COLORS) | PREPOSITIONS | VERBS | frozenset(CUE_WORDS)
