@@ -5,7 +5,9 @@ from __future__ import annotations
 from hypothesis import given
 from hypothesis import strategies as st
 
+from services.memory.hsg.query.steps_ordinal import OrdinalStep
 from services.memory.hsg.row_count import RowMember, count_row
+from shared.schemas.query import SelectOrdinal
 
 PLOT_M = 10.0  # houses 8 m long on 10 m plots, the first centroid 6 m from the corner road
 
@@ -69,3 +71,13 @@ def test_positions_rise_and_every_counted_member_is_an_input(alongs, plots):
     ks = [k for k, _ in got]
     assert ks == sorted(set(ks)) and all(k >= 1 for k in ks)
     assert {m.id for _, m in got} <= {m.id for m in row}
+
+
+def test_a_row_split_into_two_bands_either_side_of_the_median_counts_nothing_and_never_crashes():
+    """Two bands of members 20 m apart across the road: each band is off the median row, so the
+    count has no members; a count clamped to the last one then picks nothing instead of failing."""
+    row = [house(k, across=0.0) for k in range(2)] + [house(k + 2, across=20.0) for k in range(2)]
+    counted = count_row(row, plots=True)
+    assert counted == []
+    step = OrdinalStep(SelectOrdinal(position=3, from_landmark="Elm Way"), clamp=True)
+    assert step._pick_counted(counted) == []

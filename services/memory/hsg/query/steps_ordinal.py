@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -32,6 +32,8 @@ from shared.schemas.vocab import LandmarkCategory, ObjectClass
 
 #: Rows of parked vehicles are told apart when their centroids are this far apart across the row.
 ROW_GAP_M = 2.5
+#: A row of a count from a corner starts at most this much farther from it than the nearest row.
+ROW_START_SLACK_M = 40.0
 
 
 ABSOLUTE_SIDES: dict[str, tuple[float, float]] = {
@@ -116,7 +118,7 @@ class OrdinalStep(Step):
             member = RowMember(i, d, across, n.area, length, n.order_key)
             groups.setdefault((side_of_ref, side_of_line), []).append(member)
         out: list[str] = []
-        for members in groups.values():
+        for members in rows_at_the_corner(groups.values()):
             plots = all(ctx.node(m.id).object_class is ObjectClass.BUILDING for m in members)
             out += [m.id for m in self._pick_counted(count_row(members, plots=plots))]
         return ctx.ordered(out)
@@ -197,7 +199,7 @@ class OrdinalStep(Step):
             for side in (1, -1) if past_end else (1 if at.offset >= 0 else -1,):
                 groups.setdefault((k, ahead, side), []).append(member)
         out: list[str] = []
-        for members in groups.values():
+        for members in rows_at_the_corner(groups.values()):
             plots = all(ctx.node(m.id).object_class is ObjectClass.BUILDING for m in members)
             counted = count_row(members, plots=plots, lead=p.from_side == "corner")
             out += [m.id for m in self._pick_counted(counted)]
@@ -206,7 +208,9 @@ class OrdinalStep(Step):
     def _pick_counted(self, counted: list[tuple[int, RowMember]]) -> list[RowMember]:
         """Pick by counted position (a missed house keeps its number); first/last/middle by order."""
         pos = self.params.position
-        if not isinstance(pos, int) or not counted:
+        if not counted:  # every member left out as off the row (two clusters either side of the median)
+            return []
+        if not isinstance(pos, int):
             return [counted[k][1] for k in self._pick(len(counted))]
         top = counted[-1][0]
         if pos > top:
@@ -252,6 +256,20 @@ class OrdinalStep(Step):
             yield f"position {self.params.position} → one either side", replace(self, spread=1)
         if isinstance(self.params.position, int) and not self.clamp:
             yield f"position {self.params.position} → the last one", replace(self, clamp=True, spread=0)
+
+
+def rows_at_the_corner(groups: Iterable[list[RowMember]]) -> list[list[RowMember]]:
+    """The rows a count from a corner runs along: those starting near it.
+
+    A count is made on each side of the corner and of the road; a row whose first member stands
+    ROW_START_SLACK_M farther from the corner than the nearest row's first does not start there (a
+    park or a car park fills that corner), and "the 2nd house from the corner" is not its second.
+    """
+    rows = [g for g in groups if g]
+    if not rows:
+        return []
+    nearest = min(min(m.along for m in g) for g in rows)
+    return [g for g in rows if min(m.along for m in g) <= nearest + ROW_START_SLACK_M]
 
 
 def _gap(s: float, span: tuple[float, float]) -> float:
