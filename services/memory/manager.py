@@ -395,21 +395,29 @@ class EpisodeManager:
 
     # --- queries ---------------------------------------------------------------------------
 
-    async def read(self, episode_id: str, fn: Callable[[EpisodeMemory], T]) -> T:
-        """``fn(memory)`` in a worker thread, with no step being applied meanwhile: a query or a
-        render takes milliseconds, and on the event loop it held every other request, bus batch and
-        ack of the service for as long."""
+    async def read(self, episode_id: str, fn: Callable[[EpisodeMemory], T], *, inline: bool = False) -> T:
+        """``fn(memory)`` in a worker thread, with no step being applied meanwhile: a render or a
+        large graph's query takes milliseconds, and on the event loop it held every other request,
+        bus batch and ack of the service for as long.
+
+        ``inline`` runs it on the loop instead, for reads shorter than the interpreter's GIL switch
+        interval (5 ms): pure Python in a thread holds the GIL, so the loop waited for it all the same,
+        and the two thread hand-offs cost more than the read (a 3-step chain on a real episode's 123
+        objects: 0.13 ms of work in a 4–7 ms HTTP call, of which the hand-off took about 1 ms).
+        """
         await self.settled(episode_id)
         async with self.get(episode_id).state:
             mem = self.get(episode_id).memory  # a reload may have replaced it while we waited
-            return await asyncio.to_thread(fn, mem)
+            return fn(mem) if inline else await asyncio.to_thread(fn, mem)
 
     async def query(self, episode_id: str, req: QueryRequest) -> QueryResult:
         def run(mem: EpisodeMemory) -> tuple[QueryResult, float]:
             t0 = time.perf_counter()
             return mem.query(req), time.perf_counter() - t0
 
-        result, seconds = await self.read(episode_id, run)
+        await self.ensure(episode_id)
+        small = len(self.get(episode_id).memory.graph.objects) <= self.settings.inline_query_objects
+        result, seconds = await self.read(episode_id, run, inline=small)
         self.metrics.query_seconds.observe(seconds)
         self.metrics.queries.labels(str(result.found).lower()).inc()
         return result

@@ -104,6 +104,8 @@ class MemorySettings(ServiceSettings):
     # NORMAL survives kill -9 of the process, FULL also a power loss, at an fsync per step (store.py)
     sqlite_synchronous: Literal["NORMAL", "FULL"] = "NORMAL"
     max_buffered_steps: Annotated[int, Field(ge=1, le=10_000)] = 64  # future steps held per episode
+    # a query on a graph of at most this many objects runs on the event loop (manager.py: why)
+    inline_query_objects: Annotated[int, Field(ge=0, le=1_000_000)] = 1_000
     max_body_bytes: Annotated[int, Field(ge=1024)] = 32 * 1024 * 1024  # HTTP request body limit (413 above)
 
     def resolved_db_path(self) -> Path:

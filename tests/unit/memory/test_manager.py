@@ -227,9 +227,9 @@ async def test_snapshots_follow_the_apply_and_recovery_replays_the_rest(tmp_path
     await store2.close()
 
 
-async def test_a_query_runs_off_the_event_loop(tmp_path, monkeypatch):
+async def test_a_query_on_a_large_graph_runs_off_the_event_loop(tmp_path, monkeypatch):
     """The loop keeps running while a query computes: here it is what releases the query."""
-    m, _, store = await make(tmp_path)
+    m, _, store = await make(tmp_path, inline_query_objects=0)
     await m.create("e1", INIT)
     await m.submit(b(0))
     mem = m.get("e1").memory
@@ -282,4 +282,23 @@ async def test_take_acknowledges_without_waiting_for_the_apply_and_other_episode
     gate.set()
     assert await reader == 1
     await m.drain()
+    await store.close()
+
+
+async def test_a_query_on_a_small_graph_runs_on_the_event_loop(tmp_path, monkeypatch):
+    m, _, store = await make(tmp_path)
+    await m.create("e1", INIT)
+    await m.submit(b(0))
+    mem = m.get("e1").memory
+    assert len(mem.graph.objects) <= m.settings.inline_query_objects
+    real, threads = mem.query, []
+
+    def recorded(req: QueryRequest) -> QueryResult:
+        threads.append(threading.get_ident())
+        return real(req)
+
+    monkeypatch.setattr(mem, "query", recorded)
+    chain = [{"method": "get_geonode_by_name", "args": ["Lot A Parking"]}]
+    assert (await m.query("e1", QueryRequest.model_validate({"chain": chain}))).found
+    assert threads == [threading.get_ident()]
     await store.close()
