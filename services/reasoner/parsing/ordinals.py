@@ -86,7 +86,19 @@ def find_counts(
             objects = objects or Ordinal(pos, from_landmark=name, along=_end_of(words, k, landmark_at))
     if row is None:
         row = _row_phrase(words)
+    if objects is None and _in_the_middle_of_a_row(words):
+        objects = Ordinal("middle")  # the middle one of the row, counted along it (memory: its long axis)
     return Counts(objects, row)
+
+
+def _in_the_middle_of_a_row(words: Sequence[str]) -> bool:
+    """ "in / at the middle of the row (of parked cars)": the middle one of that row."""
+    return any(
+        words[i] in ("in", "at")
+        and words[i + 1 : i + 5] in (["the", "middle", "of", "the"], ["the", "centre", "of", "the"])
+        and words[i + 5] in ("row", "line")
+        for i in range(len(words) - 5)
+    )
 
 
 def _end_of(words: Sequence[str], k: int, landmark_at: Callable[[int], str | None]) -> str | None:
@@ -123,6 +135,4 @@ def _row_phrase(words: Sequence[str]) -> Ordinal | None:
             return Ordinal("middle", "top", "row")
         if w in ROW_ENDS:
             return Ordinal(1, ROW_ENDS[w], "row")
-    if any(words[i : i + 4] == ["middle", "of", "the", "row"] for i in range(len(words))):
-        return Ordinal("middle", "top", "row")
     return None

@@ -310,4 +310,6 @@ def canonical_tokens(tokens: Sequence[Token], protected: Collection[int] = ()) -
 def _before_pair(words: Sequence[str], end: int) -> bool:
     """ "in the middle of two cars" / "of a red and a white car": a pair follows (not "of the road")."""
     window = words[end : end + 8]
+    if any(w in ("row", "rows", "line") for w in window[:3]):
+        return False  # "in the middle of the row of cars": a place in the row (a count), not between two
     return "and" in window or (bool(window) and window[0] in ("two", "both", "the", "a") and "cars" in window)

@@ -15,7 +15,7 @@ from services.memory.hsg.query import QueryExecutor
 from services.memory.hsg.query.steps_ordinal import ROW_START_SLACK_M
 from shared.geometry import Point2D
 from shared.schemas import BoundsModel, Color, GeoPriors, Landmark, LandmarkCategory, ObjectClass, QueryRequest
-from tests.unit.memory.street import box, node_at, thing
+from tests.unit.memory.street import box, car, node_at, thing
 
 NORTH_START_X, PARK_M = 112.0, 110.0
 
@@ -70,3 +70,17 @@ def test_rows_that_both_start_at_the_corner_are_both_counted(setback: float):
         _house(g, NORTH_START_X, north=True),
         _house(g, NORTH_START_X + setback, north=False),
     }
+
+
+def test_the_middle_of_a_line_is_counted_along_it_whatever_side_is_named():
+    """Five cars in a north–south line: the middle one is the third by y, even counted "from the left"."""
+    g = SceneGraph(
+        GeoPriors(map_name="line", bounds=BoundsModel(x_min=0, y_min=0, x_max=100, y_max=100), ground_level=0.0)
+    )
+    g.apply([car(50.0 + 0.3 * (k % 2), 20.0 + 6.0 * k, Color.WHITE, heading=0.0) for k in range(5)], 0)
+    chain = [
+        {"method": "filter_by_class", "args": ["car"]},
+        {"method": "select_ordinal", "args": ["middle", "left", "object"]},
+    ]
+    got = QueryExecutor(g).run(QueryRequest(chain=chain, relax=False)).candidates
+    assert got == [node_at(g, 50.0, 32.0, ObjectClass.CAR)]

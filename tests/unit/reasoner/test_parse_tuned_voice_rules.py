@@ -105,3 +105,16 @@ def test_a_phrase_about_the_traveller_is_not_read_as_a_relation_by_meaning() -> 
     words = ["keep", "_", "behind", "you", "going", "into", "_"]
     assert phrase_before(words, 6) is None
     assert phrase_before(["the", "shed", "tucked", "in", "behind", "_"], 5) == (2, 5)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "The silver car in the middle of the line of parked cars behind Ashdown Library.",
+        "A black hatchback at the centre of the row of cars by Ashdown Library.",
+    ],
+)
+def test_the_middle_of_a_row_is_its_middle_one_not_between(text: str) -> None:
+    ops = _ops(text)
+    assert _only(ops, "select_ordinal")["args"][:1] == ["middle"]
+    assert not any(op["kwargs"].get("relation") == "between" for op in ops)

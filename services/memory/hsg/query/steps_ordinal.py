@@ -80,6 +80,9 @@ class OrdinalStep(Step):
             return []
         if self.params.unit == "row":
             groups, (sx, sy) = _rows(ctx, cur, side)
+        elif self.params.position == "middle":  # the middle of a line is the same from either end
+            axis = _spread_axis(ctx, cur)
+            groups, (sx, sy) = [[i] for i in cur], (float(axis[0]), float(axis[1]))
         else:
             groups, (sx, sy) = [[i] for i in cur], side
         keyed = []
