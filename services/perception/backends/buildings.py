@@ -10,7 +10,9 @@
    brick, tile, painted metal — saturated and not vegetation green), or is pitched (two or more
    facets of one material at clearly different brightness), or is a large flat block that stands
    up: a shadow falls beside it on the side every coloured roof of the view casts its shadow to
-   (the sun direction is estimated per view from those sure roofs).
+   (the sun direction is estimated per view from those sure roofs). A colour counts only where the
+   patch is lit: a dark saturated patch is shade under a blue sky or a tree's shadow, kept out of
+   the ground (and the vehicles' zone) but not reported as a building.
 4. A patch inside a larger roof (a roof light, a plant unit) is part of it.
 
 Sheds and other small roofs are too small for the patch stage (edges eat them at this
@@ -51,6 +53,7 @@ class RoofParams:
     facet_contrast: float = 0.07  # lit and shaded facets differ at least this much in brightness
     facet_balance: float = 0.3  # the smallest facet of a pitched roof is at least this part of the largest
     roof_min_saturation: int = 62
+    roofing_min_value: int = 55  # a roofing colour is told only this lit (HSV value of the patch's mean)
     vegetation_hue: tuple[int, int] = (33, 62)
     sure_min_saturation: int = 80
     band_m: float = 1.6
@@ -148,7 +151,7 @@ def find_roofs(canvas: Canvas, masks: Masks, p: RoofParams) -> Roofs:
         & (long_m <= p.max_aspect * short_m)
     )
     hsv = cv2.cvtColor(np.clip(means, 0, 255).astype(np.uint8)[None, :, :], cv2.COLOR_RGB2HSV)[0].astype(np.int64)
-    hue, sat = hsv[:, 0], hsv[:, 1]
+    hue, sat, val = hsv[:, 0], hsv[:, 1], hsv[:, 2]
     green = (hue >= p.vegetation_hue[0]) & (hue <= p.vegetation_hue[1])
     coloured = (sat >= p.roof_min_saturation) & ~green
     shadow = _shadow_side(canvas, masks, x0, y0, x1, y1, shape_ok & coloured & (sat >= p.sure_min_saturation), p)
@@ -164,6 +167,10 @@ def find_roofs(canvas: Canvas, masks: Masks, p: RoofParams) -> Roofs:
     mask = _fill_boxes(mask, x0[sure], y0[sure], x1[sure], y1[sure], 1 - masks.flat)
     mask = _fill_holes(mask, p.hole_max_m2 / (g * g))
     score = np.where(coloured | pitched, 0.8, np.clip(0.5 + 2.0 * shadow, 0.5, 0.9))
+    # a dark saturated patch (shade under a blue sky, a tree's shadow on the road) stays out of the
+    # ground and the vehicle zone, but its colour is no evidence of a roof
+    roofing = coloured & (val >= p.roofing_min_value)
+    ids = ids[(roofing | pitched | flat_roof)[ids]]
     return Roofs(x0[ids], y0[ids], x1[ids], y1[ids], cx[ids], cy[ids], area[ids], means[ids], score[ids], mask)
 
 

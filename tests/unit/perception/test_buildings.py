@@ -71,3 +71,15 @@ def test_paving_is_not_a_roof(detector):
     s.rect(0, 0, 3.0, 6.0, (150, 140, 124))  # a driveway in a lawn
     s.rect(12, 0, 8.0, 2.5, (158, 150, 136))  # a patio
     assert not [d for d in _buildings(detector, s) if d.area_m2 > 10.0]
+
+
+def test_dark_saturated_shade_is_not_a_roof_but_a_lit_roof_of_its_colour_is(detector):
+    """A patch in deep blue shade is saturated, as a roofing colour is, but too dark to tell one."""
+    s = Scene()
+    s.rect(0, 0, 140, 14.0, PAVEMENT)
+    for x in (-24.0, -8.0):
+        s.rect(x, 0.0, 5.0, 4.0, (26, 32, 52))  # a tree's shadow under a blue sky
+    lit = [s.house(x, 0.0, 7.0, 6.0, (160, 72, 52)) for x in (10.0, 26.0)]
+    dets = _buildings(detector, s)
+    assert _found(dets, lit, 1.5 * s.ppm) == 2
+    assert len(dets) == 2
