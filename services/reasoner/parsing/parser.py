@@ -272,10 +272,11 @@ class _Analysis:
         starts = {m.start: m.name for m in self.mentions}
         anchor_road = primary if primary is not None and self.roads.get(primary, False) else None
 
-        def along(words: Sequence[str]) -> RoadCount | None:
+        def along(words: Sequence[str], default: bool = False) -> RoadCount | None:
             target = t.cls if t is not None else None
+            is_road = self.roads.get
             return road_place_count(
-                words, starts.get, lambda name: self.roads.get(name, False), anchor_road, self.objs, target
+                words, starts.get, lambda n: is_road(n, False), anchor_road, self.objs, target, default
             )
 
         origin = next(
@@ -286,7 +287,13 @@ class _Analysis:
         for m in self.mentions:
             masked[m.start : m.end] = ["_"] * (m.end - m.start)
         counts, reasons = counts_with_frames(
-            masked, self.sents, starts.get, find_counts(masked, starts.get, origin), origin, along
+            masked,
+            self.sents,
+            starts.get,
+            find_counts(masked, starts.get, origin),
+            origin,
+            along,
+            lambda words: along(words, default=True),
         )
         self.frame_reasons = reasons
         return counts

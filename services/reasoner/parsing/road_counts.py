@@ -54,16 +54,19 @@ def road_place_count(
     anchor_road: str | None,
     objs: Sequence[ObjMention] = (),
     target: ObjectClass | None = None,
+    default: bool = False,
 ) -> RoadCount | None:
     """The first count in the text that runs along a road from its end or corner (see the module).
 
     ``anchor_road``: the road the target is on, for "from the end of the road" that names none;
     ``objs`` and ``target``: the object mentions and the target's class, to tell a count of the
-    target from a count of a reference object.
+    target from a count of a reference object. ``default``: read instead a count on a road that
+    names no origin at all ("the third house on the left side of X"), counted from X's corners —
+    where one enters X; tried last, after every count that names where it starts.
     """
     roads = _Roads(words, landmark_at, is_road, anchor_road)
     for i in range(len(words)):
-        found = _from_last(words, i, roads) or _from_place(words, i, roads)
+        found = _on_road(words, i, roads) if default else _from_last(words, i, roads) or _from_place(words, i, roads)
         if found is None:
             continue
         ordinal, counted_to = found
@@ -145,6 +148,15 @@ def _from_place(words: Sequence[str], i: int, roads: _Roads) -> tuple[Ordinal, i
     if road is None and words[k] == "from" and roads.anchor is not None and not _of_something(words, m + 1):
         road = (roads.anchor, m)  # "the second house from the end": of the road it is on
     return None if road is None else (Ordinal(pos, ROAD_PLACES[words[m]], along=road[0]), road[1])
+
+
+def _on_road(words: Sequence[str], i: int, roads: _Roads) -> tuple[Ordinal, int] | None:
+    """ "the third house on (the left side of) X": no origin named, so counted from X's corners."""
+    pos = ORDINALS.get(words[i])
+    if pos is None or not 1 <= pos <= 50 or i == 0 or words[i - 1] not in ("the", "its"):
+        return None
+    road = roads.after(i + 1, anchor_ok=False)
+    return None if road is None else (Ordinal(pos, "corner", along=road[0]), road[1])
 
 
 def _of_something(words: Sequence[str], k: int) -> bool:

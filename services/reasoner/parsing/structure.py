@@ -111,6 +111,7 @@ def counts_with_frames(
     base: Counts,
     corner_origin: str | None,
     along: RoadCounter | None = None,
+    along_default: RoadCounter | None = None,
 ) -> tuple[Counts, list[str]]:
     """The counts with frames of reference applied, and the reasons a found count was not.
 
@@ -136,6 +137,11 @@ def counts_with_frames(
             reasons += [on_road.reason] if on_road.reason else []
     if objects is None and not reasons:
         objects = extreme(words)
+    if objects is None and not reasons and along_default is not None:
+        on_road = along_default(words)  # "the third house on X": from where one enters X
+        if on_road is not None:
+            objects, counted = on_road.ordinal, on_road.counted
+            reasons += [on_road.reason] if on_road.reason else []
     if objects is None:
         if frame is not None and frame.reason is not None:
             reasons.append(frame.reason)

@@ -110,3 +110,19 @@ def test_a_count_in_a_row_or_with_no_road_is_no_road_count() -> None:
 def test_the_chains_bind() -> None:
     for text in ("The last house along Hollybush Lane.", "The first house at the corner of Hollybush Lane."):
         bind_chain(PARSER.parse(text, NAMES).parsed.op_chain)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "The fourth bungalow on the right side of Hollybush Lane, with a hedge.",
+        "It's the 4th house along Hollybush Lane.",
+    ],
+)
+def test_a_count_on_a_road_that_names_no_origin_starts_where_one_enters_the_road(text: str) -> None:
+    assert _count(text) == {"position": 4, "from_side": "corner", "along": "Hollybush Lane"}
+
+
+def test_a_named_origin_or_an_extreme_wins_over_the_default() -> None:
+    assert _count("The fourth house on Hollybush Lane from Fenwick Street.").get("from_landmark") == "Fenwick Street"
+    assert _count("The second bottom house on Hollybush Lane.").get("from_side") is None
