@@ -9,10 +9,15 @@ step. The apply (milliseconds) overlaps the orchestrator's next step instead of 
 detections and the ack, and the bus consumer does not wait for it either (:meth:`EpisodeManager.take`):
 with eight episodes in flight, a batch used to queue behind the applies of the other seven. Reads and
 applies exclude each other (``Slot.state``), the log append and the ack only each other (``Slot.lock``),
-so a query no longer holds back the next step's ack. A batch of an earlier step is a duplicate
-(re-acknowledged with ``duplicate=True``, nothing changes); a later step is held until the steps
-before it arrive (a bounded buffer). A failed append changes nothing (the batch was not taken); a
-batch the graph cannot take after its ack is kept, and replayed, without its detections.
+so a query no longer holds back the next step's ack. The applies of all episodes run one at a time on
+one thread (``memory-apply``), in the order they were taken: they are pure Python under the GIL, so
+running several at once finished none sooner and kept the event loop from the GIL (a first version
+ran them on the default pool: memory's loop lag with 8 episodes in flight went from 14.6 to 32.0 ms mean).
+
+A batch of an earlier step is a duplicate (re-acknowledged with ``duplicate=True``, nothing changes);
+a later step is held until the steps before it arrive (a bounded buffer). A failed append changes
+nothing (the batch was not taken); a batch the graph cannot take after its ack is kept, and replayed,
+without its detections.
 
 Recovery is snapshot + replay: a snapshot is written every ``snapshot_every`` steps after the apply,
 and a restart rebuilds an episode from its latest snapshot and the logged batches after it, when it
@@ -28,6 +33,7 @@ import hashlib
 import logging
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Protocol, TypeVar
 
@@ -123,6 +129,7 @@ class EpisodeManager:
         self._stored: dict[str, str] = {}  # in the store, not rebuilt yet: episode id -> init hash
         self._admin = asyncio.Lock()
         self._loading = asyncio.Lock()
+        self._applier = ThreadPoolExecutor(max_workers=1, thread_name_prefix="memory-apply")
 
     # --- lifecycle -------------------------------------------------------------------------
 
@@ -257,9 +264,10 @@ class EpisodeManager:
             await asyncio.wait([task])  # an apply never raises; a cancelled one (shutdown) ends the wait too
 
     async def drain(self) -> None:
-        """Wait for every scheduled apply (before the store closes)."""
+        """Wait for every scheduled apply, then stop the apply thread (before the store closes)."""
         for episode_id in list(self._slots):
             await self.settled(episode_id)
+        self._applier.shutdown(wait=True)
 
     async def submit(self, batch: DetectionBatch, raw: bytes | None = None, run_token: str | None = None) -> AppliedAck:
         """:meth:`take`, then wait for the apply; the returned ack counts ``objects_total`` after the
@@ -373,7 +381,7 @@ class EpisodeManager:
         mem = slot.memory
         t0 = time.perf_counter()
         try:
-            await asyncio.to_thread(mem.apply, batch)
+            await asyncio.get_running_loop().run_in_executor(self._applier, mem.apply, batch)
         except Exception:
             # Acknowledged already: keep the step, without the detections the graph could not take,
             # in the log and in memory alike, so a replay rebuilds exactly this state.
@@ -387,7 +395,7 @@ class EpisodeManager:
         slot.since_snapshot += 1
         if slot.since_snapshot >= self.settings.snapshot_every:
             try:
-                snap = await asyncio.to_thread(mem.snapshot)
+                snap = await asyncio.get_running_loop().run_in_executor(self._applier, mem.snapshot)
                 await self.store.run(self.store.store.put_snapshot, batch.episode_id, batch.step, snap)
                 slot.since_snapshot = 0
             except GeoNavError:  # the log still holds every batch: recovery replays a little more
