@@ -49,15 +49,16 @@ class EventHub:
     def close(self, episode_id: str) -> None:
         self.flush(episode_id)
         self._history.pop(episode_id, None)
-        for q in self._subs.pop(episode_id, set()):
-            if q.full():
-                q.get_nowait()
-            q.put_nowait(None)
+        self._end_streams(episode_id)
 
     def discard(self, episode_id: str) -> None:
         """Forget a run another replica took over, unflushed events included (they are not its)."""
         self._unflushed.pop(episode_id, None)
         self._history.pop(episode_id, None)
+        self._end_streams(episode_id)
+
+    def _end_streams(self, episode_id: str) -> None:
+        """Tell every subscriber the run is over here (a full queue gives up its oldest event)."""
         for q in self._subs.pop(episode_id, set()):
             if q.full():
                 q.get_nowait()
