@@ -147,10 +147,13 @@ async def test_only_workers_may_register_as_workers_and_serve_frame_jobs(login):
     rogue.declare_token(topics.liveliness("perception-worker", "rogue"))
     rogue.declare_token(topics.liveliness("memory", "barrier"))  # allowed, declared after the rogue one
 
-    async def barrier_visible() -> bool:
-        return topics.liveliness("memory", "barrier") in await dispatcher.alive_tokens(topics.liveliness_all())
+    async def both_sessions_seen() -> bool:
+        # The barrier orders only the rogue session's tokens; the good worker's token comes over its own
+        # session and may arrive later, so wait for both before judging who got in.
+        alive = await dispatcher.alive_tokens(topics.liveliness_all())
+        return {topics.liveliness("memory", "barrier"), topics.liveliness("perception-worker", "good")} <= set(alive)
 
-    await until(barrier_visible)
+    await until(both_sessions_seen)
     workers = await dispatcher.alive_tokens(topics.liveliness_of("perception-worker"))
     assert workers == [topics.liveliness("perception-worker", "good")]
 
