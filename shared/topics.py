@@ -46,6 +46,28 @@ def observations_all() -> str:
     return f"{PREFIX}/sim/obs/*/{_tail(ObservationHeader)}"
 
 
+def frame(episode_id: str, seq: int) -> str:
+    """Queryable of the simulator: the frame bytes of the observation it published with envelope
+    ``seq``. An observation whose frame section is empty is sent *by reference*: the worker the
+    dispatcher assigned fetches the frame here itself, so the frame crosses the router once (the
+    dispatcher relays only the header). The query's payload is the episode's run token."""
+    if seq < 0:
+        raise ValueError(f"not a frame sequence number: {seq}")
+    return f"{PREFIX}/sim/frame/{chunk(episode_id)}/{seq}/{_v(1)}"
+
+
+def frames_all() -> str:
+    return f"{PREFIX}/sim/frame/*/*/{_v(1)}"
+
+
+def parse_frame(key: str) -> tuple[str, int]:
+    """``geonav/sim/frame/<episode>/<seq>/v1`` → (episode, seq)."""
+    parts = key.split("/")
+    if len(parts) != 6 or parts[:3] != [PREFIX, "sim", "frame"] or not parts[4].isdigit():
+        raise ValueError(f"not a frame key: {key!r}")
+    return chunk(parts[3]), int(parts[4])
+
+
 def sim_step_rpc() -> str:
     """Queryable: apply one action (``{"episode_id", "action"}``) → StepResult."""
     return f"{PREFIX}/sim/rpc/step/{_v(1)}"
