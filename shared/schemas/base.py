@@ -15,12 +15,6 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 from shared.geometry import Point2D, Pose4D
 
 
-def _finite(v: float) -> float:
-    if not math.isfinite(v):
-        raise ValueError("must be a finite number")
-    return v
-
-
 def _finite_pose(p: Pose4D) -> Pose4D:
     for name, v in zip(p._fields, p, strict=True):
         if not math.isfinite(v):
@@ -42,7 +36,9 @@ def _polygon(points: list[Point2D]) -> list[Point2D]:
     return points
 
 
-Finite = Annotated[float, AfterValidator(_finite)]
+#: A float that is neither NaN nor infinite; checked inside pydantic-core (no Python call per value, which
+#: matters for detection batches of thousands of floats).
+Finite = Annotated[float, Field(allow_inf_nan=False)]
 #: A pose as ``[x, y, z, yaw]`` (world metres, z absolute, yaw radians, 0 = east, CCW).
 Pose = Annotated[Pose4D, AfterValidator(_finite_pose)]
 #: A ground point as ``[x, y]`` in world metres.
