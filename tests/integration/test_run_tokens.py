@@ -43,24 +43,10 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[StackHarness]:
         yield h
 
 
-def run(stack: StackHarness, request: EpisodeRequest, **kw: object) -> Outcome:
-    async def main() -> Outcome:
-        async with stack.api() as client:
-            (out,) = await harness.run_episodes(client, [request], **kw)  # type: ignore[arg-type]
-            return out
-
-    return asyncio.run(main())
-
-
 @pytest.fixture(scope="module")
 def request_and_baseline(stack: StackHarness) -> tuple[EpisodeRequest, Outcome]:
-    async def first_easy() -> str:
-        async with stack.api() as client:
-            listing = await client.map_episodes("synthetic_block_1", split="test_unseen", difficulty="easy")
-        return str(sorted(e["id"] for e in listing["items"])[0])
-
-    request = EpisodeRequest(dataset_episode=asyncio.run(first_easy()), max_steps=25, seed=5)
-    out = run(stack, request)
+    request = harness.first_easy_request(stack)
+    out = harness.run_one(stack, request)
     assert out.view.status is EpisodeState.FINISHED, out.view.error
     return request, out
 
@@ -148,7 +134,7 @@ def test_forgeries_without_the_run_token_are_refused_and_the_run_is_unchanged(st
         replies.update(asyncio.run(forge(stack, running[0].id, running[0].step)))
         return True
 
-    out = run(stack, request, trigger=attack)
+    out = harness.run_one(stack, request, trigger=attack)
     assert replies, "the episode ended before the forgeries were sent"
     assert out.result == baseline, "the run differs under forged messages"
     summary = harness.memory_summary(stack, out.episode_id)

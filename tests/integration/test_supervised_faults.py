@@ -9,7 +9,6 @@ supervisor alone restarts them; each run must equal the baseline action by actio
 
 from __future__ import annotations
 
-import asyncio
 from collections.abc import Iterator
 
 import pytest
@@ -17,7 +16,7 @@ import pytest
 from services.cli.stack import stack_status
 from shared.schemas import EpisodeRequest, EpisodeState
 from tests.support import stack as harness
-from tests.support.stack import Outcome, StackHarness, when_any_at_step
+from tests.support.stack import StackHarness, when_any_at_step
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
@@ -30,24 +29,10 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[StackHarness]:
         yield h
 
 
-def run(stack: StackHarness, request: EpisodeRequest, **kw: object) -> Outcome:
-    async def main() -> Outcome:
-        async with stack.api() as client:
-            (out,) = await harness.run_episodes(client, [request], **kw)  # type: ignore[arg-type]
-            return out
-
-    return asyncio.run(main())
-
-
 @pytest.fixture(scope="module")
 def request_and_baseline(stack: StackHarness) -> tuple[EpisodeRequest, dict[str, object]]:
-    async def first_easy() -> str:
-        async with stack.api() as client:
-            listing = await client.map_episodes("synthetic_block_1", split="test_unseen", difficulty="easy")
-        return str(sorted(e["id"] for e in listing["items"])[0])
-
-    request = EpisodeRequest(dataset_episode=asyncio.run(first_easy()), max_steps=25, seed=5)
-    out = run(stack, request)
+    request = harness.first_easy_request(stack)
+    out = harness.run_one(stack, request)
     assert out.view.status is EpisodeState.FINISHED, out.view.error
     return request, out.result
 
@@ -56,7 +41,7 @@ def request_and_baseline(stack: StackHarness) -> tuple[EpisodeRequest, dict[str,
 def test_a_killed_process_is_restarted_by_the_supervisor_and_the_run_is_unchanged(stack, request_and_baseline, victim):
     request, baseline = request_and_baseline
     before = stack_status(stack.run_dir)["restarts"].get(victim, 0)
-    out = run(stack, request, trigger=when_any_at_step(3, lambda: stack.kill(victim)))
+    out = harness.run_one(stack, request, trigger=when_any_at_step(3, lambda: stack.kill(victim)))
     assert out.view.status is EpisodeState.FINISHED, out.view.error
     assert out.result == baseline, f"the run differs after kill -9 of {victim}"
     assert stack_status(stack.run_dir)["restarts"][victim] == before + 1

@@ -22,6 +22,7 @@ import time
 from collections.abc import AsyncIterator, Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import httpx
 
@@ -377,6 +378,28 @@ async def run_episodes(
     ids = await submit(client, requests, keys)
     views = await wait_done(client, ids, timeout=timeout, trigger=trigger)
     return [await outcome(client, views[eid]) for eid in ids]
+
+
+def run_one(harness: StackHarness, request: EpisodeRequest, **kw: Any) -> Outcome:
+    """One episode through the harness's REST API, from synchronous test code."""
+
+    async def main() -> Outcome:
+        async with harness.api() as client:
+            (out,) = await run_episodes(client, [request], **kw)
+            return out
+
+    return asyncio.run(main())
+
+
+def first_easy_request(harness: StackHarness, *, max_steps: int = 25, seed: int = 5) -> EpisodeRequest:
+    """The first easy test_unseen episode of block 1: short, and the same one on every run of a seed."""
+
+    async def first_easy() -> str:
+        async with harness.api() as client:
+            listing = await client.map_episodes("synthetic_block_1", split="test_unseen", difficulty="easy")
+        return str(sorted(e["id"] for e in listing["items"])[0])
+
+    return EpisodeRequest(dataset_episode=asyncio.run(first_easy()), max_steps=max_steps, seed=seed)
 
 
 def when_any_at_step(step: int, fault: Callable[[], None]) -> Trigger:
