@@ -153,6 +153,24 @@ def test_claims_are_disjoint_and_a_lapsed_lease_moves(open_db):
     assert a.renew("r1", lease_s=60) == ["ep-5"]
 
 
+def test_the_cheap_look_agrees_with_the_claim_and_a_handed_back_end_keeps_its_owner(open_db):
+    a, b = open_db(), open_db()
+    assert not a.any_claimable()
+    a.insert("ep-0", req(0), idem_key=None)
+    a.insert("ep-1", req(1), idem_key=None)
+    assert a.any_claimable()
+    assert a.claim("r1", lease_s=60, limit=5) == ["ep-0", "ep-1"]
+    assert not b.any_claimable()  # both leased: nothing for r2
+    assert a.renew("r1", lease_s=60, only={"ep-1"}) == ["ep-1"]  # a running replica renews what it runs
+    assert a.renew("r1", lease_s=60, only=set()) == []
+    a.finish("ep-0", EpisodeState.FINISHED, metrics=METRICS, owner="r1")
+    a.release("r1", "ep-0")  # ended: the owner stays (its last events' fence)
+    a.release("r1", "ep-1")
+    assert b.any_claimable() and b.claim("r2", lease_s=60, limit=5) == ["ep-1"]
+    a.append_events("ep-0", [Event(0, "status", {"status": "finished"})], owner="r1")
+    assert [e.data for e in b.events("ep-0")] == [{"status": "finished"}]
+
+
 def test_concurrent_claimers_never_take_one_episode_twice(open_db):
     stores = [open_db() for _ in range(4)]
     for i in range(40):

@@ -53,7 +53,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory, dsn: str) -> Iterator[harnes
 class Replica:
     """A second orchestrator: the first one's argv on its own port, under its own owner name."""
 
-    def __init__(self, stack: harness.StackHarness, owner: str) -> None:
+    def __init__(self, stack: harness.StackHarness, owner: str, env: dict[str, str] | None = None) -> None:
         self.port = free_port()
         argv = stack.argv("orchestrator")
         i = argv.index("--port")
@@ -63,6 +63,7 @@ class Replica:
             **stack.layout.env,
             **StackSecrets.load(stack.run_dir).env_for("orchestrator", stack.run_dir),
             "GEONAV_ORCHESTRATOR_OWNER_ID": owner,
+            **(env or {}),
         }
         self.log = stack.run_dir / f"orchestrator-{owner}.log"
         with open(self.log, "ab") as out:
@@ -79,13 +80,15 @@ class Replica:
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}"
 
-    def stop(self) -> None:
+    def stop(self, wait_s: float = 10.0) -> int:
+        """SIGTERM (a graceful stop), -9 only if it has not exited after ``wait_s``; the exit status."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
             try:
-                self.proc.wait(10)
+                self.proc.wait(wait_s)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
+        return self.proc.wait()
 
 
 @pytest.fixture(scope="module")
@@ -106,6 +109,13 @@ def requests(stack: harness.StackHarness) -> list[EpisodeRequest]:
 
     ids = asyncio.run(main())
     return [EpisodeRequest(dataset_episode=i, max_steps=25, seed=5) for i in ids]
+
+
+def rows(dsn: str, ids: list[str]) -> dict[str, tuple[str | None, str, int]]:
+    """Owner, status and attempts of each episode, read straight from the database."""
+    with psycopg.connect(dsn) as conn:
+        found = conn.execute("SELECT id, owner, status, attempts FROM episodes WHERE id = ANY(%s)", (ids,)).fetchall()
+    return {r[0]: (r[1], r[2], r[3]) for r in found}
 
 
 def owners(dsn: str, ids: list[str]) -> dict[str, str | None]:
@@ -181,3 +191,45 @@ def test_idempotency_and_reads_hold_across_replicas(stack, replica_b, requests):
             assert "event: eof" in text and '"status":"finished"' in text
 
     asyncio.run(main())
+
+
+def test_a_replica_that_stops_gracefully_hands_its_episodes_over_at_once(stack, requests, dsn):
+    """Issue 21: SIGTERM (a rolling update) hands the unfinished episodes back. The stopping replica's
+    leases last ten minutes here, so only the hand-back lets another replica take them during the test."""
+    c = Replica(stack, "orch-c", env={"GEONAV_ORCHESTRATOR_LEASE_S": "600"})
+    at_stop: dict[str, tuple[str | None, str, int]] = {}
+    after_stop: dict[str, tuple[str | None, str, int]] = {}
+
+    async def main() -> list[harness.Outcome]:
+        async with stack.api() as a:
+            ids = [(await a.submit(r)).id for r in requests * 2]
+
+            def trigger(views: dict[str, object]) -> bool:
+                now = rows(dsn, ids)
+                early = [e for e, (who, status, _) in now.items() if who == "orch-c" and status == "running"]
+                if not any(getattr(views.get(e), "step", 99) <= 5 for e in early):
+                    return False  # stop c while a run of its own has most of its steps ahead
+                at_stop.update(now)
+                # uvicorn ends a graceful stop by re-raising the SIGTERM it handled: -15, not -9
+                assert c.stop(wait_s=60) in (0, -signal.SIGTERM), c.log.read_text()[-3000:]
+                after_stop.update(rows(dsn, ids))
+                return True
+
+            views = await harness.wait_done(a, ids, trigger=trigger, timeout=300)
+            return [await harness.outcome(a, views[e]) for e in ids]
+
+    try:
+        done = asyncio.run(main())
+    finally:
+        c.stop()
+    # the moment c exited it held nothing unfinished: every such episode was handed back (owner NULL)
+    # or already claimed again by a replica still running
+    still_c = [e for e, (who, status, _) in after_stop.items() if who == "orch-c" and status in ("queued", "running")]
+    assert still_c == [], (still_c, at_stop, after_stop)
+    moved = [o for o in done if at_stop[o.episode_id][0] == "orch-c" and at_stop[o.episode_id][1] == "running"]
+    moved = [o for o in moved if o.view.attempts == at_stop[o.episode_id][2] + 1]
+    assert moved, ("no run of orch-c was re-run elsewhere", at_stop, after_stop)
+    assert all(rows(dsn, [o.episode_id])[o.episode_id][0] != "orch-c" for o in moved)
+    assert [o.view.status for o in done] == [EpisodeState.FINISHED] * len(done)
+    n = len(requests)
+    assert [o.result for o in done[:n]] == [o.result for o in done[n:]], "a handed-over run ended differently"

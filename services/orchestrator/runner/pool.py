@@ -55,12 +55,19 @@ class RunPool:
         ]
 
     async def stop(self) -> None:
+        """Stop claiming, cut the runs short, then hand their episodes back.
+
+        Handed back only once every run has stopped writing (its events flushed): another replica
+        may claim them at once and re-runs them from the start, as after a crash but without
+        waiting for the lease. What could not be handed back (the store is down) stays leased to
+        this owner: re-run on its next start, or by another replica once the lease runs out.
+        """
         await self.claims.stop()
+        held = self.claims.held()  # the workers' ends drop their episode from it
         for t in self._workers:
             t.cancel()
         await asyncio.gather(*self._workers, return_exceptions=True)
-        # Episodes cut short here stay "running" in the store, leased to this owner: re-run on its
-        # next start, or by another replica once the lease runs out.
+        self.claims.release_held(held)
 
     def _on_lost(self, episode_ids: list[str]) -> None:
         """Episodes another replica took over (or that were cancelled elsewhere): stop running them."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any, Protocol
@@ -133,7 +133,9 @@ class EpisodeStore(Protocol):
 
     def claim(self, owner: str, *, lease_s: float, limit: int) -> list[str]: ...
 
-    def renew(self, owner: str, *, lease_s: float) -> list[str]: ...
+    def renew(self, owner: str, *, lease_s: float, only: Collection[str] | None = None) -> list[str]: ...
+
+    def any_claimable(self) -> bool: ...
 
     def release(self, owner: str, episode_id: str) -> None: ...
 

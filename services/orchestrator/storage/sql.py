@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 from abc import ABC, abstractmethod
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from contextlib import AbstractContextManager
 from typing import Any
 
@@ -232,21 +232,40 @@ class SqlEpisodeStore(ABC):
             )
         return [r["id"] for r in sorted(rows, key=lambda r: int(r["seq"]))]
 
-    def renew(self, owner: str, *, lease_s: float) -> list[str]:
-        """Extend this owner's leases; the episodes it still holds (one missing was taken over).
+    def renew(self, owner: str, *, lease_s: float, only: Collection[str] | None = None) -> list[str]:
+        """Extend this owner's leases (of ``only`` these episodes when given); the episodes it still
+        holds (one missing was taken over).
 
         Ownership is the ``owner`` column, the lease only says when others may take it: a lease that
-        ran out but that nobody claimed yet is still this owner's to renew."""
-        rows = self._rows(
-            f"UPDATE episodes SET lease_until = {self.now_sql} + ? WHERE owner = ? AND status IN (?, ?) RETURNING id",
-            (lease_s, owner, *ACTIVE),
-        )
+        ran out but that nobody claimed yet is still this owner's to renew. A running replica renews
+        only what it runs (``only``): an episode it gave up without handing back (the store failed
+        as its run ended) must lapse and be re-run, not stay renewed and never run."""
+        if only is not None and not only:
+            return []
+        sql = f"UPDATE episodes SET lease_until = {self.now_sql} + ? WHERE owner = ? AND status IN (?, ?)"
+        args: list[Any] = [lease_s, owner, *ACTIVE]
+        if only is not None:
+            ids = sorted(only)
+            sql += f" AND id IN ({', '.join('?' for _ in ids)})"
+            args.extend(ids)
+        rows = self._rows(sql + " RETURNING id", args)
         return sorted(r["id"] for r in rows)
 
+    def any_claimable(self) -> bool:
+        """Whether :meth:`claim` would find anything: a plain read, so an idle replica's poll takes no
+        writer lock (SQLite has one for the whole file; every UPDATE, even one that matches no row,
+        takes it, and the API's inserts and the runs' event appends queued behind each poll)."""
+        return (
+            self._one(f"SELECT 1 AS one FROM episodes WHERE {_CLAIMABLE.format(now=self.now_sql)} LIMIT 1", ACTIVE)
+            is not None
+        )
+
     def release(self, owner: str, episode_id: str) -> None:
-        """Give an active episode back unrun (another replica may claim it at once)."""
+        """Give an active episode back (another replica may claim it at once); an ended one keeps its
+        owner, the fence its last event flush passed."""
         self._exec(
-            "UPDATE episodes SET owner = NULL, lease_until = NULL WHERE id = ? AND owner = ?", (episode_id, owner)
+            "UPDATE episodes SET owner = NULL, lease_until = NULL WHERE id = ? AND owner = ? AND status IN (?, ?)",
+            (episode_id, owner, *ACTIVE),
         )
 
     # --- events ----------------------------------------------------------------------------
