@@ -21,6 +21,7 @@ from pydantic import ValidationError
 
 from services.memory.manager import EpisodeManager, ForgedBatch
 from services.memory.metrics import MemoryMetrics
+from services.memory.ownership import NotOwner
 from shared import topics
 from shared.bus import Subscription
 from shared.errors import GeoNavError, NotFound
@@ -75,6 +76,8 @@ async def consume(
             continue
         try:
             await manager.take(batch, msg.payload, run_token_of(msg.attachment))
+        except NotOwner:  # another replica's episode: it takes the batch (memory/ownership.py)
+            metrics.dropped.labels("not_owner").inc()
         except ForgedBatch as exc:
             if exc.first:
                 log.warning("dropped %s; later ones of this episode are only counted", exc.message)

@@ -39,7 +39,8 @@ from typing import Protocol, TypeVar
 
 from services.memory.episode import EpisodeMemory
 from services.memory.metrics import MemoryMetrics
-from services.memory.store import AsyncStore, Store, StoredEpisode
+from services.memory.ownership import NotOwner, Ownership, SoleOwner
+from services.memory.store import AsyncStore, LogStore, StoredEpisode
 from shared import runtoken, topics
 from shared.bus import Bus
 from shared.errors import Conflict, GeoNavError, InvalidInput, NotFound, TooManyRequests, Unauthorized
@@ -119,8 +120,16 @@ def init_hash(init: MemoryEpisodeInit) -> str:
 
 
 class EpisodeManager:
-    def __init__(self, store: AsyncStore, settings: MemorySettings, metrics: MemoryMetrics, acks: AckSink) -> None:
+    def __init__(
+        self,
+        store: AsyncStore,
+        settings: MemorySettings,
+        metrics: MemoryMetrics,
+        acks: AckSink,
+        ownership: Ownership | None = None,
+    ) -> None:
         self.store = store
+        self.ownership: Ownership = ownership or SoleOwner()
         self.settings = settings
         self.metrics = metrics
         self.acks = acks
@@ -135,14 +144,19 @@ class EpisodeManager:
 
     async def restore(self) -> None:
         """Index the stored episodes; each is rebuilt (snapshot + replay) on first use (:meth:`ensure`)."""
-        self._stored = await self.store.run(self.store.store.episode_index)
+        if not self.ownership.shared:  # shared: an episode is loaded once its lease is taken (_own)
+            self._stored = await self.store.run(self.store.store.episode_index)
         self._gauges()
         self.ready = True
         if self._stored:
             log.info("%d stored episodes, each rebuilt on first use", len(self._stored))
 
-    async def ensure(self, episode_id: str) -> None:
-        """Rebuild a stored episode now if it is not in memory yet (off the event loop)."""
+    async def ensure(self, episode_id: str, *, creating: bool = False) -> None:
+        """Rebuild a stored episode now if it is not in memory yet (off the event loop); with
+        replicas, own it first (:class:`~services.memory.pgstore.NotOwner` when another does)."""
+        if self.ownership.shared:
+            await self._own(episode_id, creating)
+            return
         if episode_id in self._slots or episode_id not in self._stored:
             return
         async with self._loading:
@@ -156,9 +170,36 @@ class EpisodeManager:
             self._stored.pop(episode_id, None)
             self._gauges()
 
+    async def _own(self, episode_id: str, creating: bool) -> None:
+        """Take (or keep) the episode's lease; rebuild it from the shared log when it was not held
+        without a break until now (another replica may have extended the log meanwhile)."""
+        if episode_id in self._slots and self.ownership.holds(episode_id):
+            return
+        async with self._loading:
+            fresh = await self.ownership.acquire(episode_id)
+            if episode_id in self._slots and not fresh:
+                return
+            self._slots.pop(episode_id, None)
+            started = time.perf_counter()
+            row = await self.store.run(self.store.store.episode, episode_id)
+            if row is None:
+                if not creating:  # nothing to own: no lease kept for a made-up id
+                    self.ownership.forget(episode_id)
+                return
+            self._slots[episode_id] = await self.store.run(self._load, row)
+            log.info("episode %s taken on and rebuilt in %.2fs", episode_id, time.perf_counter() - started)
+            self._gauges()
+
+    def lost(self, episode_ids: list[str]) -> None:
+        """Episodes another replica took over: forget them (a later use takes them back, rebuilt)."""
+        for episode_id in episode_ids:
+            self._slots.pop(episode_id, None)
+            self.ownership.forget(episode_id)
+        self._gauges()
+
     def _load(self, row: StoredEpisode) -> Slot:
         """(store thread) One episode from its init, snapshot and batches."""
-        store: Store = self.store.store
+        store: LogStore = self.store.store
         init = MemoryEpisodeInit.from_bytes(row.init_json)
         if row.snapshot is not None:
             after = [DetectionBatch.from_bytes(b) for b in store.batches(row.episode_id, row.snapshot_step)]
@@ -213,7 +254,7 @@ class EpisodeManager:
     async def create(self, episode_id: str, init: MemoryEpisodeInit) -> MemorySummary:
         """Idempotent for the same body; a different body for an existing id is a conflict."""
         digest = init_hash(init)
-        await self.ensure(episode_id)
+        await self.ensure(episode_id, creating=True)
         async with self._admin:
             slot = self._slots.get(episode_id)
             if slot is not None:
@@ -242,6 +283,7 @@ class EpisodeManager:
                 await self._applied(episode_id)
                 await self.store.run(self.store.store.delete_episode, episode_id)
                 self._slots.pop(episode_id, None)
+                self.ownership.forget(episode_id)
             self._gauges()
             log.info("episode %s deleted", episode_id)
 
@@ -348,6 +390,10 @@ class EpisodeManager:
         blob = raw if raw is not None else batch.to_bytes()
         try:
             await self.store.run(self.store.store.append_batch, batch.episode_id, batch.step, blob)
+        except NotOwner:  # taken over since this replica last renewed: the new owner logs it
+            self.metrics.dropped.labels("not_owner").inc()
+            self.lost([batch.episode_id])
+            raise
         except GeoNavError:
             log.exception("logging step %d of %s failed; the batch was not taken", batch.step, batch.episode_id)
             self.metrics.dropped.labels("store_error").inc()

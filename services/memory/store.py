@@ -33,7 +33,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
+from typing import Protocol, TypeVar
 
 from shared.errors import Unavailable
 
@@ -73,8 +73,35 @@ class StoredEpisode:
     snapshot: bytes | None
 
 
+class LogStore(Protocol):
+    """What the manager needs of a durable log: :class:`Store` (one replica) or
+    :class:`~services.memory.pgstore.PgStore` (shared by replicas, every write fenced by a lease)."""
+
+    def close(self) -> None: ...
+
+    def put_episode(self, episode_id: str, init_json: bytes, init_hash: str, created_ns: int) -> None: ...
+
+    def delete_episode(self, episode_id: str) -> None: ...
+
+    def append_batch(self, episode_id: str, step: int, batch_json: bytes, snapshot: bytes | None = None) -> None: ...
+
+    def put_snapshot(self, episode_id: str, step: int, snapshot: bytes) -> None: ...
+
+    def replace_batch(self, episode_id: str, step: int, batch_json: bytes) -> None: ...
+
+    def episodes(self) -> list[StoredEpisode]: ...
+
+    def episode_index(self) -> dict[str, str]: ...
+
+    def episode(self, episode_id: str) -> StoredEpisode | None: ...
+
+    def batches(self, episode_id: str, after_step: int | None = None) -> Iterator[bytes]: ...
+
+
 class Store:
     """Synchronous SQLite access (use from one thread)."""
+
+    shared = False  # this replica's own file: no other replica writes it
 
     def __init__(self, path: Path, synchronous: str = "NORMAL") -> None:
         self.path = path
@@ -198,15 +225,20 @@ class Store:
 class AsyncStore:
     """The store on its own thread; every call is awaited from the loop."""
 
-    def __init__(self, store: Store, pool: ThreadPoolExecutor) -> None:
+    def __init__(self, store: LogStore, pool: ThreadPoolExecutor) -> None:
         self.store = store
         self._pool = pool
 
     @classmethod
     async def open(cls, path: Path, synchronous: str = "NORMAL") -> AsyncStore:
+        return await cls.open_with(lambda: Store(path, synchronous))
+
+    @classmethod
+    async def open_with(cls, make: Callable[[], LogStore]) -> AsyncStore:
+        """The store ``make`` opens, opened (and from then on used) on the store thread."""
         pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="memory-store")
         try:
-            store = await asyncio.get_running_loop().run_in_executor(pool, Store, path, synchronous)
+            store = await asyncio.get_running_loop().run_in_executor(pool, make)
         except BaseException:
             pool.shutdown(wait=False)
             raise

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, SecretStr
 from pydantic_settings import SettingsConfigDict
 
 from shared.settings import ServiceSettings
@@ -92,6 +92,16 @@ class MemorySettings(ServiceSettings):
 
     port: Annotated[int, Field(ge=0, le=65535)] = 8103
     db_path: Path | None = None  # default: <data_dir>/memory.sqlite
+    #: ``postgresql://…`` keeps the log, snapshots and episode leases in a database shared by memory
+    #: replicas (services/memory/pgstore.py); unset, the SQLite file above and one replica (a secret:
+    #: it may carry the database password)
+    database_url: SecretStr | None = None
+    #: This replica's name in the episode leases: stable across its restarts (the pod name in
+    #: Kubernetes), distinct between replicas sharing a database.
+    owner_id: Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9._:-]+$")] = "memory"
+    #: An episode whose lease is not renewed this long may be taken over by another replica, which
+    #: rebuilds it from the shared log; renewed every third of it.
+    lease_s: Annotated[float, Field(ge=1.0, le=3600.0)] = 10.0
     merge_gamma: Annotated[float, Field(ge=0.0, le=1.0)] = 0.95  # γ: weight of the semantic term of S
     merge_rho: Annotated[float, Field(ge=0.0, le=1.0)] = 0.8  # ρ: merge when S exceeds it
     merge_sigma_m: Annotated[float, Field(gt=0.0)] = 10.0  # σ of the spatial term exp(−d²/σ²)

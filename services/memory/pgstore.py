@@ -1,0 +1,262 @@
+"""Memory's durable log in PostgreSQL, shared by memory replicas, with the episode leases.
+
+The same log as :class:`~services.memory.store.Store` (the init body, every accepted batch keyed
+(episode, step), the latest snapshot), so a replica that takes an episode over rebuilds it exactly
+as a restarted single replica does: snapshot + the batches after it. What sharing adds is the
+lease (``memory_leases``: which replica owns an episode, until when without renewing) and the fence:
+every write of an episode first takes its lease row ``FOR SHARE`` and checks that this store's
+owner holds it. A takeover updates that row, so it waits for a write in flight to commit and then
+reads it, and a replica that lost the lease (paused past it, cut off) can never log a step after
+the new owner rebuilt the episode: two replicas never both extend one log (split brain is refused
+by the database, not avoided by timing).
+
+Calls are synchronous on memory's one store thread (:class:`~services.memory.store.AsyncStore`),
+one connection, reopened on the next call after the server went away; every failure to reach it
+is :class:`~shared.errors.Unavailable`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Collection, Iterator
+from typing import Any, TypeVar
+
+import psycopg
+
+from services.memory.ownership import NotOwner
+from services.memory.store import StoredEpisode
+from shared.errors import Unavailable
+
+T = TypeVar("T")
+
+_NOW = "extract(epoch from clock_timestamp())::double precision"
+_MIGRATION_LOCK = 0x6D65_6D6F  # "memo": replicas starting together migrate in turn
+CONNECT_TIMEOUT_S = 3
+
+#: Versioned like the orchestrator's store: never edit a shipped entry, append one.
+MIGRATIONS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
+    (
+        1,
+        "episodes, batches, snapshots and leases",
+        (
+            """CREATE TABLE memory_episodes (episode_id TEXT PRIMARY KEY, init_json BYTEA NOT NULL,
+                init_hash TEXT NOT NULL, created_ns BIGINT NOT NULL)""",
+            """CREATE TABLE memory_batches (
+                episode_id TEXT NOT NULL REFERENCES memory_episodes(episode_id) ON DELETE CASCADE,
+                step INTEGER NOT NULL, batch_json BYTEA NOT NULL, PRIMARY KEY (episode_id, step))""",
+            """CREATE TABLE memory_snapshots (
+                episode_id TEXT PRIMARY KEY REFERENCES memory_episodes(episode_id) ON DELETE CASCADE,
+                step INTEGER NOT NULL, state BYTEA NOT NULL)""",
+            """CREATE TABLE memory_leases (episode_id TEXT PRIMARY KEY, owner TEXT NOT NULL,
+                lease_until DOUBLE PRECISION NOT NULL, epoch BIGINT NOT NULL DEFAULT 0)""",
+        ),
+    ),
+)
+
+
+class PgStore:
+    """The log and the leases of one replica (``owner``) on a shared database."""
+
+    shared = True
+
+    def __init__(self, dsn: str, owner: str) -> None:
+        self.dsn, self.owner = dsn, owner
+        self._conn: psycopg.Connection[Any] | None = None
+        self._connection()
+
+    def close(self) -> None:
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+
+    # --- connection ------------------------------------------------------------------------
+
+    def _connection(self) -> psycopg.Connection[Any]:
+        if self._conn is not None and not self._conn.closed and not self._conn.broken:
+            return self._conn
+        try:
+            conn = psycopg.connect(self.dsn, autocommit=True, connect_timeout=CONNECT_TIMEOUT_S)
+        except psycopg.Error as exc:
+            raise Unavailable(f"memory database unreachable: {_first_line(exc)}") from exc
+        self._conn = conn
+        self._migrate(conn)
+        return conn
+
+    def _run(self, fn: Callable[[psycopg.Connection[Any]], T]) -> T:
+        conn = self._connection()
+        try:
+            return fn(conn)
+        except psycopg.OperationalError as exc:
+            conn.close()
+            raise Unavailable(f"memory database: {_first_line(exc)}") from exc
+
+    def _migrate(self, conn: psycopg.Connection[Any]) -> None:
+        conn.execute("SELECT pg_advisory_lock(%s)", (_MIGRATION_LOCK,))
+        try:
+            conn.execute(
+                "CREATE TABLE IF NOT EXISTS memory_schema_migrations (version INTEGER PRIMARY KEY, name TEXT NOT NULL)"
+            )
+            done = {r[0] for r in conn.execute("SELECT version FROM memory_schema_migrations").fetchall()}
+            for version, name, statements in MIGRATIONS:
+                if version in done:
+                    continue
+                with conn.transaction():
+                    for statement in statements:
+                        conn.execute(statement)
+                    conn.execute("INSERT INTO memory_schema_migrations VALUES (%s, %s)", (version, name))
+        finally:
+            conn.execute("SELECT pg_advisory_unlock(%s)", (_MIGRATION_LOCK,))
+
+    def _fenced(self, episode_id: str, write: Callable[[psycopg.Connection[Any]], object]) -> None:
+        """``write`` in one transaction, only while this owner holds the episode's lease."""
+
+        def tx(conn: psycopg.Connection[Any]) -> None:
+            with conn.transaction():
+                row = conn.execute(
+                    f"SELECT owner, lease_until - {_NOW} FROM memory_leases WHERE episode_id = %s FOR SHARE",
+                    (episode_id,),
+                ).fetchone()
+                if row is None or row[0] != self.owner:
+                    raise NotOwner(episode_id, row[0] if row else "(nobody)", float(row[1]) if row else 0.0)
+                write(conn)
+
+        self._run(tx)
+
+    # --- leases ----------------------------------------------------------------------------
+
+    def acquire(self, episode_id: str, lease_s: float) -> int:
+        """Own the episode for ``lease_s`` (renewing it if owned already); NotOwner while another
+        replica's lease runs. One upsert: of two replicas that find a lease lapsed, the row lock
+        lets one take it and shows the other the winner.
+
+        Returns the lease's epoch, which grows each time the episode changes hands: a replica whose
+        lease lapsed and that gets it back with another epoch knows another replica extended the
+        log meanwhile, and that what it holds in memory is stale."""
+
+        def upsert(conn: psycopg.Connection[Any]) -> tuple[bool, tuple[Any, ...] | None]:
+            won = conn.execute(
+                f"INSERT INTO memory_leases VALUES (%s, %s, {_NOW} + %s, 0) ON CONFLICT (episode_id) DO UPDATE"
+                " SET owner = excluded.owner, lease_until = excluded.lease_until, epoch = memory_leases.epoch"
+                " + CASE WHEN memory_leases.owner = excluded.owner THEN 0 ELSE 1 END"
+                f" WHERE memory_leases.owner = excluded.owner OR memory_leases.lease_until < {_NOW}"
+                " RETURNING epoch",
+                (episode_id, self.owner, lease_s),
+            ).fetchone()
+            if won is not None:
+                return True, won
+            return False, conn.execute(
+                f"SELECT owner, lease_until - {_NOW} FROM memory_leases WHERE episode_id = %s", (episode_id,)
+            ).fetchone()
+
+        ours, row = self._run(upsert)
+        if not ours:
+            raise NotOwner(episode_id, str(row[0]) if row else "(nobody)", float(row[1]) if row else 0.0)
+        assert row is not None
+        return int(row[0])
+
+    def renew(self, lease_s: float, episode_ids: Collection[str]) -> list[str]:
+        """Extend these leases; the ones this owner still holds (a missing one was taken over)."""
+        if not episode_ids:
+            return []
+        rows = self._run(
+            lambda conn: conn.execute(
+                f"UPDATE memory_leases SET lease_until = {_NOW} + %s WHERE owner = %s AND episode_id = ANY(%s)"
+                " RETURNING episode_id",
+                (lease_s, self.owner, sorted(episode_ids)),
+            ).fetchall()
+        )
+        return sorted(r[0] for r in rows)
+
+    def release(self, episode_id: str) -> None:
+        """Give the episode up (a graceful stop): another replica may take it at once. The row
+        stays, lapsed: deleting it would restart the epoch, and a replica that slept through the
+        hand-over could then take its stale copy for current."""
+        self._run(
+            lambda conn: conn.execute(
+                "UPDATE memory_leases SET lease_until = 0 WHERE episode_id = %s AND owner = %s",
+                (episode_id, self.owner),
+            )
+        )
+
+    # --- writes (fenced) -------------------------------------------------------------------
+
+    def put_episode(self, episode_id: str, init_json: bytes, init_hash: str, created_ns: int) -> None:
+        self._fenced(
+            episode_id,
+            lambda conn: conn.execute(
+                "INSERT INTO memory_episodes VALUES (%s, %s, %s, %s)", (episode_id, init_json, init_hash, created_ns)
+            ),
+        )
+
+    def delete_episode(self, episode_id: str) -> None:
+        def write(conn: psycopg.Connection[Any]) -> None:
+            conn.execute("DELETE FROM memory_episodes WHERE episode_id = %s", (episode_id,))
+            conn.execute("UPDATE memory_leases SET lease_until = 0 WHERE episode_id = %s", (episode_id,))
+
+        self._fenced(episode_id, write)
+
+    def append_batch(self, episode_id: str, step: int, batch_json: bytes, snapshot: bytes | None = None) -> None:
+        def write(conn: psycopg.Connection[Any]) -> None:
+            conn.execute("INSERT INTO memory_batches VALUES (%s, %s, %s)", (episode_id, step, batch_json))
+            if snapshot is not None:
+                _put_snapshot(conn, episode_id, step, snapshot)
+
+        self._fenced(episode_id, write)
+
+    def put_snapshot(self, episode_id: str, step: int, snapshot: bytes) -> None:
+        self._fenced(episode_id, lambda conn: _put_snapshot(conn, episode_id, step, snapshot))
+
+    def replace_batch(self, episode_id: str, step: int, batch_json: bytes) -> None:
+        self._fenced(
+            episode_id,
+            lambda conn: conn.execute(
+                "UPDATE memory_batches SET batch_json = %s WHERE episode_id = %s AND step = %s",
+                (batch_json, episode_id, step),
+            ),
+        )
+
+    # --- reads -----------------------------------------------------------------------------
+
+    def episodes(self) -> list[StoredEpisode]:
+        rows = self._run(lambda conn: conn.execute(_SELECT + " ORDER BY e.created_ns, e.episode_id").fetchall())
+        return [_stored(r) for r in rows]
+
+    def episode_index(self) -> dict[str, str]:
+        rows = self._run(lambda conn: conn.execute("SELECT episode_id, init_hash FROM memory_episodes").fetchall())
+        return {str(r[0]): str(r[1]) for r in rows}
+
+    def episode(self, episode_id: str) -> StoredEpisode | None:
+        row = self._run(lambda conn: conn.execute(_SELECT + " WHERE e.episode_id = %s", (episode_id,)).fetchone())
+        return None if row is None else _stored(row)
+
+    def batches(self, episode_id: str, after_step: int | None = None) -> Iterator[bytes]:
+        lo = -1 if after_step is None else after_step
+        rows = self._run(
+            lambda conn: conn.execute(
+                "SELECT batch_json FROM memory_batches WHERE episode_id = %s AND step > %s ORDER BY step",
+                (episode_id, lo),
+            ).fetchall()
+        )
+        for (blob,) in rows:
+            yield bytes(blob)
+
+
+_SELECT = (
+    "SELECT e.episode_id, e.init_json, e.init_hash, s.step, s.state FROM memory_episodes e"
+    " LEFT JOIN memory_snapshots s ON s.episode_id = e.episode_id"
+)
+
+
+def _put_snapshot(conn: psycopg.Connection[Any], episode_id: str, step: int, snapshot: bytes) -> None:
+    conn.execute(
+        "INSERT INTO memory_snapshots VALUES (%s, %s, %s) ON CONFLICT (episode_id)"
+        " DO UPDATE SET step = excluded.step, state = excluded.state",
+        (episode_id, step, snapshot),
+    )
+
+
+def _stored(r: tuple[Any, ...]) -> StoredEpisode:
+    return StoredEpisode(r[0], bytes(r[1]), r[2], r[3], None if r[4] is None else bytes(r[4]))
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
