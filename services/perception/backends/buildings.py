@@ -100,9 +100,10 @@ def find_roofs(canvas: Canvas, masks: Masks, p: RoofParams) -> Roofs:
     # patch colours from every other pixel: a mean needs no more (patches under 4 px keep 0)
     sub = labels[::2, ::2].ravel()
     count = np.bincount(sub, minlength=n).astype(np.float64)
-    sub_rgb = rgb[::2, ::2].reshape(-1, 3).astype(np.float64)
-    sums_rgb = [np.bincount(sub, weights=sub_rgb[:, c], minlength=n) for c in range(3)]
-    means = np.stack(sums_rgb, 1) / np.maximum(count, 1.0)[:, None]
+    # one histogram over (patch, channel) keys: the three channel sums of every patch at once
+    keys = (sub[:, None] * 3 + np.arange(3)).ravel()
+    sums_rgb = np.bincount(keys, weights=rgb[::2, ::2].ravel(), minlength=3 * n).reshape(n, 3)
+    means = sums_rgb / np.maximum(count, 1.0)[:, None]
     st = stats.astype(np.float64)
     x0, y0, area = st[:, 0].copy(), st[:, 1].copy(), st[:, 4].copy()
     x1, y1 = x0 + st[:, 2], y0 + st[:, 3]
@@ -162,7 +163,7 @@ def find_roofs(canvas: Canvas, masks: Masks, p: RoofParams) -> Roofs:
     ids = ids[_outermost(cx[ids], cy[ids], x0[ids], y0[ids], x1[ids], y1[ids])]
     lut = np.zeros(n, np.uint8)
     lut[ids] = 1
-    mask = lut[roots][labels]
+    mask = np.take(lut[roots], np.asarray(labels, dtype=np.int32))
     sure = ids[(coloured | pitched)[ids] & (area_m2[ids] <= p.fill_max_m2)]
     mask = _fill_boxes(mask, x0[sure], y0[sure], x1[sure], y1[sure], 1 - masks.flat)
     mask = _fill_holes(mask, p.hole_max_m2 / (g * g))
@@ -288,7 +289,7 @@ def _fill_holes(mask: Mask, max_px: float) -> Mask:
     labels, count = component_areas(holes)
     small = (count <= max_px).astype(np.uint8)
     small[0] = 0
-    return np.asarray(mask | small[labels], dtype=np.uint8)
+    return np.asarray(mask | np.take(small, labels), dtype=np.uint8)
 
 
 #: up to this many (a, b) label pairs, pairs are counted in a dense histogram
@@ -302,15 +303,21 @@ def _adjacent(labels: NDArray[np.int32], alive: BoolArray, reach: int) -> IntArr
     face each other across an edge band (``count`` — how many pixels see both — is a boundary
     length).
     """
-    big = np.float32(2**24)
-    lab = labels.astype(np.float32)
+    n = int(labels.max()) + 1
+    # OpenCV's morphology runs on 16-bit labels at twice the speed of float ones (exact below 2¹⁶)
+    lab: NDArray[np.uint16] | NDArray[np.float32]
+    if n < 2**16:
+        big, lab = 2**16 - 1, labels.astype(np.uint16)
+    else:
+        big, lab = 2**24, labels.astype(np.float32)
     kernel = np.ones((reach, reach), np.uint8)
     hi = cv2.dilate(lab, kernel)
-    lo = cv2.erode(np.where(labels > 0, lab, big).astype(np.float32), kernel)
+    background = lab.copy()
+    background[labels == 0] = big
+    lo = cv2.erode(background, kernel)
     sel = (lo < hi) & (lo < big)
     if not sel.any():
         return np.zeros((0, 3), np.int64)
-    n = int(labels.max()) + 1
     a = lo[sel].astype(np.int64)
     b = hi[sel].astype(np.int64)
     key = a * n + b
@@ -360,7 +367,7 @@ def find_small_roofs(canvas: Canvas, masks: Masks, p: SmallRoofParams) -> SmallR
         return SmallRoofs(*([np.zeros(0)] * 7))
     # boxes and centroids of the shed-sized blobs only, from their own pixels
     ids = np.flatnonzero(sized)
-    ys, xs = nonzero(sized[labels])
+    ys, xs = nonzero(np.take(sized, labels))
     lab = np.searchsorted(ids, labels[ys, xs])
     k = len(ids)
     x0, y0 = _lowest(lab, xs, k), _lowest(lab, ys, k)

@@ -110,6 +110,8 @@ def component_areas(mask: Mask) -> tuple[NDArray[np.int32], NDArray[np.int64]]:
     """4-connected components of a 0/1 mask: (labels, pixel count per label).
 
     OpenCV's per-component statistics cost twice the labelling; a pixel count is one histogram.
+    A per-label table is read back per pixel with ``np.take(table, labels)``, which costs half of
+    ``table[labels]`` (fancy indexing) for the same array.
     """
     n, labels = cv2.connectedComponents(mask, connectivity=4)
     lab = np.asarray(labels, dtype=np.int32)
@@ -133,7 +135,7 @@ def ground_surfaces(canvas: Canvas, masks: Masks, p: MaskParams) -> Mask:
     mid = (area >= 2.0) & ~big
     mid[0] = False
     if mid.any():
-        ys, xs = nonzero(mid[labels])
+        ys, xs = nonzero(np.take(mid, labels))
         lab = labels[ys, xs]
         small = (area >= p.surface_area_m2) & mid
         wide = moment_width(lab, xs, ys, len(count)) * g >= p.surface_side_m
@@ -141,7 +143,7 @@ def ground_surfaces(canvas: Canvas, masks: Masks, p: MaskParams) -> Mask:
         short = np.minimum(extent(lab, xs, len(count)), extent(lab, ys, len(count))) * g
         big |= (small & wide) | (mid & ~small & (short >= p.surface_side_m))
     big[0] = False
-    surf = big.astype(np.uint8)[labels]
+    surf = np.take(big.astype(np.uint8), labels)
     strips = long_runs(canvas.rgb, max(5, round(p.run_m / g)), p.run_tolerance)
     return u8(cv2.bitwise_or(surf, strips))
 

@@ -168,7 +168,7 @@ def _paved(
     labels, count = component_areas(base)
     big = (count * px2 >= p.paved_min_patch_m2).astype(np.uint8)
     big[0] = 0
-    paved = cv2.bitwise_or(big[labels], vehicles)
+    paved = cv2.bitwise_or(np.take(big, labels), vehicles)
     paved = u8(cv2.morphologyEx(paved, cv2.MORPH_CLOSE, _kernel(p.paved_close_m, g)))
     paved = cv2.bitwise_and(paved, 1 - roofs)
     out: list[Region] = []
@@ -182,10 +182,10 @@ def _paved(
         large[0] = False
         keep = np.zeros(len(count), np.uint8)
         if large.any():  # the width across the band's direction, of the large components only
-            ys, xs = nonzero(large[lab])
+            ys, xs = nonzero(np.take(large, lab))
             w_m = extent(lab[ys, xs], ys if shape[0] > 1 else xs, len(count)) * g
             keep[(w_m >= p.street_width_m[0]) & (w_m <= p.street_width_m[1]) & large] = 1
-        street = keep[lab]
+        street = np.take(keep, lab)
         streets = u8(cv2.bitwise_or(streets, u8(street)))
         if ObjectClass.ROAD in wanted:
             out += _blobs(street, ObjectClass.ROAD, p.street_min_m2 / px2, p, 0.6)
