@@ -90,10 +90,12 @@ def surface_contrast(canvas: Canvas, surface: Mask, zone: Mask, p: ContrastParam
     ref8 = u8(cv2.resize(ref_small, full, interpolation=cv2.INTER_LINEAR))
     far8 = u8(cv2.resize(far_small, full, interpolation=cv2.INTER_LINEAR))
     some = u8(cv2.resize(u8((den_far >= 0.25).astype(np.uint8)), full, interpolation=cv2.INTER_NEAREST))
-    lt = cv2.split(cv2.subtract(canvas.hi, ref8))
-    dk = cv2.split(cv2.subtract(ref8, canvas.lo))
-    light = cv2.max(cv2.max(lt[0], lt[1]), lt[2])
-    dark = cv2.max(cv2.max(dk[0], dk[1]), dk[2])
+    # the largest channel through strided channel views: OpenCV copies a view for less than
+    # ``cv2.split`` costs (the ratios below are cheaper from split planes, measured both ways)
+    lt = cv2.subtract(canvas.hi, ref8)
+    dk = cv2.subtract(ref8, canvas.lo)
+    light = cv2.max(cv2.max(lt[..., 0], lt[..., 1]), lt[..., 2])
+    dark = cv2.max(cv2.max(dk[..., 0], dk[..., 1]), dk[..., 2])
     # shade: every channel keeps about the same fraction of the reference, within a shadow's range
     lo = cv2.split(canvas.lo)
     rf = cv2.split(ref8)

@@ -189,12 +189,16 @@ def _both_sides(a: NDArray[np.float32], off: int, axis: int) -> NDArray[np.float
     n = a.shape[axis]
     if 2 * off >= n:
         return np.asarray(np.roll(a, off, axis=axis) + np.roll(a, -off, axis=axis), dtype=np.float32)
-    b = a if axis == 0 else a.T
-    out = np.empty_like(b)
-    out[off : n - off] = b[: n - 2 * off] + b[2 * off :]
-    out[:off] = b[n - off :] + b[off : 2 * off]
-    out[n - off :] = b[n - 2 * off : n - off] + b[:off]
-    return out if axis == 0 else np.ascontiguousarray(out.T)
+    # the same sums along either axis, written in place: no transposed copies
+    out = np.empty_like(a)
+
+    def at(lo: int, hi: int) -> tuple[slice, ...]:
+        return (slice(lo, hi),) if axis == 0 else (slice(None), slice(lo, hi))
+
+    np.add(a[at(0, n - 2 * off)], a[at(2 * off, n)], out=out[at(off, n - off)])
+    np.add(a[at(n - off, n)], a[at(off, 2 * off)], out=out[at(0, off)])
+    np.add(a[at(n - 2 * off, n - off)], a[at(0, off)], out=out[at(n - off, n)])
+    return out
 
 
 def _box(
