@@ -11,10 +11,11 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 from services.memory import api
+from services.memory.forward import ForwardToOwner, not_owner_handler
 from services.memory.ingest import consume
 from services.memory.manager import AckSink, BusAcks, EpisodeManager, NoAcks
 from services.memory.metrics import MemoryMetrics
-from services.memory.ownership import Leases, Ownership, SoleOwner
+from services.memory.ownership import Leases, NotOwner, Ownership, SoleOwner
 from services.memory.store import AsyncStore
 from shared import topics
 from shared.service import create_service_app
@@ -64,14 +65,14 @@ async def open_store(settings: MemorySettings) -> tuple[AsyncStore, Ownership]:
     from services.memory.pgstore import PgStore  # psycopg only where a database is configured
 
     dsn = settings.database_url.get_secret_value()
-    store = await AsyncStore.open_with(lambda: PgStore(dsn, settings.owner_id))
+    store = await AsyncStore.open_with(lambda: PgStore(dsn, settings.owner_id, settings.advertise_url))
     assert isinstance(store.store, PgStore)
     return store, Leases(store, store.store, settings.lease_s)
 
 
 def create_app(settings: MemorySettings | None = None, *, use_bus: bool = True) -> FastAPI:
     settings = settings or MemorySettings()
-    return create_service_app(
+    app = create_service_app(
         "memory",
         settings,
         parts=[memory_part],
@@ -80,3 +81,7 @@ def create_app(settings: MemorySettings | None = None, *, use_bus: bool = True) 
         use_bus=use_bus,
         max_body_bytes=settings.max_body_bytes,
     )
+    if settings.database_url is not None:  # replicas: asks for another's episode go to it
+        app.add_exception_handler(NotOwner, not_owner_handler)
+        app.add_middleware(ForwardToOwner, replica=settings.owner_id, max_body_bytes=settings.max_body_bytes)
+    return app

@@ -32,14 +32,15 @@ log = logging.getLogger("geonav.memory.ownership")
 
 
 class NotOwner(Conflict):
-    """Another replica owns the episode (``details``: its name and how long its lease still runs)."""
+    """Another replica owns the episode (``details``: its name, how long its lease still runs and,
+    when it advertises one, the URL its HTTP API answers at: :mod:`services.memory.forward`)."""
 
-    def __init__(self, episode_id: str, owner: str, left_s: float) -> None:
+    def __init__(self, episode_id: str, owner: str, left_s: float, url: str | None = None) -> None:
         super().__init__(
             f"episode {episode_id!r} is owned by memory replica {owner!r} (lease for another {max(0.0, left_s):.1f} s)",
-            details={"owner": owner, "retry_after_s": max(0.0, left_s)},
+            details={"owner": owner, "retry_after_s": max(0.0, left_s), "owner_url": url},
         )
-        self.owner, self.left_s = owner, left_s
+        self.owner, self.left_s, self.url = owner, left_s, url
 
 
 class Ownership(Protocol):

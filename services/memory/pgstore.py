@@ -50,6 +50,7 @@ MIGRATIONS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
                 lease_until DOUBLE PRECISION NOT NULL, epoch BIGINT NOT NULL DEFAULT 0)""",
         ),
     ),
+    (2, "where each owner answers HTTP", ("ALTER TABLE memory_leases ADD COLUMN owner_url TEXT",)),
 )
 
 
@@ -58,8 +59,8 @@ class PgStore:
 
     shared = True
 
-    def __init__(self, dsn: str, owner: str) -> None:
-        self.dsn, self.owner = dsn, owner
+    def __init__(self, dsn: str, owner: str, url: str | None = None) -> None:
+        self.dsn, self.owner, self.url = dsn, owner, url
         self._conn: psycopg.Connection[Any] | None = None
         self._connection()
 
@@ -112,11 +113,11 @@ class PgStore:
         def tx(conn: psycopg.Connection[Any]) -> None:
             with conn.transaction():
                 row = conn.execute(
-                    f"SELECT owner, lease_until - {_NOW} FROM memory_leases WHERE episode_id = %s FOR SHARE",
+                    f"SELECT owner, lease_until - {_NOW}, owner_url FROM memory_leases WHERE episode_id = %s FOR SHARE",
                     (episode_id,),
                 ).fetchone()
                 if row is None or row[0] != self.owner:
-                    raise NotOwner(episode_id, row[0] if row else "(nobody)", float(row[1]) if row else 0.0)
+                    raise _refusal(episode_id, row)
                 write(conn)
 
         self._run(tx)
@@ -134,22 +135,25 @@ class PgStore:
 
         def upsert(conn: psycopg.Connection[Any]) -> tuple[bool, tuple[Any, ...] | None]:
             won = conn.execute(
-                f"INSERT INTO memory_leases VALUES (%s, %s, {_NOW} + %s, 0) ON CONFLICT (episode_id) DO UPDATE"
-                " SET owner = excluded.owner, lease_until = excluded.lease_until, epoch = memory_leases.epoch"
+                "INSERT INTO memory_leases (episode_id, owner, lease_until, epoch, owner_url)"
+                f" VALUES (%s, %s, {_NOW} + %s, 0, %s) ON CONFLICT (episode_id) DO UPDATE"
+                " SET owner = excluded.owner, lease_until = excluded.lease_until, owner_url = excluded.owner_url,"
+                " epoch = memory_leases.epoch"
                 " + CASE WHEN memory_leases.owner = excluded.owner THEN 0 ELSE 1 END"
                 f" WHERE memory_leases.owner = excluded.owner OR memory_leases.lease_until < {_NOW}"
                 " RETURNING epoch",
-                (episode_id, self.owner, lease_s),
+                (episode_id, self.owner, lease_s, self.url),
             ).fetchone()
             if won is not None:
                 return True, won
             return False, conn.execute(
-                f"SELECT owner, lease_until - {_NOW} FROM memory_leases WHERE episode_id = %s", (episode_id,)
+                f"SELECT owner, lease_until - {_NOW}, owner_url FROM memory_leases WHERE episode_id = %s",
+                (episode_id,),
             ).fetchone()
 
         ours, row = self._run(upsert)
         if not ours:
-            raise NotOwner(episode_id, str(row[0]) if row else "(nobody)", float(row[1]) if row else 0.0)
+            raise _refusal(episode_id, row)
         assert row is not None
         return int(row[0])
 
@@ -256,6 +260,12 @@ def _put_snapshot(conn: psycopg.Connection[Any], episode_id: str, step: int, sna
 
 def _stored(r: tuple[Any, ...]) -> StoredEpisode:
     return StoredEpisode(r[0], bytes(r[1]), r[2], r[3], None if r[4] is None else bytes(r[4]))
+
+
+def _refusal(episode_id: str, row: tuple[Any, ...] | None) -> NotOwner:
+    if row is None:
+        return NotOwner(episode_id, "(nobody)", 0.0)
+    return NotOwner(episode_id, str(row[0]), float(row[1]), row[2])
 
 
 def _first_line(exc: BaseException) -> str:

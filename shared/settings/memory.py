@@ -102,6 +102,10 @@ class MemorySettings(ServiceSettings):
     #: An episode whose lease is not renewed this long may be taken over by another replica, which
     #: rebuilds it from the shared log; renewed every third of it.
     lease_s: Annotated[float, Field(ge=1.0, le=3600.0)] = 10.0
+    #: Where this replica's HTTP API answers for the other replicas (in Kubernetes the pod's own DNS
+    #: name): an HTTP ask for one of its episodes reaching another replica is forwarded here. Unset,
+    #: that replica answers 409 naming the owner.
+    advertise_url: str | None = None
     merge_gamma: Annotated[float, Field(ge=0.0, le=1.0)] = 0.95  # γ: weight of the semantic term of S
     merge_rho: Annotated[float, Field(ge=0.0, le=1.0)] = 0.8  # ρ: merge when S exceeds it
     merge_sigma_m: Annotated[float, Field(gt=0.0)] = 10.0  # σ of the spatial term exp(−d²/σ²)

@@ -22,7 +22,7 @@ from services.memory.toyscene import batch, lawnmower, toy_city
 from shared import topics
 from shared.bus import Bus, Subscription
 from shared.clients.memory import MemoryClient
-from shared.errors import Conflict
+from shared.errors import Conflict, Unavailable
 from shared.schemas import AppliedAck, DetectionBatch
 from shared.schemas.memory import MemoryEpisodeInit
 from tests.support.postgres import Cluster, throwaway_cluster, unavailable_reason
@@ -53,14 +53,17 @@ def dsn(cluster: Cluster) -> str:
     return cluster.create_database(f"memory{next(_counter)}")
 
 
-def replica(router, tmp_path, dsn: str, owner: str, lease_s: float) -> ServiceProcess:
+def replica(router, tmp_path, dsn: str, owner: str, lease_s: float, *, advertise: bool = False) -> ServiceProcess:
     env = {
         "GEONAV_MEMORY_DATABASE_URL": dsn,
         "GEONAV_MEMORY_OWNER_ID": owner,
         "GEONAV_MEMORY_LEASE_S": str(lease_s),
         "GEONAV_MEMORY_SNAPSHOT_EVERY": "3",
     }
-    return ServiceProcess("memory", router.endpoint, data_dir=tmp_path / owner, env=env).start()
+    proc = ServiceProcess("memory", router.endpoint, data_dir=tmp_path / owner, env=env)
+    if advertise:  # the port is chosen before the start: the replica can say where it answers
+        proc.env["GEONAV_MEMORY_ADVERTISE_URL"] = proc.url
+    return proc.start()
 
 
 async def snapshot_of(mc: MemoryClient, episode: str) -> tuple[str, str]:
@@ -235,3 +238,34 @@ def _metrics(url: str) -> str:
     import httpx
 
     return httpx.get(f"{url}/metrics", timeout=10).text
+
+
+async def test_any_replica_answers_for_any_episode_by_forwarding_to_its_owner(router, tmp_path, dsn):
+    """Behind one Service: b forwards the asks for a's episode to a (its advertised URL), a's answer
+    comes back unchanged; once a is dead b answers 503 until a's lease lapses, then takes it on."""
+    todo = batches("ep4", 6)
+    a = replica(router, tmp_path, dsn, "m-a", lease_s=2.0, advertise=True)
+    b = replica(router, tmp_path, dsn, "m-b", lease_s=2.0, advertise=True)
+    try:
+        async with MemoryClient(a.url) as ma, MemoryClient(b.url) as mb:
+            assert (await mb.init_episode("ep4", INIT)).created  # b owns ep4 now ...
+            for x in todo[:3]:
+                await ma.apply_detections(x)  # ... and a forwards every batch to it
+            assert (await ma.summary("ep4")).last_applied_step == 2
+            assert await snapshot_of(ma, "ep4") == await snapshot_of(mb, "ep4")
+            assert "ep4" in await mb.list_episodes() and "ep4" not in await ma.list_episodes()
+            b.kill()
+            deadline = time.monotonic() + 60
+            while True:  # 503 while b's lease runs (its URL does not answer), then a takes it on
+                try:
+                    ack = await ma.apply_detections(todo[3])
+                    break
+                except Unavailable as exc:
+                    assert "does not answer" in exc.message, exc.message
+                    assert time.monotonic() < deadline, exc.message
+                    await asyncio.sleep(0.2)
+            assert ack.step == 3 and not ack.duplicate
+            assert (await ma.summary("ep4")).last_applied_step == 3
+    finally:
+        a.stop()
+        b.stop()
