@@ -393,6 +393,39 @@ class Bus:
             raise BusError(f"cannot declare queryable {key}: {exc}") from exc
         self._declared.queryables.append(q)
 
+    def declare_direct_queryable(self, key: str, handler: Callable[[IncomingQuery], Answer]) -> None:
+        """Serve queries on ``key`` with a *synchronous* handler run on the Zenoh thread itself.
+
+        For lookups that must not wait behind the event loop (the simulator's frame store answers
+        a worker while the loop renders the next step): the handler may only read thread-safe
+        state and must not block. Errors become ``reply_err`` JSON as in :meth:`declare_queryable`.
+        """
+
+        def on_query(query: zenoh.Query) -> None:  # Zenoh thread
+            try:
+                payload, att = query.payload, query.attachment
+                incoming = IncomingQuery(
+                    str(query.key_expr),
+                    str(query.parameters),
+                    payload.to_bytes() if payload else b"",
+                    att.to_bytes() if att else None,
+                )
+                answer = handler(incoming)
+                query.reply(query.key_expr, answer.payload, attachment=answer.attachment)
+            except GeoNavError as exc:
+                query.reply_err(json.dumps({"code": exc.code, "message": exc.message}).encode())
+            except Exception as exc:
+                log.exception("queryable %s failed", key)
+                query.reply_err(json.dumps({"code": "internal", "message": str(exc)[:500]}).encode())
+            finally:
+                query.drop()  # type: ignore[no-untyped-call]
+
+        try:
+            q = self._session.declare_queryable(key, zenoh.handlers.Callback(on_query, indirect=False), complete=True)
+        except zenoh.ZError as exc:
+            raise BusError(f"cannot declare queryable {key}: {exc}") from exc
+        self._declared.queryables.append(q)
+
     async def _answer(self, query: zenoh.Query, handler: Callable[[IncomingQuery], Awaitable[Answer]]) -> None:
         key = str(query.key_expr)
         payload = query.payload

@@ -1,4 +1,6 @@
-"""Frame transport: a 512×512 RGB frame over Zenoh (through the router) vs over HTTP, same payload.
+"""Frame transport: a 512×512 RGB frame over Zenoh (through the router) vs over HTTP, same payload,
+and the frame's way through the dispatcher to a worker, inline vs by reference
+(:mod:`services.bench.dispatch_path`).
 
 Both sides are separate processes: an echo process answers each message with the same bytes, and
 this process measures the round trip (median, p99) from asyncio — as the services use them.
@@ -27,6 +29,7 @@ from typing import Any
 import httpx
 from fastapi import FastAPI, Request, Response
 
+from services.bench import dispatch_path
 from services.bench.procs import free_port, start_router, wait_tcp
 from services.bench.stats import summary_ms
 from shared.bus import Bus, BusMessage
@@ -154,6 +157,10 @@ async def _measure_http(port: int, n: int, payload: bytes) -> list[float]:
         return times
 
 
+#: Frames per path through the dispatcher at most (each costs a detection, ~30 ms of a core).
+DISPATCH_MAX_N = 100
+
+
 def run(n: int = 300) -> dict[str, Any]:
     payload = bytes(range(256)) * (FRAME_BYTES // 256)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -169,6 +176,7 @@ def run(n: int = 300) -> dict[str, Any]:
         wait_tcp(port)
         z, lost = asyncio.run(_measure_zenoh(endpoint, n, payload))
         h = asyncio.run(_measure_http(port, n, payload))
+        dispatch = dispatch_path.run(endpoint, min(n, DISPATCH_MAX_N))
     finally:
         for p in (zecho, hecho):
             p.terminate()
@@ -184,6 +192,7 @@ def run(n: int = 300) -> dict[str, Any]:
         "zenoh_lost": lost,
         "http_round_trip": hs,
         "ratio_zenoh_over_http_median": round(zs["median_ms"] / hs["median_ms"], 3),
+        "dispatch": dispatch,
     }
 
 

@@ -5,9 +5,10 @@ it hands out (egress) is open under ``geonav/``, because a session only receives
 checked, declarations asked for. Each role may only produce its own keys (shared/topics.py):
 
 ===================  ==========================================================================
-simulator            puts observations; alone answers ``sim/rpc`` (step, republish)
+simulator            puts observations; alone answers ``sim/rpc`` (step, republish) and ``sim/frame``
 perception           the dispatcher: reads observations, asks worker jobs, alone puts detections
-worker-<id>          answers its own job key and declares its own liveliness token, nothing else
+worker-<id>          answers its own job key, fetches frames sent by reference (``sim/frame``, the
+                     simulator checks the run token) and declares its own liveliness token
 memory               reads detections, puts acks under ``geonav/memory/``
 reasoner             its own keys
 orchestrator         reads acks, alone asks ``sim/rpc``; its own keys
@@ -53,12 +54,13 @@ SHARED_WORKER = "perception-worker"
 LINK_ROUTER = "router"
 LIVE_ALL = f"{topics.LIVE}/**"
 _OWN = ["put", "delete", "declare_queryable", "reply"]
+FRAMES = "geonav/sim/frame/**"  # topics.frame: frames held by the simulator for the assigned worker
 
 #: role → [(messages, key expressions)] it may send in, besides watching liveliness.
 _GRANTS: dict[str, list[tuple[list[str], list[str]]]] = {
     "simulator": [
         (["put"], ["geonav/sim/obs/**"]),
-        (["declare_queryable", "reply"], ["geonav/sim/rpc/**"]),
+        (["declare_queryable", "reply"], ["geonav/sim/rpc/**", FRAMES]),
     ],
     "perception": [
         (["declare_subscriber"], ["geonav/sim/obs/**"]),
@@ -124,8 +126,9 @@ def access_control(
     if shared_worker:
         rules.append(_rule(f"{SHARED_WORKER}-serve", ["declare_queryable", "reply"], ["geonav/perception/worker/**"]))
         rules.append(_rule(f"{SHARED_WORKER}-token", ["liveliness_token"], [topics.liveliness_of(SHARED_WORKER)]))
+        rules.append(_rule(f"{SHARED_WORKER}-fetch", ["query"], [FRAMES]))
         subjects.append({"id": SHARED_WORKER, "usernames": [SHARED_WORKER]})
-        rids = [f"{SHARED_WORKER}-serve", f"{SHARED_WORKER}-token"]
+        rids = [f"{SHARED_WORKER}-serve", f"{SHARED_WORKER}-token", f"{SHARED_WORKER}-fetch"]
         policies.append({"id": SHARED_WORKER, "rules": rids, "subjects": [SHARED_WORKER]})
     if link_router:
         rules.append(_rule("link", list(ALL_MESSAGES), ["geonav/**", LIVE_ALL], flows=("ingress", "egress")))
@@ -136,8 +139,10 @@ def access_control(
         job = topics.worker_job(wid)
         rules.append(_rule(f"{user}-serve", ["declare_queryable", "reply"], [job]))
         rules.append(_rule(f"{user}-token", ["liveliness_token"], [topics.liveliness("perception-worker", wid)]))
+        rules.append(_rule(f"{user}-fetch", ["query"], [FRAMES]))
         subjects.append({"id": user, "usernames": [user]})
-        policies.append({"id": user, "rules": [f"{user}-serve", f"{user}-token"], "subjects": [user]})
+        rids = [f"{user}-serve", f"{user}-token", f"{user}-fetch"]
+        policies.append({"id": user, "rules": rids, "subjects": [user]})
     return {
         "enabled": True,
         "default_permission": "deny",

@@ -17,6 +17,12 @@ never identical queryables with BEST_MATCHING (which always picks the same one).
   breaker: the dispatcher read the frame's header itself, so a refusal is the worker's word only,
   and a worker that refused everything would otherwise publish an error for every frame.
 
+Frames move once: an observation from the simulator normally carries its header only (the frame
+section is empty) and the worker the job goes to fetches the frame from the simulator itself
+(``topics.frame``, :mod:`services.perception.frame_fetch`), so the dispatcher assigns and never
+relays the 786 KB; a retry on another worker fetches it again. An observation that carries its frame
+inline (a producer without a frame store) is relayed with the job as before.
+
 Each frame's batch is published once (the first result wins; a cancelled attempt never publishes),
 with a BLOCK put on ``topics.detections(episode)``, in arrival order per episode (:class:`Sequencer`).
 
@@ -42,7 +48,7 @@ from pydantic import ValidationError
 
 from services.perception.breaker import BreakerPolicy, Clock
 from services.perception.dispatcher_metrics import DispatcherMetrics
-from services.perception.jobs import error_batch
+from services.perception.jobs import by_reference, error_batch
 from services.perception.pool import WorkerPool
 from services.perception.sequencer import FrameJob, Sequencer
 from shared import topics
@@ -144,11 +150,13 @@ class Dispatcher:
         """Queue one observation for dispatch (waits while too many frames are pending)."""
         self.metrics.received.inc()
         try:
-            header, _ = unpack_observation(msg.payload)
+            header, frame = unpack_observation(msg.payload)
         except InvalidInput as exc:
             self.metrics.invalid.inc()
             log.warning("dropped observation on %s: %s", msg.key, exc.message)
             return
+        if by_reference(frame):
+            self.metrics.by_reference.inc()
         envelope = _envelope(msg.attachment, header.episode_id, header.step)
         while len(self.jobs) >= self.settings.max_pending:
             self._room.clear()
@@ -230,6 +238,7 @@ class Dispatcher:
         ).to_bytes()
         replies: list[Reply] = []
         failure = ""
+        self.metrics.relayed_bytes.inc(len(job.payload))
         try:
             replies = await self.bus.get(
                 topics.worker_job(wid), payload=job.payload, attachment=attachment, timeout=self.settings.job_timeout_s

@@ -21,6 +21,16 @@ class DispatcherMetrics:
         self.invalid = Counter(
             "perception_frames_invalid_total", "Frames dropped because their header is unreadable", registry=registry
         )
+        self.by_reference = Counter(
+            "perception_frames_by_reference_total",
+            "Frames received as a header only, fetched by the assigned worker from the simulator",
+            registry=registry,
+        )
+        self.relayed_bytes = Counter(
+            "perception_job_payload_bytes_total",
+            "Observation bytes sent to workers with jobs (headers only for frames sent by reference)",
+            registry=registry,
+        )
         self.published = Counter(
             "perception_batches_published_total", "Detection batches published", ["outcome"], registry=registry
         )

@@ -5,6 +5,10 @@ An attachment or header that cannot be read is an :class:`InvalidInput` (the wor
 error reply: without a valid header there is no pose to put in a batch); everything wrong with a
 readable frame — size, dtype, encoding, altitude, labels — becomes a :class:`DetectionBatch` with
 ``error`` set, so one bad frame never costs a worker.
+
+A job whose observation has an empty frame section was sent by reference: the worker fetches the
+frame from the simulator itself (:mod:`services.perception.frame_fetch`) between
+:func:`read_job` and :func:`check_job`; :func:`parse_job` is both for a frame that came inline.
 """
 
 from __future__ import annotations
@@ -36,7 +40,14 @@ class ParsedJob:
 
 
 def parse_job(payload: bytes, attachment: bytes | None, *, need_labels: bool = False) -> ParsedJob:
-    """Validate a job; raises InvalidInput only when no batch can be formed at all."""
+    """Validate a job whose frame came inline; raises InvalidInput only when no batch can be formed."""
+    job, header, data = read_job(payload, attachment)
+    return check_job(job, header, data, need_labels=need_labels)
+
+
+def read_job(payload: bytes, attachment: bytes | None) -> tuple[DetectJob, ObservationHeader, memoryview]:
+    """The job, its header and its frame bytes, not yet checked; empty bytes: sent by reference
+    (:func:`by_reference`). InvalidInput when there is no readable job or header."""
     if not attachment:
         raise InvalidInput("job has no DetectJob attachment")
     try:
@@ -44,9 +55,27 @@ def parse_job(payload: bytes, attachment: bytes | None, *, need_labels: bool = F
     except ValidationError as exc:
         raise InvalidInput(f"bad DetectJob attachment: {exc.errors()[0]['msg']}") from None
     header, data = unpack_observation(payload)
+    return job, header, data
+
+
+def by_reference(data: bytes | memoryview) -> bool:
+    """A job whose observation has no frame bytes: the frame waits at ``topics.frame(episode, seq)``."""
+    return len(data) == 0
+
+
+def job_problem(job: DetectJob, header: ObservationHeader, *, need_labels: bool = False) -> str | None:
+    """Why the job cannot be run whatever its frame holds (checked before a frame is fetched)."""
     error = _header_problem(job, header)
     if error is None and need_labels and not job.labels:
         error = "empty label list: this backend needs at least one label to look for"
+    return error
+
+
+def check_job(
+    job: DetectJob, header: ObservationHeader, data: bytes | memoryview, *, need_labels: bool = False
+) -> ParsedJob:
+    """Check a read job with its frame bytes (inline or fetched) and decode the frame."""
+    error = job_problem(job, header, need_labels=need_labels)
     if error is not None:
         return ParsedJob(job, header, None, error)
     try:

@@ -15,6 +15,7 @@ import asyncio
 import contextlib
 import logging
 import signal
+import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -22,7 +23,8 @@ from fastapi import FastAPI
 
 from services.perception.batcher import Batcher
 from services.perception.detector import Detector, detector_class
-from services.perception.jobs import parse_job
+from services.perception.frame_fetch import fetch_frame
+from services.perception.jobs import ParsedJob, by_reference, check_job, job_problem, read_job
 from services.perception.worker_metrics import WorkerMetrics
 from shared import logs, topics
 from shared.bus import Answer, Bus, IncomingQuery, wait_for_router
@@ -116,7 +118,7 @@ class WorkerRuntime:
     async def _on_job(self, q: IncomingQuery) -> Answer:
         assert self.batcher is not None and self.detector is not None
         try:
-            job = parse_job(q.payload, q.attachment, need_labels=not self.detector.accepts_empty_labels)
+            job = await self._read(q)
         except InvalidInput:
             self.metrics.invalid.labels(self.settings.worker_id).inc()
             raise
@@ -127,6 +129,22 @@ class WorkerRuntime:
             self.metrics.frames.labels(self.settings.worker_id, "error").inc()
         receipt = JobReceipt(worker_id=self.settings.worker_id, job_id=job.job.job_id)
         return Answer(batch.to_bytes(), attachment=receipt.to_bytes())
+
+    async def _read(self, q: IncomingQuery) -> ParsedJob:
+        """The checked job; a frame sent by reference is fetched from the simulator first (only
+        when nothing else is wrong with the job), and a failed fetch is that frame's error."""
+        assert self.detector is not None and self.bus is not None
+        need_labels = not self.detector.accepts_empty_labels
+        job, header, data = read_job(q.payload, q.attachment)
+        if by_reference(data) and job_problem(job, header, need_labels=need_labels) is None:
+            started = time.perf_counter()
+            try:
+                data = memoryview(await fetch_frame(self.bus, job.envelope))
+            except GeoNavError as exc:
+                self.metrics.fetch_failed.labels(self.settings.worker_id).inc()
+                return ParsedJob(job, header, None, f"frame not fetched: {exc.message}")
+            self.metrics.fetch.labels(self.settings.worker_id).observe(time.perf_counter() - started)
+        return check_job(job, header, data, need_labels=need_labels)
 
     async def close(self) -> None:
         if self._task is not None:

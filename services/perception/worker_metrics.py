@@ -31,6 +31,19 @@ class WorkerMetrics:
         self.invalid = Counter(
             "perception_worker_invalid_jobs_total", "Jobs rejected before inference", ["worker"], registry=registry
         )
+        self.fetch = Histogram(
+            "perception_worker_frame_fetch_seconds",
+            "Time to fetch a frame sent by reference from the simulator",
+            ["worker"],
+            registry=registry,
+            buckets=LATENCY_BUCKETS,
+        )
+        self.fetch_failed = Counter(
+            "perception_worker_frame_fetch_failed_total",
+            "Frames sent by reference that could not be fetched (answered with an error batch)",
+            ["worker"],
+            registry=registry,
+        )
 
     def observe(self, batch_size: int, seconds_per_frame: float, ok: bool) -> None:
         w = self.worker_id

@@ -19,6 +19,7 @@ from fastapi import FastAPI
 
 from services.simulator.api import router
 from services.simulator.core import Simulator
+from services.simulator.frame_store import FrameStore
 from services.simulator.loading import load_dataset
 from services.simulator.readiness import WORLD_CHECK, world_readiness
 from services.simulator.state import SimMetrics, SimState
@@ -75,7 +76,10 @@ async def _zenoh_part(app: FastAPI) -> AsyncIterator[None]:
     bus = app.state.bus
     if bus is not None:
         if settings.publish_observations:
-            state.publisher = ObservationPublisher(bus, settings.frame_encoding, settings.jpeg_quality)
+            store = FrameStore() if settings.frames_by_reference else None
+            if store is not None:
+                store.serve(bus)
+            state.publisher = ObservationPublisher(bus, settings.frame_encoding, settings.jpeg_quality, store)
         declare_rpcs(bus, state)
     yield
 

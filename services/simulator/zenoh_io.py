@@ -8,6 +8,13 @@ Each step's observation goes to ``shared.topics.observation(episode_id)`` as
 per-episode ``seq``, ``attempt`` = republish count of the step) in the attachment, put with
 congestion control DROP: a lost frame is recovered by the orchestrator through the republish
 queryable, never by blocking the simulator.
+
+By reference (``frames_by_reference``) the observation's frame section is empty and the frame
+waits in a :class:`~services.simulator.frame_store.FrameStore` under ``topics.frame(episode, seq)``
+for the worker the dispatcher assigns: the frame crosses the router once instead of twice through
+the dispatcher, but the worker's fetch is one more round trip. Inline (the default) the observation
+carries the frame; on one host Zenoh's shared memory makes those hops cheap, and
+``geonav bench transport``'s dispatch section measured the inline path as fast or faster there.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ import logging
 from pydantic import ValidationError
 
 from services.simulator.episode import SimEpisode
+from services.simulator.frame_store import FrameStore
 from services.simulator.state import SimState
 from shared import topics
 from shared.bus import Answer, Bus, IncomingQuery
@@ -30,10 +38,13 @@ PRODUCER = "simulator"
 
 
 class ObservationPublisher:
-    def __init__(self, bus: Bus, encoding: FrameEncoding, jpeg_quality: int = 90) -> None:
+    def __init__(
+        self, bus: Bus, encoding: FrameEncoding, jpeg_quality: int = 90, store: FrameStore | None = None
+    ) -> None:
         self.bus = bus
         self.encoding = encoding
         self.jpeg_quality = jpeg_quality
+        self.store = store  # None: frames travel inline on the observation
         self.published = 0
 
     def payload(self, ep: SimEpisode) -> tuple[bytes, bytes]:
@@ -49,6 +60,9 @@ class ObservationPublisher:
             run_token=ep.run_token,
         )
         ep.seq += 1
+        if self.store is not None:
+            self.store.hold(ep.id, env.seq, frame, ep.run_token)
+            frame = b""
         return pack_observation(ep.header(self.encoding), frame), env.to_bytes()
 
     async def publish(self, ep: SimEpisode) -> None:

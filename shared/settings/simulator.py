@@ -43,6 +43,10 @@ class SimulatorSettings(ServiceSettings):
     #: σ (intensity levels) of the per-frame sensor noise, drawn per (episode seed, step); 0 turns it off.
     frame_noise_sigma: Annotated[float, Field(ge=0.0, le=50.0)] = 3.0
     publish_observations: bool = True  # put every step's observation on Zenoh
+    #: Hold each frame for the assigned worker to fetch (``topics.frame``) instead of putting it on
+    #: the observation: it then crosses the router once and never the dispatcher, at the price of one
+    #: more round trip; off, on one host shared memory makes the inline relay as fast or faster.
+    frames_by_reference: bool = False
 
     def resolved_world_dir(self) -> Path:
         return self.world_dir if self.world_dir is not None else self.data_dir / "world"

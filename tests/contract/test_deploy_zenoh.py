@@ -31,6 +31,7 @@ EXCLUSIVE = {
     topics.observation("e1"): ("simulator", "put"),
     topics.sim_step_rpc(): ("simulator", "declare_queryable"),
     topics.sim_republish_rpc(): ("simulator", "declare_queryable"),
+    topics.frame("e1", 1): ("simulator", "declare_queryable"),
     topics.detections("e1"): ("perception", "put"),
     topics.worker_job("w1"): ("perception-worker", "declare_queryable"),
     topics.applied("e1"): ("memory", "put"),
@@ -120,9 +121,9 @@ def key_functions() -> list[tuple[str, str]]:
         if fn.__module__ != topics.__name__ or fname.startswith("_") or fname.endswith(("_all", "_of")):
             continue
         params = list(inspect.signature(fn).parameters)
-        if fname in ("chunk", "parse_liveliness", "episode_of"):
+        if fname in ("chunk", "parse_liveliness", "parse_frame", "episode_of"):
             continue
-        key = fn(*(["perception" if p == "service" else "x1" for p in params]))
+        key = fn(*(["perception" if p == "service" else 1 if p == "seq" else "x1" for p in params]))
         if isinstance(key, str) and key.startswith(topics.PREFIX + "/"):
             out.append((fname, key))
     return out
@@ -152,14 +153,14 @@ def test_each_role_declares_only_its_own_liveliness_token(role):
 READS = {
     "simulator": (set(), set()),
     "perception": ({topics.observations_all()}, {topics.worker_job("w1")}),
-    "perception-worker": (set(), set()),
+    "perception-worker": (set(), {topics.frame("e1", 1)}),
     "memory": ({topics.detections_all()}, set()),
     "reasoner": (set(), set()),
     "orchestrator": ({topics.applied_all()}, {topics.sim_step_rpc(), topics.sim_republish_rpc()}),
     "cli": (set(), set()),
 }
 WATCHED = (topics.observations_all(), topics.detections_all(), topics.applied_all())
-ASKED = (topics.worker_job("w1"), topics.sim_step_rpc(), topics.sim_republish_rpc())
+ASKED = (topics.worker_job("w1"), topics.sim_step_rpc(), topics.sim_republish_rpc(), topics.frame("e1", 1))
 
 
 @pytest.mark.parametrize("user", [*SERVICES, "cli"])

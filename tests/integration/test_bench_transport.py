@@ -22,6 +22,11 @@ def test_a_short_run_measures_every_round_trip_on_both_paths():
     result = transport.run(3)
     assert result["zenoh_round_trip"]["n"] == 3 and result["http_round_trip"]["n"] == 3
     assert result["zenoh_lost"] == 0 and result["payload_bytes"] == transport.FRAME_BYTES
+    dispatch = result["dispatch"]  # through the real dispatcher and a real worker, both paths
+    assert dispatch["inline"]["n"] + dispatch["inline"]["lost"] == 3
+    assert dispatch["by_reference"]["n"] + dispatch["by_reference"]["lost"] == 3
+    assert dispatch["frames_by_reference"] >= 3
+    assert 0 < dispatch["job_bytes_per_frame"] < transport.FRAME_BYTES  # half the jobs carried no frame
 
 
 async def test_a_late_reply_is_not_taken_for_the_frame_measured(bus_settings):

@@ -19,6 +19,7 @@ import pytest
 from services.perception.detector import create_detector
 from services.perception.phrases import DEFAULT_LABELS
 from services.perception.synthetic import make_frame
+from services.simulator.frame_store import FrameStore
 from shared import topics
 from shared.bus import Answer, Bus, IncomingQuery
 from shared.errors import UpstreamError
@@ -83,10 +84,14 @@ def stack(router, tmp_path, request):
             w.stop()
 
 
-async def _stream(bus_settings, frames, during) -> list[DetectionBatch]:
-    """Publish every frame (20 ms apart), call ``during`` after a third of them, collect the batches."""
+async def _stream(bus_settings, frames, during, *, by_reference: bool = False) -> list[DetectionBatch]:
+    """Publish every frame (20 ms apart), call ``during`` after a third of them, collect the batches.
+    ``by_reference``: the source holds the frames as the simulator does and the workers fetch them."""
     bus = await Bus.open(bus_settings, "test-source")
     got: list[DetectionBatch] = []
+    store = FrameStore(per_episode=len(frames), max_frames=len(frames))  # a stream, not one step at a time
+    if by_reference:
+        store.serve(bus)
     try:
         sub = bus.subscribe(topics.detections_all(), maxsize=4096)
         await asyncio.sleep(0.3)
@@ -99,7 +104,11 @@ async def _stream(bus_settings, frames, during) -> list[DetectionBatch]:
 
         collector = asyncio.ensure_future(collect())
         for i, (ep, step, s) in enumerate(frames):
-            payload = pack_observation(s.header, encode_frame(s.frame, FrameEncoding.RAW))
+            frame = encode_frame(s.frame, FrameEncoding.RAW)
+            if by_reference:
+                store.hold(ep, i, frame, None)
+                frame = b""
+            payload = pack_observation(s.header, frame)
             env = Envelope(episode_id=ep, step=step, seq=i, producer="test")
             await bus.put(topics.observation(ep), payload, attachment=env.to_bytes())
             if i == len(frames) // 3:
@@ -134,15 +143,26 @@ def _metric(url: str, name: str) -> float:
     return total
 
 
-async def test_sigkill_of_a_worker_mid_stream_loses_no_frame(stack, bus_settings):
+@pytest.mark.parametrize("by_reference", [False, True], ids=["inline", "by_reference"])
+async def test_sigkill_of_a_worker_mid_stream_loses_no_frame(stack, bus_settings, by_reference):
+    """By reference, w2 fetches again the frames that were in flight at w1 (the source still holds
+    them), and the dispatcher sends the workers headers only."""
     service, (w1, _w2) = stack
     frames = _frames()
     expected = _expected(frames)
-    got = await _stream(bus_settings, frames, w1.kill)
+    got = await _stream(bus_settings, frames, w1.kill, by_reference=by_reference)
     _check(got, frames, expected)
     assert _live_workers(service.url) == ["w2"]
     assert _metric(service.url, "perception_batches_published_total") == len(frames)
     assert _metric(service.url, "perception_redispatches_total") >= 1  # w1 died with frames in flight
+    by_ref = _metric(service.url, "perception_frames_by_reference_total")
+    assert by_ref == (len(frames) if by_reference else 0)
+    jobs = _metric(service.url, "perception_worker_latency_seconds_count")  # answered jobs
+    relayed = _metric(service.url, "perception_job_payload_bytes_total")
+    if by_reference:
+        assert relayed < 4096 * (jobs + 10)  # headers only: no frame crossed the dispatcher
+    else:
+        assert relayed >= len(frames) * 512 * 512 * 3
 
 
 async def test_sigstop_of_a_worker_is_noticed_within_the_lease_and_its_frames_move(stack, bus_settings):

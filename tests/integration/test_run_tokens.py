@@ -39,7 +39,8 @@ FORGED_STEPS = 40
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[StackHarness]:
     world = harness.generate_world(tmp_path_factory.getbasetemp() / "geonav-world-seed7-b2")
-    with harness.running(tmp_path_factory.mktemp("run-tokens"), workers=1, world_dir=world) as h:
+    env = {"GEONAV_SIMULATOR_FRAMES_BY_REFERENCE": "true"}  # the worker fetches each frame with the token
+    with harness.running(tmp_path_factory.mktemp("run-tokens"), workers=1, world_dir=world, env=env) as h:
         yield h
 
 
@@ -76,6 +77,7 @@ async def forge(stack: StackHarness, episode_id: str, at_step: int) -> dict[str,
         return await Bus.open(BusSettings(endpoint=stack.layout.endpoint, user=name, password=password), user)
 
     dispatcher, orchestrator, memory = await login("perception"), await login("orchestrator"), await login("memory")
+    worker = await login("worker-w0")
     wrong = runtoken.issue()
     try:
         for step in range(at_step + 1, at_step + 1 + FORGED_STEPS):
@@ -104,9 +106,14 @@ async def forge(stack: StackHarness, episode_id: str, at_step: int) -> dict[str,
                 (reply,) = await orchestrator.get(key, payload=call.to_bytes(), timeout=10.0)
                 assert not reply.ok, f"a {kind} call without the run token was answered"
                 replies.setdefault(kind, []).append(json.loads(reply.payload))
+        for seq in range(max(0, at_step - 2), at_step + 2):  # the frames the simulator holds now
+            for token in (b"", wrong.encode()):
+                (reply,) = await worker.get(topics.frame(episode_id, seq), payload=token, timeout=10.0)
+                assert not reply.ok, f"frame {seq} was handed out without the run token"
+                replies.setdefault("frame", []).append(json.loads(reply.payload))
         return replies
     finally:
-        for bus in (dispatcher, orchestrator, memory):
+        for bus in (dispatcher, orchestrator, memory, worker):
             await bus.close()
 
 
@@ -145,6 +152,12 @@ def test_forgeries_without_the_run_token_are_refused_and_the_run_is_unchanged(st
         assert [r["code"] for r in replies[kind]] == ["unauthorized", "unauthorized"], replies[kind]
         messages = [str(r["message"]) for r in replies[kind]]
         assert "carries no run token" in messages[0] and "carries another run's token" in messages[1]
+
+    codes = {str(r["code"]) for r in replies["frame"]}
+    assert "unauthorized" in codes and codes <= {"unauthorized", "not_found"}, replies["frame"]
+    # frames went by reference, and none failed to arrive (an error batch would say so)
+    assert stack.metric("perception", "perception_frames_by_reference_total") >= len(out.steps)
+    assert stack.metric("perception", "perception_batches_published_total", outcome="error") == 0
 
     half = FORGED_STEPS // 2
     until(lambda: stack.metric("memory", "memory_batches_dropped_total") - before["memory"] >= FORGED_STEPS)

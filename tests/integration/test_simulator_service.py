@@ -29,21 +29,27 @@ def small_world(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_dataset(ds, tmp_path_factory.mktemp("simsvc") / "world")
 
 
-async def next_obs(sub: Subscription, timeout: float = 5.0, episode: str = "it-1"):
-    """The next observation of ``episode`` (others, such as the warm-up's, are skipped)."""
+async def next_obs(sub: Subscription, timeout: float = 5.0, episode: str = "it-1", bus: Bus | None = None):
+    """The next observation of ``episode`` (others, such as the warm-up's, are skipped). Frames
+    come by reference: with ``bus`` the frame is fetched from the simulator as a worker would."""
     async with asyncio.timeout(timeout):
         async for msg in sub:
             header, frame = unpack_observation(msg.payload)
             if header.episode_id == episode:
                 assert msg.attachment is not None
-                return header, frame, Envelope.from_bytes(msg.attachment)
+                env = Envelope.from_bytes(msg.attachment)
+                assert len(frame) == 0  # the observation carries the header only
+                if bus is not None:
+                    (reply,) = await bus.get(topics.frame(episode, env.seq), timeout=timeout)
+                    assert reply.ok
+                    frame = memoryview(reply.payload)
+                return header, frame, env
     raise AssertionError("subscription closed")
 
 
 async def test_observations_and_rpcs(router, bus_settings, small_world, tmp_path):
-    svc = ServiceProcess(
-        "simulator", router.endpoint, data_dir=tmp_path, env={"GEONAV_SIMULATOR_WORLD_DIR": str(small_world)}
-    ).start()
+    env = {"GEONAV_SIMULATOR_WORLD_DIR": str(small_world), "GEONAV_SIMULATOR_FRAMES_BY_REFERENCE": "true"}
+    svc = ServiceProcess("simulator", router.endpoint, data_dir=tmp_path, env=env).start()
     bus = await Bus.open(bus_settings, "test")
     try:
         sub = bus.subscribe(topics.observations_all(), maxsize=16)
@@ -62,7 +68,7 @@ async def test_observations_and_rpcs(router, bus_settings, small_world, tmp_path
                 except TimeoutError:
                     await zsim.republish("warm")
             info = await http.create_episode(SimEpisodeCreate(dataset_episode=eps.items[0].id, episode_id="it-1"))
-            header, frame, env = await next_obs(sub)
+            header, frame, env = await next_obs(sub, bus=bus)
             assert (header.episode_id, header.step, env.step, env.seq, env.producer) == ("it-1", 0, 0, 0, "simulator")
             assert header.pose == info.start_pose and header.map_name == maps.maps[0].name
             rgb = decode_frame(frame, header.encoding, header.image_size)
@@ -70,14 +76,16 @@ async def test_observations_and_rpcs(router, bus_settings, small_world, tmp_path
 
             r = await zsim.step("it-1", Action.NORTH)
             assert r.step == 1 and r.pose[1] == pytest.approx(info.start_pose[1] + 5.0)
-            header, frame, env = await next_obs(sub)
+            header, frame, env = await next_obs(sub, bus=bus)
             assert (header.step, env.seq, env.attempt) == (1, 1, 0)
 
             again = await zsim.republish("it-1")
             assert again.step == 1
-            header2, frame2, env2 = await next_obs(sub)
+            header2, frame2, env2 = await next_obs(sub, bus=bus)
             assert (header2.step, env2.seq, env2.attempt) == (1, 2, 1)
             assert bytes(frame2) == bytes(frame)
+            (gone,) = await bus.get(topics.frame("it-1", 999))  # never published: not held
+            assert not gone.ok and b"not_found" in gone.payload
 
             r = await http.step("it-1", Action.EAST)  # HTTP steps publish too
             header, _, env = await next_obs(sub)

@@ -135,7 +135,8 @@ data:
               "ingress"
             ],
             "key_exprs": [
-              "geonav/sim/rpc/**"
+              "geonav/sim/rpc/**",
+              "geonav/sim/frame/**"
             ]
           },
           {
@@ -380,6 +381,19 @@ data:
             ]
           },
           {
+            "id": "worker-perception-worker-0-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
+            ]
+          },
+          {
             "id": "worker-perception-worker-1-serve",
             "permission": "allow",
             "messages": [
@@ -404,6 +418,19 @@ data:
             ],
             "key_exprs": [
               "geonav/@live/perception-worker/perception-worker-1"
+            ]
+          },
+          {
+            "id": "worker-perception-worker-1-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
             ]
           },
           {
@@ -434,6 +461,19 @@ data:
             ]
           },
           {
+            "id": "worker-perception-worker-2-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
+            ]
+          },
+          {
             "id": "worker-perception-worker-3-serve",
             "permission": "allow",
             "messages": [
@@ -458,6 +498,19 @@ data:
             ],
             "key_exprs": [
               "geonav/@live/perception-worker/perception-worker-3"
+            ]
+          },
+          {
+            "id": "worker-perception-worker-3-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
             ]
           },
           {
@@ -488,6 +541,19 @@ data:
             ]
           },
           {
+            "id": "worker-perception-worker-4-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
+            ]
+          },
+          {
             "id": "worker-perception-worker-5-serve",
             "permission": "allow",
             "messages": [
@@ -512,6 +578,19 @@ data:
             ],
             "key_exprs": [
               "geonav/@live/perception-worker/perception-worker-5"
+            ]
+          },
+          {
+            "id": "worker-perception-worker-5-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
             ]
           },
           {
@@ -542,6 +621,19 @@ data:
             ]
           },
           {
+            "id": "worker-perception-worker-6-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
+            ]
+          },
+          {
             "id": "worker-perception-worker-7-serve",
             "permission": "allow",
             "messages": [
@@ -566,6 +658,19 @@ data:
             ],
             "key_exprs": [
               "geonav/@live/perception-worker/perception-worker-7"
+            ]
+          },
+          {
+            "id": "worker-perception-worker-7-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
             ]
           },
           {
@@ -596,6 +701,19 @@ data:
             ]
           },
           {
+            "id": "worker-perception-worker-8-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
+            ]
+          },
+          {
             "id": "worker-perception-worker-9-serve",
             "permission": "allow",
             "messages": [
@@ -620,6 +738,19 @@ data:
             ],
             "key_exprs": [
               "geonav/@live/perception-worker/perception-worker-9"
+            ]
+          },
+          {
+            "id": "worker-perception-worker-9-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
             ]
           },
           {
@@ -650,6 +781,19 @@ data:
             ]
           },
           {
+            "id": "worker-perception-worker-10-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
+            ]
+          },
+          {
             "id": "worker-perception-worker-11-serve",
             "permission": "allow",
             "messages": [
@@ -674,6 +818,19 @@ data:
             ],
             "key_exprs": [
               "geonav/@live/perception-worker/perception-worker-11"
+            ]
+          },
+          {
+            "id": "worker-perception-worker-11-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
             ]
           },
           {
@@ -704,6 +861,19 @@ data:
             ]
           },
           {
+            "id": "worker-perception-worker-12-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
+            ]
+          },
+          {
             "id": "worker-perception-worker-13-serve",
             "permission": "allow",
             "messages": [
@@ -728,6 +898,19 @@ data:
             ],
             "key_exprs": [
               "geonav/@live/perception-worker/perception-worker-13"
+            ]
+          },
+          {
+            "id": "worker-perception-worker-13-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
             ]
           },
           {
@@ -758,6 +941,19 @@ data:
             ]
           },
           {
+            "id": "worker-perception-worker-14-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
+            ]
+          },
+          {
             "id": "worker-perception-worker-15-serve",
             "permission": "allow",
             "messages": [
@@ -782,6 +978,19 @@ data:
             ],
             "key_exprs": [
               "geonav/@live/perception-worker/perception-worker-15"
+            ]
+          },
+          {
+            "id": "worker-perception-worker-15-fetch",
+            "permission": "allow",
+            "messages": [
+              "query"
+            ],
+            "flows": [
+              "ingress"
+            ],
+            "key_exprs": [
+              "geonav/sim/frame/**"
             ]
           }
         ],
@@ -1032,7 +1241,8 @@ data:
             "id": "worker-perception-worker-0",
             "rules": [
               "worker-perception-worker-0-serve",
-              "worker-perception-worker-0-token"
+              "worker-perception-worker-0-token",
+              "worker-perception-worker-0-fetch"
             ],
             "subjects": [
               "worker-perception-worker-0"
@@ -1042,7 +1252,8 @@ data:
             "id": "worker-perception-worker-1",
             "rules": [
               "worker-perception-worker-1-serve",
-              "worker-perception-worker-1-token"
+              "worker-perception-worker-1-token",
+              "worker-perception-worker-1-fetch"
             ],
             "subjects": [
               "worker-perception-worker-1"
@@ -1052,7 +1263,8 @@ data:
             "id": "worker-perception-worker-2",
             "rules": [
               "worker-perception-worker-2-serve",
-              "worker-perception-worker-2-token"
+              "worker-perception-worker-2-token",
+              "worker-perception-worker-2-fetch"
             ],
             "subjects": [
               "worker-perception-worker-2"
@@ -1062,7 +1274,8 @@ data:
             "id": "worker-perception-worker-3",
             "rules": [
               "worker-perception-worker-3-serve",
-              "worker-perception-worker-3-token"
+              "worker-perception-worker-3-token",
+              "worker-perception-worker-3-fetch"
             ],
             "subjects": [
               "worker-perception-worker-3"
@@ -1072,7 +1285,8 @@ data:
             "id": "worker-perception-worker-4",
             "rules": [
               "worker-perception-worker-4-serve",
-              "worker-perception-worker-4-token"
+              "worker-perception-worker-4-token",
+              "worker-perception-worker-4-fetch"
             ],
             "subjects": [
               "worker-perception-worker-4"
@@ -1082,7 +1296,8 @@ data:
             "id": "worker-perception-worker-5",
             "rules": [
               "worker-perception-worker-5-serve",
-              "worker-perception-worker-5-token"
+              "worker-perception-worker-5-token",
+              "worker-perception-worker-5-fetch"
             ],
             "subjects": [
               "worker-perception-worker-5"
@@ -1092,7 +1307,8 @@ data:
             "id": "worker-perception-worker-6",
             "rules": [
               "worker-perception-worker-6-serve",
-              "worker-perception-worker-6-token"
+              "worker-perception-worker-6-token",
+              "worker-perception-worker-6-fetch"
             ],
             "subjects": [
               "worker-perception-worker-6"
@@ -1102,7 +1318,8 @@ data:
             "id": "worker-perception-worker-7",
             "rules": [
               "worker-perception-worker-7-serve",
-              "worker-perception-worker-7-token"
+              "worker-perception-worker-7-token",
+              "worker-perception-worker-7-fetch"
             ],
             "subjects": [
               "worker-perception-worker-7"
@@ -1112,7 +1329,8 @@ data:
             "id": "worker-perception-worker-8",
             "rules": [
               "worker-perception-worker-8-serve",
-              "worker-perception-worker-8-token"
+              "worker-perception-worker-8-token",
+              "worker-perception-worker-8-fetch"
             ],
             "subjects": [
               "worker-perception-worker-8"
@@ -1122,7 +1340,8 @@ data:
             "id": "worker-perception-worker-9",
             "rules": [
               "worker-perception-worker-9-serve",
-              "worker-perception-worker-9-token"
+              "worker-perception-worker-9-token",
+              "worker-perception-worker-9-fetch"
             ],
             "subjects": [
               "worker-perception-worker-9"
@@ -1132,7 +1351,8 @@ data:
             "id": "worker-perception-worker-10",
             "rules": [
               "worker-perception-worker-10-serve",
-              "worker-perception-worker-10-token"
+              "worker-perception-worker-10-token",
+              "worker-perception-worker-10-fetch"
             ],
             "subjects": [
               "worker-perception-worker-10"
@@ -1142,7 +1362,8 @@ data:
             "id": "worker-perception-worker-11",
             "rules": [
               "worker-perception-worker-11-serve",
-              "worker-perception-worker-11-token"
+              "worker-perception-worker-11-token",
+              "worker-perception-worker-11-fetch"
             ],
             "subjects": [
               "worker-perception-worker-11"
@@ -1152,7 +1373,8 @@ data:
             "id": "worker-perception-worker-12",
             "rules": [
               "worker-perception-worker-12-serve",
-              "worker-perception-worker-12-token"
+              "worker-perception-worker-12-token",
+              "worker-perception-worker-12-fetch"
             ],
             "subjects": [
               "worker-perception-worker-12"
@@ -1162,7 +1384,8 @@ data:
             "id": "worker-perception-worker-13",
             "rules": [
               "worker-perception-worker-13-serve",
-              "worker-perception-worker-13-token"
+              "worker-perception-worker-13-token",
+              "worker-perception-worker-13-fetch"
             ],
             "subjects": [
               "worker-perception-worker-13"
@@ -1172,7 +1395,8 @@ data:
             "id": "worker-perception-worker-14",
             "rules": [
               "worker-perception-worker-14-serve",
-              "worker-perception-worker-14-token"
+              "worker-perception-worker-14-token",
+              "worker-perception-worker-14-fetch"
             ],
             "subjects": [
               "worker-perception-worker-14"
@@ -1182,7 +1406,8 @@ data:
             "id": "worker-perception-worker-15",
             "rules": [
               "worker-perception-worker-15-serve",
-              "worker-perception-worker-15-token"
+              "worker-perception-worker-15-token",
+              "worker-perception-worker-15-fetch"
             ],
             "subjects": [
               "worker-perception-worker-15"

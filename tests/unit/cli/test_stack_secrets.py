@@ -95,7 +95,9 @@ def test_the_acl_names_every_login_and_gives_a_worker_only_its_own_keys():
     rules = {r["id"]: r for r in acl["rules"]}
     policy = next(p for p in acl["policies"] if p["id"] == worker_user("w1"))
     keys = {k for rid in policy["rules"] for k in rules[rid]["key_exprs"]}
-    assert keys == {topics.worker_job("w1"), topics.liveliness("perception-worker", "w1")}
+    assert keys == {topics.worker_job("w1"), topics.liveliness("perception-worker", "w1"), "geonav/sim/frame/**"}
+    asked = {k for rid in policy["rules"] if "query" in rules[rid]["messages"] for k in rules[rid]["key_exprs"]}
+    assert asked == {"geonav/sim/frame/**"}  # a worker asks only for frames sent to it by reference
     asks_steps = {
         p["id"]
         for p in acl["policies"]
