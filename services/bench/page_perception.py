@@ -21,9 +21,12 @@ from services.bench.docfmt import num, table
 
 COMMAND = (
     "geonav perception eval --world W --frames 200 --json OUT (W: each fresh seed's 2-block world); "
-    "python -m services.perception.backends.timing --world W"
+    "geonav perception eval --styles classic,summer,overcast,dusk --seed S --blocks 2 --frames 200 --json OUT "
+    "(S: the first fresh seed); python -m services.perception.backends.timing --world W"
 )
 EVAL_FRAMES = {"full": 200, "quick": 20}
+#: Every render style, the held-out one last; ``--quick`` keeps one tuned and the held-out one.
+STYLES = {"full": "classic,summer,overcast,dusk", "quick": "classic,dusk"}
 #: Classes whose colour the detector names (the others have no colour to score).
 COLOURED = ("building", "car", "van_truck")
 
@@ -34,6 +37,17 @@ def _eval(world: Path, frames: int) -> dict[str, Any]:
         argv = [sys.executable, "-m", "services.cli", "perception", "eval", "--world", str(world)]
         argv += ["--frames", str(frames), "--json", str(out)]
         subprocess.run(argv, capture_output=True, text=True, check=True, timeout=1800)
+        data: dict[str, Any] = json.loads(out.read_text())
+    return data
+
+
+def _styles(seed: int, frames: int, styles: str, work: Path) -> dict[str, Any]:
+    """One generated world per render style (same seed and layout), measured, never tuned on."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "styles.json"
+        argv = [sys.executable, "-m", "services.cli", "perception", "eval", "--styles", styles, "--seed", str(seed)]
+        argv += ["--blocks", "2", "--work", str(work), "--frames", str(frames), "--json", str(out)]
+        subprocess.run(argv, capture_output=True, text=True, check=True, timeout=3600)
         data: dict[str, Any] = json.loads(out.read_text())
     return data
 
@@ -56,6 +70,8 @@ def measure(quick: bool) -> dict[str, Any]:
         world = ensure_world(world_dir(seed, 2), seed, 2)
         worlds.append(world)
         out["runs"].append({"seed": seed, "eval": _eval(world, frames)})
+    kind = "quick" if quick else "full"
+    out["styles"] = _styles(BENCH_SEEDS[0], frames, STYLES[kind], worlds[0].parent / "styles")
     out["timing"] = {"seed": (BENCH_SEEDS[0]), **_timing(worlds[0], quick)}
     return out
 
@@ -89,6 +105,36 @@ def _accuracy(run: Mapping[str, Any]) -> str:
     )
 
 
+def _cls(row: Mapping[str, Any], name: str, key: str) -> str:
+    return num(((row.get("classes") or {}).get(name) or {}).get(key), 3)
+
+
+def _per_style(figures: Mapping[str, Any]) -> str:
+    rows = []
+    for r in figures.get("styles") or []:
+        style = f"{r['style']} (**held-out**)" if r.get("held_out") else str(r["style"])
+        rows.append(
+            [style, str(r.get("frames"))]
+            + [_cls(r, "car", k) for k in ("precision", "recall", "color_accuracy", "color_top3")]
+            + [_cls(r, "van_truck", k) for k in ("precision", "recall")]
+            + [_cls(r, "building", k) for k in ("precision", "recall", "color_accuracy", "color_top3")]
+            + [num(((r.get("classes") or {}).get("car") or {}).get("median_error_m"), 2)]
+        )
+    head = ["style", "frames", "car P", "car R", "car colour top-1", "car colour top-3", "van P", "van R"]
+    head += ["building P", "building R", "roof colour top-1", "roof colour top-3", "car centroid error (m)"]
+    return "\n".join(
+        [
+            f"### Per render style (seed {figures.get('seed')}, family {figures.get('family')}, "
+            f"backend `{figures.get('backend')}`, 50 m)",
+            "",
+            "One world per style from the same seed and layout. The held-out style is measured here and "
+            "never tuned on (docs/tuning-ledger.md).",
+            "",
+            table(head, rows),
+        ]
+    )
+
+
 def _speed(t: Mapping[str, Any]) -> str:
     stages = t.get("stage_cpu_ms") or {}
     fps = t.get("stage_frames_per_s_cpu") or {}
@@ -113,6 +159,8 @@ def _speed(t: Mapping[str, Any]) -> str:
 
 def render(figures: Mapping[str, Any]) -> str:
     parts = [_accuracy(run) for run in figures.get("runs", [])]
+    if figures.get("styles"):
+        parts.append(_per_style(figures["styles"]))
     if figures.get("timing"):
         parts.append(_speed(figures["timing"]))
     return "\n\n".join(parts) or "(no runs)"

@@ -99,7 +99,7 @@ PAGES: tuple[Page, ...] = (
         "OpenCV on one thread (`python -m services.perception.backends.timing`), CPU time per stage.",
         page_perception.measure,
         page_perception.render,
-        150.0,
+        400.0,
     ),
     Page(
         "reasoner",
