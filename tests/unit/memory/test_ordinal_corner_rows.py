@@ -20,7 +20,7 @@ from tests.unit.memory.street import box, car, node_at, thing
 NORTH_START_X, PARK_M = 112.0, 110.0
 
 
-def _graph(south_start_x: float) -> SceneGraph:
+def _graph(south_start_x: float, north_start_x: float = NORTH_START_X, blob: bool = False) -> SceneGraph:
     lms = [
         Landmark(name="Elm Way", category=LandmarkCategory.ROAD, polygon=[Point2D(*p) for p in box(0, 100, 400, 108)]),
         Landmark(name="Oak Road", category=LandmarkCategory.ROAD, polygon=[Point2D(*p) for p in box(100, 0, 108, 400)]),
@@ -35,10 +35,12 @@ def _graph(south_start_x: float) -> SceneGraph:
     )
     dets = []
     for k in range(5):
-        x0 = NORTH_START_X + 11.0 * k
+        x0 = north_start_x + 11.0 * k
         dets.append(thing(ObjectClass.BUILDING, box(x0, 116, x0 + 9, 125), Color.RED))
         s0 = south_start_x + 11.0 * k
         dets.append(thing(ObjectClass.BUILDING, box(s0, 83, s0 + 9, 92), Color.RED))
+    if blob:  # a paved corner plot taken for one big roof, next to Oak Road and well off the south row
+        dets.append(thing(ObjectClass.BUILDING, box(110, 60, 140, 96), Color.GRAY))
     g.apply(dets, 0)
     return g
 
@@ -84,3 +86,13 @@ def test_the_middle_of_a_line_is_counted_along_it_whatever_side_is_named():
     ]
     got = QueryExecutor(g).run(QueryRequest(chain=chain, relax=False)).candidates
     assert got == [node_at(g, 50.0, 32.0, ObjectClass.CAR)]
+
+
+def test_a_piece_the_count_leaves_out_does_not_move_where_a_row_starts():
+    """Both rows start 62 m along Elm Way from Oak Road (gardens fill the corners). On the south side a
+    30 m outline stands at the corner, 10 m farther back than the houses: the count leaves it out as
+    off the row, so it is not where the south row starts, and the north row, which starts as near
+    the corner as the south row's houses, is still counted from Oak Road."""
+    start = 170.0
+    g = _graph(start, north_start_x=start, blob=True)
+    assert _second_from_oak_road(g) == {_house(g, start, north=True), _house(g, start, north=False)}

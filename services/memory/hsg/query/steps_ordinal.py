@@ -35,6 +35,9 @@ ROW_GAP_M = 2.5
 #: A row of a count from a corner starts at most this much farther from it than the nearest row.
 ROW_START_SLACK_M = 40.0
 
+#: A row as counted: each member that counts with its 1-based position from the corner.
+Counted = list[tuple[int, RowMember]]
+
 
 ABSOLUTE_SIDES: dict[str, tuple[float, float]] = {
     "north": (0.0, 1.0),
@@ -120,11 +123,8 @@ class OrdinalStep(Step):
             length = float(proj.max() - proj.min()) if len(proj) else 0.0
             member = RowMember(i, d, across, n.area, length, n.order_key)
             groups.setdefault((side_of_ref, side_of_line), []).append(member)
-        out: list[str] = []
-        for members in rows_at_the_corner(groups.values()):
-            plots = all(ctx.node(m.id).object_class is ObjectClass.BUILDING for m in members)
-            out += [m.id for m in self._pick_counted(count_row(members, plots=plots))]
-        return ctx.ordered(out)
+        rows = [_counted(ctx, members) for members in groups.values()]
+        return ctx.ordered([m.id for counted in rows_at_the_corner(rows) for m in self._pick_counted(counted)])
 
     def _on_hand(self, ctx: Context, cur: Ids, ref: shapely.Geometry, road: LandmarkNode) -> Ids:
         """The count on the traveller's hand: along ``road`` from its junction with ``ref``, away from it.
@@ -149,11 +149,7 @@ class OrdinalStep(Step):
             proj = n.outline @ axis
             length = float(proj.max() - proj.min()) if len(proj) else 0.0
             groups.setdefault(ahead, []).append(RowMember(i, along, abs(at.offset), n.area, length, n.order_key))
-        out: list[str] = []
-        for members in groups.values():
-            plots = all(ctx.node(m.id).object_class is ObjectClass.BUILDING for m in members)
-            out += [m.id for m in self._pick_counted(count_row(members, plots=plots))]
-        return ctx.ordered(out)
+        return ctx.ordered([m.id for g in groups.values() for m in self._pick_counted(_counted(ctx, g))])
 
     def _along_road(self, ctx: Context, cur: Ids) -> Ids:
         """The count along ``along`` from its end or its corners, on each side of it apart.
@@ -201,12 +197,8 @@ class OrdinalStep(Step):
             past_end = (at.s <= 1e-6 or at.s >= total - 1e-6) and abs(at.offset) <= half_width
             for side in (1, -1) if past_end else (1 if at.offset >= 0 else -1,):
                 groups.setdefault((k, ahead, side), []).append(member)
-        out: list[str] = []
-        for members in rows_at_the_corner(groups.values()):
-            plots = all(ctx.node(m.id).object_class is ObjectClass.BUILDING for m in members)
-            counted = count_row(members, plots=plots, lead=p.from_side == "corner")
-            out += [m.id for m in self._pick_counted(counted)]
-        return ctx.ordered(out)
+        rows = [_counted(ctx, members, lead=p.from_side == "corner") for members in groups.values()]
+        return ctx.ordered([m.id for counted in rows_at_the_corner(rows) for m in self._pick_counted(counted)])
 
     def _pick_counted(self, counted: list[tuple[int, RowMember]]) -> list[RowMember]:
         """Pick by counted position (a missed house keeps its number); first/last/middle by order."""
@@ -261,18 +253,30 @@ class OrdinalStep(Step):
             yield f"position {self.params.position} → the last one", replace(self, clamp=True, spread=0)
 
 
-def rows_at_the_corner(groups: Iterable[list[RowMember]]) -> list[list[RowMember]]:
+def rows_at_the_corner(rows: Iterable[Counted]) -> list[Counted]:
     """The rows a count from a corner runs along: those starting near it.
 
     A count is made on each side of the corner and of the road; a row whose first member stands
     ROW_START_SLACK_M farther from the corner than the nearest row's first does not start there (a
     park or a car park fills that corner), and "the 2nd house from the corner" is not its second.
+    Where a row starts is judged on the members that count in it (:func:`count_row`), so a piece
+    the count leaves out (a blob perception merged over the corner, a yard off the row) cannot make
+    the corner's real rows look far from it.
     """
-    rows = [g for g in groups if g]
-    if not rows:
+    kept = [r for r in rows if r]
+    if not kept:
         return []
-    nearest = min(min(m.along for m in g) for g in rows)
-    return [g for g in rows if min(m.along for m in g) <= nearest + ROW_START_SLACK_M]
+    nearest = min(_start(r) for r in kept)
+    return [r for r in kept if _start(r) <= nearest + ROW_START_SLACK_M]
+
+
+def _start(row: Counted) -> float:
+    return min(m.along for _, m in row)
+
+
+def _counted(ctx: Context, members: list[RowMember], *, lead: bool = True) -> Counted:
+    plots = all(ctx.node(m.id).object_class is ObjectClass.BUILDING for m in members)
+    return count_row(members, plots=plots, lead=lead)
 
 
 def _gap(s: float, span: tuple[float, float]) -> float:
