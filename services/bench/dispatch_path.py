@@ -12,6 +12,11 @@ alternate between the two paths, so both see the same machine load:
   (simulator → router → worker). The fetch counts as transport, not as the worker's time.
 
 One frame is in flight at a time, as in an episode (the next step waits for this one's batch).
+Paths alternate in blocks of :data:`BLOCK` frames, and the dispatcher's own histograms are read
+between blocks, so each path's mean also splits into its parts (``breakdown_mean_ms``):
+``inbound`` (observation put → the dispatcher has it), ``dispatcher`` (its queueing, judging and
+publishing), ``job_round_trip`` (job sent → reply, less the worker's queue + detect time; a fetch
+by reference falls here).
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ from shared.settings import BusSettings
 
 MODES = ("inline", "by_reference")
 WARMUP = 10
+BLOCK = 10
 #: A frame whose batch has not come back after this long was dropped (DROP, as the simulator puts).
 LOST_AFTER_S = 10.0
 READY_WITHIN_S = 120.0
@@ -102,8 +108,9 @@ class _Source:
         async for msg in self.subscription:
             self.batches.put_nowait(msg)
 
-    async def one(self, mode: str, lost_after_s: float = LOST_AFTER_S) -> float | None:
-        """Seconds of transport + dispatch for one frame; None when its batch did not come back."""
+    async def one(self, mode: str, lost_after_s: float = LOST_AFTER_S) -> tuple[float, float] | None:
+        """Seconds of transport + dispatch for one frame, and of the worker's own queue + detect;
+        None when its batch did not come back."""
         seq, self.seq = self.seq, self.seq + 1
         episode = f"bench-{mode.replace('_', '-')}"
         scene, frame = self.scenes[seq % len(self.scenes)]
@@ -123,11 +130,59 @@ class _Source:
             if (batch.episode_id, batch.step) != (episode, seq) or msg.attachment is None:
                 continue  # a late batch of an earlier frame
             published = Envelope.from_bytes(msg.attachment).stamp_ns
-            return (published - env.stamp_ns) / 1e9 - batch.latency_ms / 1e3
+            worker = batch.latency_ms / 1e3
+            return (published - env.stamp_ns) / 1e9 - worker, worker
         return None
 
 
-async def _measure(endpoint: str, n: int) -> dict[str, Any]:
+#: The dispatcher's histograms the breakdown reads (sum and count of each).
+RECEIVE_TO_PUBLISH, DISPATCH_TO_REPLY = "perception_frame_seconds", "perception_worker_latency_seconds"
+
+
+class _Parts:
+    """Sums per path for the mean breakdown: the bench's own times and the dispatcher's histograms."""
+
+    def __init__(self) -> None:
+        self.transport = self.worker = 0.0
+        self.frames = 0
+        self.histograms = {RECEIVE_TO_PUBLISH: [0.0, 0.0], DISPATCH_TO_REPLY: [0.0, 0.0]}  # sum, count
+
+    def add_histograms(self, before: dict[str, float], after: dict[str, float]) -> None:
+        for name, acc in self.histograms.items():
+            acc[0] += after[f"{name}_sum"] - before[f"{name}_sum"]
+            acc[1] += after[f"{name}_count"] - before[f"{name}_count"]
+
+    def mean_ms(self) -> dict[str, float]:
+        def mean(name: str) -> float:
+            total, count = self.histograms[name]
+            return total / count if count else float("nan")
+
+        frames = max(self.frames, 1)
+        transport, worker = self.transport / frames, self.worker / frames
+        dispatcher = mean(RECEIVE_TO_PUBLISH) - mean(DISPATCH_TO_REPLY)
+        job = mean(DISPATCH_TO_REPLY) - worker
+        parts = {
+            "transport": transport,
+            "inbound": transport - job - dispatcher,
+            "dispatcher": dispatcher,
+            "job_round_trip": job,
+            "worker": worker,
+        }
+        return {k: round(v * 1000, 3) for k, v in parts.items()}
+
+
+def _scrape(url: str) -> dict[str, float]:
+    names = [f"{h}_{part}" for h in (RECEIVE_TO_PUBLISH, DISPATCH_TO_REPLY) for part in ("sum", "count")]
+    text = httpx.get(f"{url}/metrics", timeout=5.0).text
+    out = dict.fromkeys(names, 0.0)
+    for line in text.splitlines():
+        name = line.split("{", 1)[0].split(" ", 1)[0]
+        if name in out:
+            out[name] += float(line.rsplit(" ", 1)[1])
+    return out
+
+
+async def _measure(endpoint: str, url: str, n: int) -> dict[str, Any]:
     bus = await Bus.open(BusSettings(endpoint=endpoint), "bench-dispatch")
     source = _Source(bus)
     pump = asyncio.create_task(source.pump(), name="bench-dispatch-batches")
@@ -136,18 +191,27 @@ async def _measure(endpoint: str, n: int) -> dict[str, Any]:
         while await source.one(MODES[source.seq % 2], 2.0) is None:  # until the routes exist
             if time.monotonic() > deadline:
                 raise BusTimeout(f"no detection batch within {READY_WITHIN_S:.0f} s of the stack's start")
+        for i in range(2 * WARMUP):
+            await source.one(MODES[i % 2])
         times: dict[str, list[float]] = {m: [] for m in MODES}
         lost = dict.fromkeys(MODES, 0)
-        for i in range(2 * (n + WARMUP)):
-            mode = MODES[i % 2]
-            took = await source.one(mode)
-            if i < 2 * WARMUP:
-                continue
-            if took is None:
-                lost[mode] += 1
-            else:
-                times[mode].append(took)
-        return {m: summary_ms(times[m]) | {"lost": lost[m]} for m in MODES}
+        parts = {m: _Parts() for m in MODES}
+        left = dict.fromkeys(MODES, n)
+        while any(left.values()):
+            for mode in MODES:
+                before = await asyncio.to_thread(_scrape, url)
+                for _ in range(min(BLOCK, left[mode])):
+                    took = await source.one(mode)
+                    if took is None:
+                        lost[mode] += 1
+                        continue
+                    times[mode].append(took[0])
+                    parts[mode].transport += took[0]
+                    parts[mode].worker += took[1]
+                    parts[mode].frames += 1
+                left[mode] -= min(BLOCK, left[mode])
+                parts[mode].add_histograms(before, await asyncio.to_thread(_scrape, url))
+        return {m: summary_ms(times[m]) | {"lost": lost[m], "breakdown_mean_ms": parts[m].mean_ms()} for m in MODES}
     finally:
         pump.cancel()
         await asyncio.gather(pump, return_exceptions=True)
@@ -166,7 +230,7 @@ def run(endpoint: str, n: int = 100) -> dict[str, Any]:
     """Both paths through the router at ``endpoint``: medians and p99 of ``n`` frames each, and the
     bytes the dispatcher sent its worker per job."""
     with _processes(endpoint) as url:
-        out = asyncio.run(_measure(endpoint, n))
+        out = asyncio.run(_measure(endpoint, url, n))
         jobs = _metric(url, "perception_worker_latency_seconds_count")
         out["job_bytes_per_frame"] = round(_metric(url, "perception_job_payload_bytes_total") / max(jobs, 1.0))
         out["frames_by_reference"] = int(_metric(url, "perception_frames_by_reference_total"))

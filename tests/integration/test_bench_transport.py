@@ -27,6 +27,10 @@ def test_a_short_run_measures_every_round_trip_on_both_paths():
     assert dispatch["by_reference"]["n"] + dispatch["by_reference"]["lost"] == 3
     assert dispatch["frames_by_reference"] >= 3
     assert 0 < dispatch["job_bytes_per_frame"] < transport.FRAME_BYTES  # half the jobs carried no frame
+    parts = dispatch["inline"]["breakdown_mean_ms"]
+    assert set(parts) == {"transport", "inbound", "dispatcher", "job_round_trip", "worker"}
+    if dispatch["inline"]["n"]:  # a frame put with DROP may be lost on a loaded machine
+        assert parts["worker"] > 0 and parts["job_round_trip"] > 0  # the dispatcher's histograms were read
 
 
 async def test_a_late_reply_is_not_taken_for_the_frame_measured(bus_settings):
