@@ -17,11 +17,12 @@ never identical queryables with BEST_MATCHING (which always picks the same one).
   breaker: the dispatcher read the frame's header itself, so a refusal is the worker's word only,
   and a worker that refused everything would otherwise publish an error for every frame.
 
-Frames move once: an observation from the simulator normally carries its header only (the frame
-section is empty) and the worker the job goes to fetches the frame from the simulator itself
-(``topics.frame``, :mod:`services.perception.frame_fetch`), so the dispatcher assigns and never
-relays the 786 KB; a retry on another worker fetches it again. An observation that carries its frame
-inline (a producer without a frame store) is relayed with the job as before.
+Frames by reference: an observation whose frame section is empty (a simulator with
+``frames_by_reference``) is dispatched as it came, header only, and the worker the job goes to
+fetches the frame from the simulator itself (``topics.frame``, :mod:`services.perception.frame_fetch`):
+the dispatcher assigns and never relays the 786 KB, and a retry on another worker fetches it again.
+An observation that carries its frame inline (the default) is relayed with the job; on one host
+Zenoh's shared memory makes those hops cheap (``geonav bench transport``, dispatch section).
 
 Each frame's batch is published once (the first result wins; a cancelled attempt never publishes),
 with a BLOCK put on ``topics.detections(episode)``, in arrival order per episode (:class:`Sequencer`).
