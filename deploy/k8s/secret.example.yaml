@@ -12,6 +12,7 @@
 #     --from-literal=zenoh-reasoner="$ZENOH_PASSWORD_REASONER" \
 #     --from-literal=zenoh-orchestrator="$ZENOH_PASSWORD_ORCHESTRATOR" \
 #     --from-literal=orchestrator-database-url="postgresql://geonav:PASSWORD@db.example.org:5432/geonav" \
+#     --from-literal=memory-database-url="postgresql://geonav:PASSWORD@db.example.org:5432/geonav" \
 #     --from-literal=llm-api-key="$OPENAI_API_KEY"          # only with the LLM reasoner backend
 #
 # api-token   -> GEONAV_API_TOKEN on the orchestrator (required: it refuses a non-loopback bind
@@ -21,6 +22,9 @@
 # orchestrator-database-url -> GEONAV_ORCHESTRATOR_DATABASE_URL of every orchestrator replica: the
 #                PostgreSQL database they share (required; libpq URI, e.g. ?sslmode=verify-full).
 #                overlays/cnpg takes the DSN from the CloudNativePG cluster's own Secret instead.
+# memory-database-url -> GEONAV_MEMORY_DATABASE_URL of every memory replica: the database holding
+#                their log and episode leases (required; the orchestrator's will do, memory's tables
+#                are memory_*); overlays/cnpg likewise.
 # zenoh-users -> the router's usrpwd dictionary (one `user:password` per line, mounted as a file).
 # zenoh-<role> -> GEONAV_ZENOH_PASSWORD of that role's pods (GEONAV_ZENOH_USER=<role>); the router
 #                refuses sessions without a login and runs the per-role ACL (router-acl.json5).
@@ -46,4 +50,5 @@ stringData:
   zenoh-reasoner: REPLACE-ME
   zenoh-orchestrator: REPLACE-ME
   orchestrator-database-url: REPLACE-ME-with-postgresql://user:password@host:5432/geonav
+  memory-database-url: REPLACE-ME-with-postgresql://user:password@host:5432/geonav
   # llm-api-key: REPLACE-ME

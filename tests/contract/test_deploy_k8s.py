@@ -253,15 +253,17 @@ def test_services_select_their_pods_and_urls_resolve(manifests):
     _, objs = manifests
     deps = deployments(objs)
     services = {n: s for n, s in by_kind(objs, "Service").items() if n != VLLM}
-    assert set(services) == {"router", *HTTP_SERVICES, "perception-worker"}  # the workers': headless
+    # the workers' and memory's pods (memory-pods): headless
+    assert set(services) == {"router", *HTTP_SERVICES, "perception-worker", "memory-pods"}
     ports = {}
-    for name, s in services.items():
+    for service, s in services.items():
+        name = service.removesuffix("-pods")
         labels = deps[name]["spec"]["template"]["metadata"]["labels"]
         assert s["spec"]["selector"].items() <= labels.items()
         (c,) = pod_containers(deps[name])
         (p,) = s["spec"]["ports"]
         assert named_port(c, p["targetPort"]) == p["port"]
-        ports[name] = p["port"]
+        ports.setdefault(name, p["port"])
     for d in deps.values():
         (c,) = pod_containers(d)
         env = container_env(c)
@@ -304,7 +306,8 @@ def test_secrets_are_referenced_never_shipped(manifests):
             if "secretKeyRef" in e.get("valueFrom", {}):
                 ref = e["valueFrom"]["secretKeyRef"]
                 if ref["name"] == CNPG_APP_SECRET:  # made by the operator, not by the user
-                    assert (variant, e["name"], ref["key"]) == ("cnpg", "GEONAV_ORCHESTRATOR_DATABASE_URL", "uri")
+                    assert variant == "cnpg" and ref["key"] == "uri"
+                    assert e["name"] in ("GEONAV_ORCHESTRATOR_DATABASE_URL", "GEONAV_MEMORY_DATABASE_URL")
                     refs[e["name"]] = ref
                     continue
                 assert ref["name"] == example["metadata"]["name"]
@@ -318,12 +321,14 @@ def test_secrets_are_referenced_never_shipped(manifests):
         "GEONAV_ZENOH_PASSWORD",
         "GEONAV_REASONER_LLM_API_KEY",
         "GEONAV_ORCHESTRATOR_DATABASE_URL",
+        "GEONAV_MEMORY_DATABASE_URL",
     }
     for required in (
         "GEONAV_API_TOKEN",
         "GEONAV_STACK_TOKEN",
         "GEONAV_ZENOH_PASSWORD",
         "GEONAV_ORCHESTRATOR_DATABASE_URL",
+        "GEONAV_MEMORY_DATABASE_URL",
     ):
         assert refs[required]["optional"] is False
     assert refs["GEONAV_REASONER_LLM_API_KEY"]["optional"] is True
@@ -361,15 +366,16 @@ def test_disruption_budgets_cover_the_scaled_deployments(manifests):
     _, objs = manifests
     deps = deployments(objs)
     pdbs = by_kind(objs, "PodDisruptionBudget")
-    assert set(pdbs) == {"perception-worker", "reasoner", "orchestrator"}
+    assert set(pdbs) == {"perception-worker", "reasoner", "orchestrator", "memory"}
     for name, pdb in pdbs.items():
         assert (
             pdb["spec"]["selector"]["matchLabels"].items()
             <= deps[name]["spec"]["template"]["metadata"]["labels"].items()
         )
     assert deps["reasoner"]["spec"]["replicas"] > pdb_min(pdbs["reasoner"])
-    # a drain takes one orchestrator replica at a time, and another is left serving
+    # a drain takes one orchestrator (memory) replica at a time, and another is left serving
     assert pdbs["orchestrator"]["spec"]["maxUnavailable"] == 1 < deps["orchestrator"]["spec"]["replicas"]
+    assert pdbs["memory"]["spec"]["maxUnavailable"] == 1 < deps["memory"]["spec"]["replicas"]
 
 
 def pdb_min(pdb: Obj) -> int:
@@ -594,6 +600,39 @@ def test_orchestrator_replicas_share_one_database_under_their_pod_names(manifest
     assert spread["labelSelector"]["matchLabels"].items() <= sts["spec"]["template"]["metadata"]["labels"].items()
     svc = by_kind(objs, "Service")["orchestrator"]
     assert svc["spec"].get("type", "ClusterIP") == "ClusterIP"  # any replica answers any request
+
+
+def test_memory_replicas_share_one_log_and_each_advertises_its_pod_address(manifests):
+    """Memory as the orchestrator: a StatefulSet whose pod name is the lease owner, the DSN from a
+    Secret, no SQLite; and each replica's advertised URL is its own address in the headless
+    Service, where the others forward the HTTP asks for its episodes (services/memory/forward.py)."""
+    variant, objs = manifests
+    sts = deployments(objs)["memory"]
+    assert sts["kind"] == "StatefulSet" and sts["spec"]["replicas"] >= 2
+    spec = pod_spec(sts)
+    assert spec is not None
+    (c,) = spec["containers"]
+    env = {e["name"]: e for e in c["env"]}
+    names = [e["name"] for e in c["env"]]
+    assert env["GEONAV_MEMORY_OWNER_ID"]["valueFrom"] == {"fieldRef": {"fieldPath": "metadata.name"}}
+    ref = env["GEONAV_MEMORY_DATABASE_URL"]["valueFrom"]["secretKeyRef"]
+    assert ref["optional"] is False
+    if variant == "cnpg":
+        assert ref == {"name": CNPG_APP_SECRET, "key": "uri", "optional": False}
+    assert "GEONAV_MEMORY_DB_PATH" not in env and "memory-state" not in by_kind(objs, "PersistentVolumeClaim")
+    assert not [v for v in spec["volumes"] if "persistentVolumeClaim" in v]
+    # $(VAR) is expanded only from variables listed before it
+    assert names.index("GEONAV_MEMORY_OWNER_ID") < names.index("GEONAV_MEMORY_ADVERTISE_URL")
+    headless = by_kind(objs, "Service")[sts["spec"]["serviceName"]]
+    assert headless["spec"]["clusterIP"] == "None"
+    assert headless["spec"]["selector"].items() <= sts["spec"]["template"]["metadata"]["labels"].items()
+    (port,) = headless["spec"]["ports"]
+    namespace = sts["metadata"]["namespace"]
+    url = f"http://$(GEONAV_MEMORY_OWNER_ID).{sts['spec']['serviceName']}.{namespace}.svc:{port['port']}"
+    assert env["GEONAV_MEMORY_ADVERTISE_URL"]["value"] == url
+    lease = float(env["GEONAV_MEMORY_LEASE_S"]["value"])
+    probe = c["readinessProbe"]
+    assert probe["periodSeconds"] * probe["failureThreshold"] <= lease
 
 
 def test_orchestrator_health_names_the_store(manifests):

@@ -1,6 +1,6 @@
 # Persistent state. Each claim is ReadWriteOnce and belongs to one single-replica Deployment with
-# the Recreate strategy: SQLite files are never opened by two pods at once. The orchestrator has
-# none: its replicas keep their episodes in PostgreSQL (orchestrator.yaml).
+# the Recreate strategy: SQLite files are never opened by two pods at once. The orchestrator and
+# memory have none: their replicas keep their state in PostgreSQL (orchestrator.yaml, memory.yaml).
 apiVersion: v1
 kind: PersistentVolumeClaim
 metadata:
@@ -12,18 +12,6 @@ spec:
   resources:
     requests:
       storage: 10Gi  # the world (generated on first start, or a CityNav dataset copied in)
----
-apiVersion: v1
-kind: PersistentVolumeClaim
-metadata:
-  name: memory-state
-  namespace: geonav
-  labels: {app.kubernetes.io/name: memory, app.kubernetes.io/part-of: geonav}
-spec:
-  accessModes: [ReadWriteOnce]
-  resources:
-    requests:
-      storage: 5Gi  # memory.sqlite (applied batches and snapshots)
 ---
 # The Grounding DINO and SAM directories (Hugging Face format), read by every GPU worker. Fill it
 # once (deploy/README.md); ReadOnlyMany needs a storage class that offers it (NFS, CephFS, a
