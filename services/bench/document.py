@@ -244,14 +244,24 @@ def plan_text(plan: Mapping[str, Any] | None, failed: Mapping[str, str] | None =
     every section that failed (its figures below are those of its last good run, if any)."""
     if not plan:
         return "(no plan recorded: the results predate the planner)"
+    replans = plan.get("replans") or []
+    first = replans[0]["was"] if replans else plan.get("slowdown")
     lines = [
-        f"The planner measured a slowdown of {num(plan.get('slowdown'), 2)}× against the reference machine on "
+        f"The planner measured a slowdown of {num(first, 2)}× against the reference machine on "
         f"{plan.get('cores')} cores, ran {plan.get('workers')} perception workers and {plan.get('parallel')} "
         f"episodes in flight, and estimated {num((plan.get('estimate_s') or 0) / 60, 0)} min of the "
         f"{num((plan.get('budget_s') or 0) / 60, 0)} min budget. Sections run: "
         + ", ".join(f"`{k['name']}`" for k in plan.get("kept", []))
         + "."
     ]
+    for r in replans:
+        dropped = ", ".join(f"`{n}`" for n in r.get("dropped") or []) or "nothing"
+        lines += [
+            "",
+            f"Re-planned after {', '.join(f'`{n}`' for n in r.get('after') or [])} "
+            f"({num((r.get('spent_s') or 0) / 60, 0)} min in) at the slowdown that run showed, "
+            f"{num(r.get('slowdown'), 2)}×: dropped {dropped}.",
+        ]
     skipped = plan.get("skipped") or []
     if skipped:
         lines += ["", "**Skipped** (whole; their samples are never shrunk to fit):", ""]

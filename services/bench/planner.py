@@ -18,7 +18,7 @@ import os
 import statistics
 import time
 from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 #: The cost model's machine: 2 cores, where :func:`reference_work` took this long (median of 3).
@@ -114,6 +114,8 @@ class Schedule:
     skipped: tuple[tuple[str, str, float], ...]  # (name, title, estimated wall s had it run)
     estimates: Mapping[str, float]  # wall s of each kept section
     estimate_s: float
+    #: Each re-plan of the run so far: after which sections, at what measured slowdown, what it dropped.
+    replans: tuple[Mapping[str, Any], ...] = ()
 
     def runs(self, name: str) -> bool:
         return name in self.kept
@@ -129,13 +131,16 @@ class Schedule:
             "estimate_s": round(self.estimate_s, 1),
             "kept": [{"name": n, "estimate_s": round(self.estimates[n], 1)} for n in self.kept],
             "skipped": [{"name": n, "title": t, "estimate_s": round(s, 1)} for n, t, s in self.skipped],
+            "replans": [dict(r) for r in self.replans],
         }
 
 
-def schedule(sections: Sequence[Section], budget_s: float, machine: Machine) -> Schedule:
+def schedule(
+    sections: Sequence[Section], budget_s: float, machine: Machine, paid_already: Iterable[Hashable] = ()
+) -> Schedule:
     """Required sections always run (over budget if they must: their samples are not negotiable);
     each optional one, in the given order, runs when it still fits beside everything kept so far."""
-    paid: set[Hashable] = set()
+    paid: set[Hashable] = set(paid_already)
     kept: list[str] = []
     estimates: dict[str, float] = {}
     skipped: list[tuple[str, str, float]] = []
@@ -156,6 +161,43 @@ def schedule(sections: Sequence[Section], budget_s: float, machine: Machine) -> 
     order = [s.name for s in sections]
     kept.sort(key=order.index)
     return Schedule(machine, budget_s, tuple(kept), tuple(skipped), estimates, total)
+
+
+def observed_slowdown(plan: Schedule, ran: Iterable[str], wall_s: float) -> float:
+    """The slowdown the run itself showed: ``wall_s`` over the reference-speed estimate of what ran."""
+    reference_s = sum(plan.estimates.get(n, 0.0) for n in ran) / plan.machine.slowdown
+    return max(0.25, wall_s / reference_s) if reference_s > 0 else plan.machine.slowdown
+
+
+def replan(
+    plan: Schedule, sections: Sequence[Section], done: Iterable[str], spent_s: float, slowdown: float
+) -> Schedule:
+    """Re-price the kept sections not yet run at the slowdown the run has shown, in the budget left.
+
+    A shared machine's load changes within an hour: a plan made on a quiet minute would overrun by
+    the whole difference. Sections already run stay; required ones still run; an optional one is
+    dropped whole when it no longer fits, and the re-plan is recorded with what it dropped.
+    """
+    finished = set(done)
+    by_name = {s.name: s for s in sections}
+    paid = {k for n in finished if n in by_name for k in by_name[n].work}
+    waiting = [s for s in sections if s.name in plan.kept and s.name not in finished]
+    machine = replace(plan.machine, slowdown=round(max(0.25, slowdown), 3))
+    rest = schedule(waiting, max(0.0, plan.budget_s - spent_s), machine, paid)
+    kept = [n for n in plan.kept if n in finished or n in rest.kept]
+    estimates = {**{n: plan.estimates[n] for n in kept if n in finished}, **rest.estimates}
+    note: dict[str, Any] = {"after": sorted(finished), "spent_s": round(spent_s, 1), "was": plan.machine.slowdown}
+    note["slowdown"] = machine.slowdown
+    note["dropped"] = [n for n, _, _ in rest.skipped]
+    return Schedule(
+        machine,
+        plan.budget_s,
+        tuple(kept),
+        plan.skipped + rest.skipped,
+        estimates,
+        spent_s + rest.estimate_s,
+        (*plan.replans, note),
+    )
 
 
 def only(names: Iterable[str], sections: Sequence[Section]) -> list[Section]:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
@@ -58,7 +59,7 @@ def stack_options(args: argparse.Namespace, machine: planner.Machine | None = No
     )
 
 
-def plan(args: argparse.Namespace) -> planner.Schedule:
+def plan(args: argparse.Namespace) -> tuple[planner.Schedule, list[planner.Section]]:
     """Measure the machine, price every section of ``args.what``, keep what the budget holds."""
     from services.bench import fullplan
     from services.bench.navbench import NavPlan, ensure_world
@@ -87,7 +88,41 @@ def plan(args: argparse.Namespace) -> planner.Schedule:
         + (f"; skipped {', '.join(n for n, _, _ in schedule.skipped)}" if schedule.skipped else ""),
         file=sys.stderr,
     )
-    return schedule
+    return schedule, sections
+
+
+#: Which sections each step of :func:`run_all` runs (the navigation step runs all its kept tables at once).
+NAV_SECTIONS = ("t1_test", "t1_val", "t3", "t5", "noise", "llm")
+
+
+def step_sections(step: str, kept: tuple[str, ...]) -> list[str]:
+    if step == "t1_test":
+        return [n for n in kept if n in NAV_SECTIONS]
+    if step == "headline":
+        return [n for n in kept if n == "headline" or n.startswith("matrix ")]
+    return [step] if step in kept else []
+
+
+def replanned(
+    schedule: planner.Schedule,
+    sections: list[planner.Section],
+    done: list[str],
+    ran: list[str],
+    started: tuple[float, float],
+) -> planner.Schedule:
+    """The schedule re-priced on the speed the step just run showed (time the run, not the minute before);
+    ``started`` is when the whole run and when this step began (monotonic seconds)."""
+    now = time.monotonic()
+    step_s = now - started[1]
+    slowdown = planner.observed_slowdown(schedule, ran, step_s)
+    new = planner.replan(schedule, sections, done, now - started[0], slowdown)
+    dropped = new.replans[-1]["dropped"]
+    print(
+        f"bench re-plan after {', '.join(ran)}: {step_s / 60:.1f} min, slowdown {new.machine.slowdown:.2f}×"
+        + (f"; dropped {', '.join(dropped)}" if dropped else "; everything still fits"),
+        file=sys.stderr,
+    )
+    return new
 
 
 def run_all(args: argparse.Namespace) -> tuple[Path, dict[str, str]]:
@@ -97,10 +132,12 @@ def run_all(args: argparse.Namespace) -> tuple[Path, dict[str, str]]:
     still runs: an hour of tables is not thrown away because one figure could not be measured, and
     the failed section keeps its last results where it has any.
     """
-    schedule = plan(args)
+    schedule, sections = plan(args)
     target = out_dir(args)
-    out: dict[str, Any] = {"plan": schedule.describe()}
+    out: dict[str, Any] = {}
     failed: dict[str, str] = {}
+    done: list[str] = []
+    run_started = time.monotonic()
     steps: list[tuple[str, str, Callable[[], Any]]] = [
         ("perf", "perf", lambda: perf(args, schedule.machine)),
         ("t1_test", "nav", lambda: navigation(args, schedule)),
@@ -111,15 +148,21 @@ def run_all(args: argparse.Namespace) -> tuple[Path, dict[str, str]]:
     for section, key, step in steps:
         if not schedule.runs(section):
             continue
+        ran = step_sections(section, schedule.kept)
+        started = time.monotonic()
         try:
             result = step()
         except Exception as e:  # recorded and reported; the other sections go on
             traceback.print_exc(file=sys.stderr)
             failed[section] = f"{type(e).__name__}: {e}".strip().rstrip(":")
             print(f"bench: section {section} failed ({failed[section]}); the others go on", file=sys.stderr)
-            continue
-        if key:
+            result = None
+        done += ran
+        if key and section not in failed:
             out[key] = result
+        if section not in failed:
+            schedule = replanned(schedule, sections, done, ran, (run_started, started))
+    out["plan"] = schedule.describe()
     out["failed"] = failed
     return write(target, out, quick=args.quick), failed
 

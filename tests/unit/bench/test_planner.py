@@ -103,3 +103,38 @@ def test_the_quick_plan_fits_its_three_minutes_on_the_reference_machine(tmp_path
     assert s.kept == ("perf", "t1_test", "headline") and s.estimate_s <= report.QUICK_LIMIT_S
     full = fullplan.FULL_MATRIX
     assert len(full.headline) == 2 and len(full.agents) == 3 and full.max_steps == 200
+
+
+def test_a_run_slower_than_planned_drops_optional_sections_it_no_longer_has_time_for() -> None:
+    quiet = schedule(SECTIONS, 3600.0, Machine(1.0, 2))  # planned on a quiet minute: t1_val, t3, t5 fit
+    seen = planner.observed_slowdown(quiet, ["t1_test"], 1800.0)  # Table 1 took 3× its estimate
+    assert seen == pytest.approx(3.0)
+    later = planner.replan(quiet, SECTIONS, ["t1_test"], 2000.0, seen)  # and the start of the stack too
+    assert later.kept == ("t1_test", "headline")  # required still runs; the dear optional ones go
+    assert later.estimates["headline"] == pytest.approx(1200.0)  # re-priced at 3×
+    assert later.replans[-1] == {
+        "after": ["t1_test"],
+        "spent_s": 2000.0,
+        "was": 1.0,
+        "slowdown": 3.0,
+        "dropped": ["t1_val", "t3", "t5"],
+    }
+    assert later.describe()["replans"][-1]["dropped"] == ["t1_val", "t3", "t5"]
+
+
+def test_a_re_plan_does_not_charge_again_for_work_a_finished_section_shared() -> None:
+    plan = schedule(SECTIONS, 100_000.0, Machine(1.0, 2))
+    later = planner.replan(plan, SECTIONS, ["t1_test", "headline", "t1_val"], 1900.0, 1.0)
+    assert later.estimates["t3"] == pytest.approx(400.0)  # its plain row ran with Table 1's val split
+    assert later.kept == plan.kept
+    assert later.estimate_s == pytest.approx(1900.0 + 400.0 + 2000.0 + 200.0)
+
+
+def test_the_document_says_what_a_re_plan_dropped_and_the_first_measured_speed() -> None:
+    from services.bench.document import plan_text
+
+    quiet = schedule(SECTIONS, 3600.0, Machine(0.5, 2))
+    later = planner.replan(quiet, SECTIONS, ["t1_test"], 2000.0, 3.0)
+    text = plan_text(later.describe())
+    assert text.startswith("The planner measured a slowdown of 0.50×")
+    assert "Re-planned after `t1_test` (33 min in) at the slowdown that run showed, 3.00×: dropped `t1_val`" in text

@@ -13,7 +13,7 @@ def test_a_failed_section_is_reported_and_the_others_are_kept(tmp_path: Path, mo
     machine = planner.Machine(1.0, 2)
     sections = [planner.Section("perf", "speed", True, fixed_s=1.0), planner.Section("t1_test", "t1", True)]
     schedule = planner.schedule(sections, 10.0, machine)
-    monkeypatch.setattr(report, "plan", lambda args: schedule)
+    monkeypatch.setattr(report, "plan", lambda args: (schedule, sections))
 
     def perf(args: argparse.Namespace, machine: planner.Machine) -> dict[str, object]:
         raise TimeoutError("no echo")
