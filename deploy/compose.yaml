@@ -28,7 +28,11 @@
 #   export ORCHESTRATOR_DATABASE_URL=postgresql://geonav:$POSTGRES_PASSWORD@postgres:5432/geonav
 #   docker compose -f deploy/compose.yaml --env-file deploy/secrets/compose.env --profile scale up -d
 # Without it `orchestrator` stays on its SQLite file and `orchestrator-2` cannot log in (its /health
-# says so); memory and the simulator stay one replica each.
+# says so). Memory likewise: with MEMORY_DATABASE_URL (the same database will do; memory's tables are
+# memory_*) `memory` and `memory-2` share their log in it, each serving the episodes it holds a
+# lease on and forwarding HTTP asks for the other's to it (deploy/README.md §4.2); without it
+# `memory` stays on its SQLite file and `memory-2` cannot log in and exits saying so. The simulator
+# stays one replica.
 #
 # Settings are environment variables only (deploy/README.md lists every one). Every service binds
 # 0.0.0.0 inside its container and reaches the router at tls/router:7447 (mutual TLS); only the orchestrator's
@@ -36,7 +40,7 @@
 # Interpolated variables that are not GEONAV settings: IMAGE, GPU_IMAGE, API_PUBLISH, ROUTER_PUBLISH,
 # MODELS_DIR, VLLM_IMAGE, SECRETS_GID (the group the containers read the secrets with),
 # ZENOH_PASSWORD_<ROLE> (GEONAV_ZENOH_PASSWORD of that role's processes), and for the scale profile
-# POSTGRES_PASSWORD, ORCHESTRATOR_DATABASE_URL, API2_PUBLISH and POSTGRES_IMAGE.
+# POSTGRES_PASSWORD, ORCHESTRATOR_DATABASE_URL, MEMORY_DATABASE_URL, API2_PUBLISH and POSTGRES_IMAGE.
 
 name: geonav
 
@@ -71,6 +75,14 @@ x-healthy: &healthy
   start_period: 300s  # failures only count after it; the first 200 from /health ends it early
 
 # What every orchestrator replica shares: its login, tokens and the services it drives.
+# What every memory replica shares (the scale profile runs two).
+x-memory-env: &memory-env
+  GEONAV_MEMORY_HOST: 0.0.0.0
+  GEONAV_ZENOH_USER: memory
+  GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_MEMORY:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
+  GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
+  GEONAV_MEMORY_DATA_DIR: /var/lib/geonav/data
+
 x-orchestrator-env: &orchestrator-env
   GEONAV_ORCHESTRATOR_HOST: 0.0.0.0
   GEONAV_ZENOH_USER: orchestrator
@@ -153,13 +165,11 @@ services:
     <<: *service
     command: ["serve", "memory"]
     environment:
-      <<: *bus
-      GEONAV_MEMORY_HOST: 0.0.0.0
-      GEONAV_ZENOH_USER: memory
-      GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_MEMORY:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
-      GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
-      GEONAV_MEMORY_DATA_DIR: /var/lib/geonav/data
+      <<: [*bus, *memory-env]
+      # its SQLite file on the state volume, unless the scale profile's shared database is named
       GEONAV_MEMORY_DB_PATH: /var/lib/geonav/state/memory.sqlite
+      GEONAV_MEMORY_DATABASE_URL: ${MEMORY_DATABASE_URL:-}
+      GEONAV_MEMORY_ADVERTISE_URL: http://memory:8103  # where memory-2 forwards asks for this one's episodes
     volumes:
       - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
       - ./secrets/tls/memory.pem:/etc/geonav/tls/tls.crt:ro
@@ -249,6 +259,29 @@ services:
       postgres: {condition: service_healthy}
     healthcheck:
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8105/health', timeout=2)"]
+      <<: *healthy
+
+  # The second memory replica (`--profile scale`): its own owner name and address, the log both share.
+  # Its default DSN cannot log in and names the variable.
+  memory-2:
+    <<: *service
+    profiles: ["scale"]
+    command: ["serve", "memory"]
+    environment:
+      <<: [*bus, *memory-env]
+      GEONAV_MEMORY_OWNER_ID: memory-2  # `memory` keeps the default owner name, memory
+      GEONAV_MEMORY_DATABASE_URL: ${MEMORY_DATABASE_URL:-postgresql://set-MEMORY_DATABASE_URL@postgres:5432/geonav}
+      GEONAV_MEMORY_ADVERTISE_URL: http://memory-2:8103
+    volumes:
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/memory.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/memory.key:/etc/geonav/tls/tls.key:ro
+      - data:/var/lib/geonav/data
+    depends_on:
+      router: {condition: service_healthy}
+      postgres: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8103/health', timeout=2)"]
       <<: *healthy
 
   # The replicas' shared database (`--profile scale`): the official image (Debian), pinned, its data

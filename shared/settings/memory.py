@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, SecretStr
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 from pydantic_settings import SettingsConfigDict
 
 from shared.settings import ServiceSettings
@@ -121,6 +121,12 @@ class MemorySettings(ServiceSettings):
     # a query on a graph of at most this many objects runs on the event loop (manager.py: why)
     inline_query_objects: Annotated[int, Field(ge=0, le=1_000_000)] = 1_000
     max_body_bytes: Annotated[int, Field(ge=1024)] = 32 * 1024 * 1024  # HTTP request body limit (413 above)
+
+    @field_validator("database_url", mode="before")
+    @classmethod
+    def _empty_is_unset(cls, v: object) -> object:
+        """An empty value is no database (compose passes ``${MEMORY_DATABASE_URL:-}`` when unset)."""
+        return None if v == "" else v
 
     def resolved_db_path(self) -> Path:
         return self.db_path if self.db_path is not None else self.data_dir / "memory.sqlite"

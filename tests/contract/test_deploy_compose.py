@@ -33,6 +33,7 @@ GPU_WORKER = "perception-worker-gpu"
 VLLM = "vllm"  # an inference engine, not a geonav process: its own tests below
 POSTGRES = "postgres"  # the scale profile's database, not a geonav process: its own test below
 REPLICA = "orchestrator-2"  # the scale profile's second orchestrator
+MEMORY_REPLICA = "memory-2"  # and its second memory
 SCALE = {"POSTGRES_PASSWORD": "pgpw", "ORCHESTRATOR_DATABASE_URL": "postgresql://geonav:pgpw@postgres:5432/geonav"}
 VAR = re.compile(
     r"\$\$|\$\{(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:(?P<op>:?[-?])(?P<arg>[^}]*))?\}|\$(?P<bare>[A-Za-z_]\w*)"
@@ -135,7 +136,9 @@ def test_every_process_is_a_geonav_serve_command(compose):
     s = services(compose)
     assert {served(v) for v in s.values()} == set(ALL_SERVICES)
     for name, svc in s.items():
-        assert served(svc) == {GPU_WORKER: "perception-worker", REPLICA: "orchestrator"}.get(name, name)
+        assert served(svc) == {GPU_WORKER: "perception-worker", REPLICA: "orchestrator", MEMORY_REPLICA: "memory"}.get(
+            name, name
+        )
 
 
 def test_workers_scale_no_fixed_names_or_host_ports(compose):
@@ -437,7 +440,7 @@ def test_the_scale_profile_runs_two_orchestrators_on_one_postgres():
     doc = interpolate(RAW, {**SECRETS, **SCALE})
     s = doc["services"]
     assert s[REPLICA]["profiles"] == s[POSTGRES]["profiles"] == ["scale"]
-    assert [n for n, svc in s.items() if "scale" in svc.get("profiles", [])] == [REPLICA, POSTGRES]
+    assert [n for n, svc in s.items() if "scale" in svc.get("profiles", [])] == [REPLICA, MEMORY_REPLICA, POSTGRES]
     a, b = environment(s["orchestrator"]), environment(s[REPLICA])
     assert (
         a["GEONAV_ORCHESTRATOR_DATABASE_URL"]
@@ -486,3 +489,24 @@ def test_without_the_database_url_the_default_stays_sqlite_and_the_replica_says_
     from services.orchestrator.storage.postgres import redacted
 
     assert "set-ORCHESTRATOR_DATABASE_URL" in redacted(other.geturl())  # what its /health reason shows
+
+
+def test_the_scale_profile_runs_two_memories_on_one_log():
+    """With MEMORY_DATABASE_URL both memory replicas share that database under distinct owner names,
+    each advertising the address the other forwards its episodes' asks to; without it `memory` keeps
+    its SQLite file (an empty value is no database) and `memory-2` names the variable it lacks."""
+    dsn = "postgresql://geonav:pgpw@postgres:5432/geonav"
+    s = interpolate(RAW, {**SECRETS, **SCALE, "MEMORY_DATABASE_URL": dsn})["services"]
+    a, b = environment(s["memory"]), environment(s[MEMORY_REPLICA])
+    assert a["GEONAV_MEMORY_DATABASE_URL"] == b["GEONAV_MEMORY_DATABASE_URL"] == dsn
+    owners = [env.get("GEONAV_MEMORY_OWNER_ID") or table.settings_class("MemorySettings")().owner_id for env in (a, b)]
+    assert len(set(owners)) == 2, owners
+    for name, env in (("memory", a), (MEMORY_REPLICA, b)):
+        assert env["GEONAV_MEMORY_ADVERTISE_URL"] == f"http://{name}:8103"
+    assert "ports" not in s[MEMORY_REPLICA] and POSTGRES in s[MEMORY_REPLICA]["depends_on"]
+    assert "state" not in {src for src, _ in mounts(s[MEMORY_REPLICA]).values()}
+    alone = interpolate(RAW, SECRETS)["services"]
+    assert environment(alone["memory"])["GEONAV_MEMORY_DATABASE_URL"] == ""
+    assert environment(alone["memory"])["GEONAV_MEMORY_DB_PATH"] == "/var/lib/geonav/state/memory.sqlite"
+    other = urlsplit(environment(alone[MEMORY_REPLICA])["GEONAV_MEMORY_DATABASE_URL"] or "")
+    assert other.scheme == "postgresql" and other.username == "set-MEMORY_DATABASE_URL"
