@@ -23,24 +23,15 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Protocol
 
 from services.memory.store import AsyncStore
-from shared.errors import Conflict, Unavailable
+from shared.errors import Unavailable
+from shared.pglease import NotOwner
 
 if TYPE_CHECKING:  # psycopg is imported only by a replica configured with a database
     from services.memory.pgstore import PgStore
 
 log = logging.getLogger("geonav.memory.ownership")
 
-
-class NotOwner(Conflict):
-    """Another replica owns the episode (``details``: its name, how long its lease still runs and,
-    when it advertises one, the URL its HTTP API answers at: :mod:`services.memory.forward`)."""
-
-    def __init__(self, episode_id: str, owner: str, left_s: float, url: str | None = None) -> None:
-        super().__init__(
-            f"episode {episode_id!r} is owned by memory replica {owner!r} (lease for another {max(0.0, left_s):.1f} s)",
-            details={"owner": owner, "retry_after_s": max(0.0, left_s), "owner_url": url},
-        )
-        self.owner, self.left_s, self.url = owner, left_s, url
+__all__ = ["Leases", "NotOwner", "Ownership", "SoleOwner"]
 
 
 class Ownership(Protocol):

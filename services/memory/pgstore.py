@@ -22,13 +22,12 @@ from typing import Any, TypeVar
 
 import psycopg
 
-from services.memory.ownership import NotOwner
 from services.memory.store import StoredEpisode
 from shared.errors import Unavailable
+from shared.pglease import LeaseTable
 
 T = TypeVar("T")
 
-_NOW = "extract(epoch from clock_timestamp())::double precision"
 _MIGRATION_LOCK = 0x6D65_6D6F  # "memo": replicas starting together migrate in turn
 CONNECT_TIMEOUT_S = 3
 
@@ -61,6 +60,7 @@ class PgStore:
 
     def __init__(self, dsn: str, owner: str, url: str | None = None) -> None:
         self.dsn, self.owner, self.url = dsn, owner, url
+        self.leases = LeaseTable("memory_leases", owner, url, what="memory")
         self._conn: psycopg.Connection[Any] | None = None
         self._connection()
 
@@ -112,12 +112,7 @@ class PgStore:
 
         def tx(conn: psycopg.Connection[Any]) -> None:
             with conn.transaction():
-                row = conn.execute(
-                    f"SELECT owner, lease_until - {_NOW}, owner_url FROM memory_leases WHERE episode_id = %s FOR SHARE",
-                    (episode_id,),
-                ).fetchone()
-                if row is None or row[0] != self.owner:
-                    raise _refusal(episode_id, row)
+                self.leases.fence(conn, episode_id)
                 write(conn)
 
         self._run(tx)
@@ -125,61 +120,16 @@ class PgStore:
     # --- leases ----------------------------------------------------------------------------
 
     def acquire(self, episode_id: str, lease_s: float) -> int:
-        """Own the episode for ``lease_s`` (renewing it if owned already); NotOwner while another
-        replica's lease runs. One upsert: of two replicas that find a lease lapsed, the row lock
-        lets one take it and shows the other the winner.
-
-        Returns the lease's epoch, which grows each time the episode changes hands: a replica whose
-        lease lapsed and that gets it back with another epoch knows another replica extended the
-        log meanwhile, and that what it holds in memory is stale."""
-
-        def upsert(conn: psycopg.Connection[Any]) -> tuple[bool, tuple[Any, ...] | None]:
-            won = conn.execute(
-                "INSERT INTO memory_leases (episode_id, owner, lease_until, epoch, owner_url)"
-                f" VALUES (%s, %s, {_NOW} + %s, 0, %s) ON CONFLICT (episode_id) DO UPDATE"
-                " SET owner = excluded.owner, lease_until = excluded.lease_until, owner_url = excluded.owner_url,"
-                " epoch = memory_leases.epoch"
-                " + CASE WHEN memory_leases.owner = excluded.owner THEN 0 ELSE 1 END"
-                f" WHERE memory_leases.owner = excluded.owner OR memory_leases.lease_until < {_NOW}"
-                " RETURNING epoch",
-                (episode_id, self.owner, lease_s, self.url),
-            ).fetchone()
-            if won is not None:
-                return True, won
-            return False, conn.execute(
-                f"SELECT owner, lease_until - {_NOW}, owner_url FROM memory_leases WHERE episode_id = %s",
-                (episode_id,),
-            ).fetchone()
-
-        ours, row = self._run(upsert)
-        if not ours:
-            raise _refusal(episode_id, row)
-        assert row is not None
-        return int(row[0])
+        """Own the episode (:meth:`shared.pglease.LeaseTable.acquire`); its lease's epoch."""
+        return self._run(lambda conn: self.leases.acquire(conn, episode_id, lease_s))
 
     def renew(self, lease_s: float, episode_ids: Collection[str]) -> list[str]:
         """Extend these leases; the ones this owner still holds (a missing one was taken over)."""
-        if not episode_ids:
-            return []
-        rows = self._run(
-            lambda conn: conn.execute(
-                f"UPDATE memory_leases SET lease_until = {_NOW} + %s WHERE owner = %s AND episode_id = ANY(%s)"
-                " RETURNING episode_id",
-                (lease_s, self.owner, sorted(episode_ids)),
-            ).fetchall()
-        )
-        return sorted(r[0] for r in rows)
+        return self._run(lambda conn: self.leases.renew(conn, lease_s, episode_ids))
 
     def release(self, episode_id: str) -> None:
-        """Give the episode up (a graceful stop): another replica may take it at once. The row
-        stays, lapsed: deleting it would restart the epoch, and a replica that slept through the
-        hand-over could then take its stale copy for current."""
-        self._run(
-            lambda conn: conn.execute(
-                "UPDATE memory_leases SET lease_until = 0 WHERE episode_id = %s AND owner = %s",
-                (episode_id, self.owner),
-            )
-        )
+        """Give the episode up (a graceful stop): another replica may take it at once."""
+        self._run(lambda conn: self.leases.release(conn, episode_id))
 
     # --- writes (fenced) -------------------------------------------------------------------
 
@@ -194,7 +144,7 @@ class PgStore:
     def delete_episode(self, episode_id: str) -> None:
         def write(conn: psycopg.Connection[Any]) -> None:
             conn.execute("DELETE FROM memory_episodes WHERE episode_id = %s", (episode_id,))
-            conn.execute("UPDATE memory_leases SET lease_until = 0 WHERE episode_id = %s", (episode_id,))
+            self.leases.release(conn, episode_id, anyone=True)
 
         self._fenced(episode_id, write)
 
@@ -260,12 +210,6 @@ def _put_snapshot(conn: psycopg.Connection[Any], episode_id: str, step: int, sna
 
 def _stored(r: tuple[Any, ...]) -> StoredEpisode:
     return StoredEpisode(r[0], bytes(r[1]), r[2], r[3], None if r[4] is None else bytes(r[4]))
-
-
-def _refusal(episode_id: str, row: tuple[Any, ...] | None) -> NotOwner:
-    if row is None:
-        return NotOwner(episode_id, "(nobody)", 0.0)
-    return NotOwner(episode_id, str(row[0]), float(row[1]), row[2])
 
 
 def _first_line(exc: BaseException) -> str:
