@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +55,19 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     e.add_argument("--labels", default="", help="';'-separated labels (default: every class)")
     e.add_argument("--batch", type=int, default=1, help="frames per detect call, 1..64 (default 1)")
     e.add_argument(
+        "--light",
+        default="none",
+        help="','-separated re-lightings of the rendered frames before detection, one row each: none, "
+        "exposure-0.5, exposure-0.7, warm-sun, cool-sky, haze, or all (default none)",
+    )
+    e.add_argument(
+        "--light-norm",
+        choices=("on", "off"),
+        default="on",
+        help="classical backend: the per-frame white balance and exposure of the canvas (default on; off to "
+        "measure without it)",
+    )
+    e.add_argument(
         "--json", nargs="?", const="-", metavar="OUT", help="the report as JSON, on stdout or (given OUT) in that file"
     )
     e.set_defaults(handler=_eval)
@@ -89,18 +104,26 @@ def _eval(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
     from services.perception.detector import create_detector
+    from services.perception.tools.relight import parse_lights
     from shared.settings import PerceptionWorkerSettings
+
+    lights = parse_lights(args.light)
 
     try:
         settings = PerceptionWorkerSettings(backend=args.backend)
     except ValidationError as exc:
         raise ConfigError(f"bad worker setting: {exc.errors()[0]['msg']}") from None
     detector = create_detector(settings)
+    _set_light_norm(detector, args.light_norm == "on")
     detector.warmup()
     labels = [s.strip() for s in args.labels.split(";") if s.strip()]
     if not args.styles:
-        report = _one_world(args, args.world[-1], split, detector, labels)
-        _emit(args, report, _table(report))
+        rows = _one_world(args, args.world[-1], split, detector, labels, lights)
+        if len(rows) == 1:
+            _emit(args, rows[0], _table(rows[0]))
+        else:
+            report = {"seed": None, "family": None, "backend": args.backend, "styles": rows}
+            _emit(args, report, _style_table(report))
         return 0
     styles = [s.strip() for s in args.styles.split(",") if s.strip()]
     with tempfile.TemporaryDirectory(prefix="geonav-eval-") as tmp:
@@ -116,31 +139,56 @@ def _eval(args: argparse.Namespace) -> int:
             work=args.work or Path(tmp),
         )
         rows = [
-            {"style": w.style, "held_out": w.held_out, **_one_world(args, w.world, split, detector, labels)}
+            {"style": w.style, "held_out": w.held_out, **row}
             for w in worlds
+            for row in _one_world(args, w.world, split, detector, labels, lights)
         ]
     report = {"seed": args.seed, "family": args.family, "backend": args.backend, "styles": rows}
     _emit(args, report, _style_table(report))
     return 0
 
 
-def _one_world(args: argparse.Namespace, world: Path, split: Any, detector: Any, labels: list[str]) -> dict[str, Any]:
+def _set_light_norm(detector: Any, on: bool) -> None:
+    """Switch the classical backend's light normalisation (the A/B of ``--light-norm``)."""
+    from services.perception.backends.exposure import LightParams
+
+    params = getattr(detector, "light", None)
+    if not isinstance(params, LightParams):
+        if on:
+            return  # a backend without one: nothing to switch
+        raise InvalidInput(f"--light-norm off: backend {type(detector).__name__} has no light normalisation")
+    detector.light = dataclasses.replace(params, enabled=on)
+
+
+def _one_world(
+    args: argparse.Namespace, world: Path, split: Any, detector: Any, labels: list[str], lights: list[Any]
+) -> list[dict[str, Any]]:
+    """One row per light; the frames are rendered once, so the rows differ by the light alone."""
     from services.perception.evaluation import evaluate
     from services.perception.tools.sim_frames import eval_frames
 
-    frames = (
+    rendered = (
         (f.frame, f.header, f.truth)
         for f in eval_frames(world, split=split, frames=args.frames, altitude=args.altitude, image_size=args.image_size)
     )
-    board = evaluate(frames, detector, labels, batch=args.batch)
-    return {
-        "world": str(world),
-        "split": split.value if split else "all",
-        "backend": args.backend,
-        "altitude_m": args.altitude,
-        "image_size": args.image_size,
-        **board.summary(),
-    }
+    frames: Iterable[tuple[Any, Any, Any]] = rendered if len(lights) == 1 else list(rendered)
+    rows = []
+    for light in lights:
+        relit = light.transform()
+        board = evaluate(((relit(f), h, t) for f, h, t in frames), detector, labels, batch=args.batch)
+        rows.append(
+            {
+                "world": str(world),
+                "split": split.value if split else "all",
+                "backend": args.backend,
+                "light": light.name,
+                "light_norm": args.light_norm,
+                "altitude_m": args.altitude,
+                "image_size": args.image_size,
+                **board.summary(),
+            }
+        )
+    return rows
 
 
 def _emit(args: argparse.Namespace, report: dict[str, Any], table: str) -> None:
@@ -197,10 +245,11 @@ _STYLE_COLUMNS = (
 
 def _style_table(report: dict[str, Any]) -> str:
     """One row per style; the held-out style is marked (no tuning may look at it)."""
-    head = f"{'style':<20}{'frames':>7}{'fps cpu':>9}" + "".join(f"{c:>8}" for c, _, _ in _STYLE_COLUMNS)
+    head = f"{'style':<20}{'light':<20}{'frames':>7}{'fps cpu':>9}" + "".join(f"{c:>8}" for c, _, _ in _STYLE_COLUMNS)
     lines = [f"{report['backend']} per render style (seed {report['seed']}, family {report['family']})", head]
     for row in report["styles"]:
-        name = row["style"] + (" (held-out)" if row["held_out"] else "")
+        name = str(row.get("style", "-")) + (" (held-out)" if row.get("held_out") else "")
+        light = f"{row['light']}" + ("" if row["light_norm"] == "on" else " (raw)")
         cells = "".join(f"{_fmt(row['classes'].get(c, {}).get(k)):>8}" for _, c, k in _STYLE_COLUMNS)
-        lines.append(f"{name:<20}{row['frames']:>7}{_fmt(row['frames_per_s_cpu']):>9}{cells}")
+        lines.append(f"{name:<20}{light:<20}{row['frames']:>7}{_fmt(row['frames_per_s_cpu']):>9}{cells}")
     return "\n".join(lines)
