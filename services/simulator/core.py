@@ -2,6 +2,12 @@
 
 It owns the dataset and the live episodes (at most ``max_episodes``; when full, the oldest finished
 ones are dropped first, and a new episode is refused with 429 when none has finished).
+
+With a shared log (:class:`~services.simulator.durable.SimLog`, simulator replicas on one
+PostgreSQL) an episode is this replica's only while it holds the episode's lease: every create and
+action is logged under the lease before it takes effect, and an episode this replica does not hold
+(created elsewhere, or taken over from a replica that died) is re-created from its log and its
+actions re-applied when it is first asked for, if its lease is free.
 """
 
 from __future__ import annotations
@@ -10,6 +16,7 @@ import logging
 import uuid
 from collections import OrderedDict
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import cv2
 
@@ -20,6 +27,7 @@ from services.simulator.world import Dataset, World
 from shared import runtoken
 from shared.errors import Conflict, InvalidInput, NotFound, TooManyRequests, Unauthorized
 from shared.geometry import Point2D, Pose4D
+from shared.pglease import NotOwner
 from shared.schemas.actions import Action
 from shared.schemas.episode import (
     DatasetEpisodeInfo,
@@ -32,6 +40,9 @@ from shared.schemas.episode import (
 )
 from shared.schemas.priors import BoundsModel, GeoPriors
 from shared.schemas.vocab import Difficulty, Split
+
+if TYPE_CHECKING:  # psycopg only where a database is configured
+    from services.simulator.durable import SimLog
 
 log = logging.getLogger("geonav.simulator.core")
 
@@ -47,8 +58,16 @@ class RunRefused(Unauthorized):
 
 
 class Simulator:
-    def __init__(self, dataset: Dataset, *, max_episodes: int = 1000, frame_noise_sigma: float = 0.0) -> None:
+    def __init__(
+        self,
+        dataset: Dataset,
+        *,
+        max_episodes: int = 1000,
+        frame_noise_sigma: float = 0.0,
+        durable: SimLog | None = None,
+    ) -> None:
         self.frame_noise_sigma = frame_noise_sigma
+        self.durable = durable
         self.dataset = dataset
         self.max_episodes = max_episodes
         self._episodes: OrderedDict[str, SimEpisode] = OrderedDict()
@@ -173,8 +192,16 @@ class Simulator:
         eid = req.episode_id or f"sim-{uuid.uuid4().hex[:12]}"
         if eid in self._episodes:
             raise Conflict(f"episode {eid} already exists")
-        task, world, _ = self._plan(req)
+        self._plan(req)  # refused before anything is logged
         self._make_room()
+        if self.durable is not None:
+            self.durable.begin(eid, req.model_copy(update={"episode_id": eid}).model_dump_json())
+        ep = self._build(eid, req)
+        log.info("episode %s on %s (%s)", eid, ep.task.map_name, ep.task.dataset_episode or "custom")
+        return ep
+
+    def _build(self, eid: str, req: SimEpisodeCreate) -> SimEpisode:
+        task, world, _ = self._plan(req)
         renderer = self._renderers.get((world.name, req.image_size))
         if renderer is None:
             renderer = self._renderers[(world.name, req.image_size)] = Renderer(
@@ -192,7 +219,6 @@ class Simulator:
             run_token=req.run_token,
         )
         self._episodes[eid] = ep
-        log.info("episode %s on %s (%s)", eid, task.map_name, task.dataset_episode or "custom")
         return ep
 
     def _make_room(self) -> None:
@@ -206,10 +232,38 @@ class Simulator:
         raise TooManyRequests(f"the simulator already runs {self.max_episodes} unfinished episodes", retry_after=5.0)
 
     def get(self, episode_id: str) -> SimEpisode:
+        if self.durable is not None:
+            return self._owned(episode_id, self.durable)
         try:
             return self._episodes[episode_id]
         except KeyError:
             raise NotFound(f"unknown episode {episode_id[:128]!r}") from None
+
+    def _owned(self, episode_id: str, durable: SimLog) -> SimEpisode:
+        """The episode while this replica holds its lease (NotOwner when another does), rebuilt from
+        the log when it was not held without a break until now."""
+        ep = self._episodes.get(episode_id)
+        if ep is not None and durable.holds(episode_id):
+            return ep
+        fresh = durable.acquire(episode_id)
+        if ep is not None and not fresh:
+            return ep
+        self._episodes.pop(episode_id, None)
+        logged = durable.load(episode_id)
+        if logged is None:
+            durable.forget(episode_id)
+            raise NotFound(f"unknown episode {episode_id[:128]!r}")
+        body, actions = logged
+        ep = self._build(episode_id, SimEpisodeCreate.model_validate_json(body))
+        for action in actions:
+            ep.apply(Action(action))
+        log.info("episode %s taken on at step %d (%d actions replayed)", episode_id, ep.step, len(actions))
+        return ep
+
+    def lost(self, episode_ids: list[str]) -> None:
+        """Episodes another replica took over: forget them (a later ask takes them back, rebuilt)."""
+        for episode_id in episode_ids:
+            self._episodes.pop(episode_id, None)
 
     def authorize(self, episode_id: str, run_token: str | None, what: str) -> SimEpisode:
         """The episode, if the call carries its run token; :class:`Unauthorized` (naming what is
@@ -240,12 +294,21 @@ class Simulator:
                 return ep.result(FRAME_URL.format(id=ep.id))
             if ep.step != expect_step - 1:
                 raise Conflict(f"episode {ep.id} is at step {ep.step}; a call for step {expect_step} does not fit")
+        if self.durable is not None and not ep.done:  # logged before it takes effect (replayed as is)
+            try:
+                self.durable.append(ep.id, ep.step + 1, act.value)
+            except NotOwner:  # taken over since this replica last renewed: the UAV did not move here
+                self.durable.forget(ep.id)
+                self.lost([ep.id])
+                raise
         ep.apply(act)
         self.steps_total += 1
         return ep.result(FRAME_URL.format(id=ep.id))
 
     def delete(self, episode_id: str) -> None:
         self.get(episode_id)
+        if self.durable is not None:
+            self.durable.delete(episode_id)
         del self._episodes[episode_id]
 
     def live(self) -> int:

@@ -1,0 +1,190 @@
+"""A simulator episode's durable state, shared by simulator replicas: its create body and its actions.
+
+An episode is deterministic given what created it and the actions applied since (GPS noise from
+the episode's seed, frame noise per (seed, step)), so that is all a replica must log to let another
+one take the episode over: re-create it from the body and re-apply the actions, rendering nothing
+until the next frame is asked for. Tables ``sim_episodes`` and ``sim_actions`` in PostgreSQL, with
+a lease per episode (``sim_leases``, :mod:`shared.pglease`): an episode is one replica's at a time,
+and every write checks the lease in its own transaction, so a replica that lost an episode cannot
+log a step after another took it over.
+
+The action is logged before it is applied, in one short statement on the event loop (as the
+orchestrator's store): a step whose log write fails changes nothing.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import psycopg
+
+from shared.errors import Conflict, Unavailable
+from shared.pglease import LeaseTable, lease_table_sql
+
+T = TypeVar("T")
+
+_MIGRATION_LOCK = 0x7369_6D75  # "simu"
+CONNECT_TIMEOUT_S = 3
+
+#: Versioned: never edit a shipped entry, append one.
+MIGRATIONS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
+    (
+        1,
+        "episodes, actions and leases",
+        (
+            "CREATE TABLE sim_episodes (episode_id TEXT PRIMARY KEY, create_json TEXT NOT NULL)",
+            """CREATE TABLE sim_actions (
+                episode_id TEXT NOT NULL REFERENCES sim_episodes(episode_id) ON DELETE CASCADE,
+                step INTEGER NOT NULL, action TEXT NOT NULL, PRIMARY KEY (episode_id, step))""",
+            lease_table_sql("sim_leases"),
+        ),
+    ),
+)
+
+
+class SimLog:
+    """One replica's log and leases (``owner``), with the leases it holds remembered locally."""
+
+    def __init__(self, dsn: str, owner: str, lease_s: float, *, clock: Callable[[], float] = time.monotonic) -> None:
+        self.dsn, self.owner, self.lease_s, self._clock = dsn, owner, lease_s, clock
+        self.leases = LeaseTable("sim_leases", owner, what="simulator")
+        self._lock = threading.RLock()  # the API's sync routes run in threads
+        self._conn: psycopg.Connection[Any] | None = None
+        self._held: dict[str, tuple[float, int]] = {}  # episode -> (local expiry, epoch)
+        self._run(lambda conn: None)  # connect and migrate now: a replica without its database is not ready
+
+    def close(self) -> None:
+        with self._lock:
+            if self._conn is not None:
+                self._conn.close()
+                self._conn = None
+
+    # --- leases ----------------------------------------------------------------------------
+
+    def acquire(self, episode_id: str) -> bool:
+        """Own the episode (NotOwner when another replica does); True when it was not held without a
+        break until now (an in-memory copy of it, if any, must be rebuilt from the log)."""
+        if self.holds(episode_id):
+            return False
+        before = self._held.pop(episode_id, None)
+        now = self._clock()
+        epoch = self._run(lambda conn: self.leases.acquire(conn, episode_id, self.lease_s))
+        self._held[episode_id] = (now + self.lease_s, epoch)
+        return before is None or before[1] != epoch
+
+    def holds(self, episode_id: str) -> bool:
+        held = self._held.get(episode_id)
+        return held is not None and self._clock() < held[0]
+
+    def renew(self) -> list[str]:
+        """Extend every held lease; the episodes lost meanwhile (taken over by another replica)."""
+        ids = set(self._held)
+        now = self._clock()
+        still = set(self._run(lambda conn: self.leases.renew(conn, self.lease_s, ids)))
+        for episode_id in still:
+            self._held[episode_id] = (now + self.lease_s, self._held[episode_id][1])
+        lost = sorted(ids - still)
+        for episode_id in lost:
+            self._held.pop(episode_id, None)
+        return lost
+
+    def release_all(self) -> None:
+        """Hand every held episode back (a graceful stop): another replica takes it on at once."""
+        for episode_id in sorted(self._held):
+            self._run(lambda conn, e=episode_id: self.leases.release(conn, e))  # type: ignore[misc]
+        self._held.clear()
+
+    def forget(self, episode_id: str) -> None:
+        self._held.pop(episode_id, None)
+
+    # --- the log ---------------------------------------------------------------------------
+
+    def begin(self, episode_id: str, create_json: str) -> None:
+        """A new episode: own it and log what created it."""
+        self.acquire(episode_id)
+        try:
+            self._fenced(
+                episode_id,
+                lambda conn: conn.execute("INSERT INTO sim_episodes VALUES (%s, %s)", (episode_id, create_json)),
+            )
+        except psycopg.errors.UniqueViolation:
+            raise Conflict(f"episode {episode_id} already exists") from None
+
+    def append(self, episode_id: str, step: int, action: str) -> None:
+        """The action that produces ``step``, logged before it is applied."""
+        self._fenced(
+            episode_id,
+            lambda conn: conn.execute("INSERT INTO sim_actions VALUES (%s, %s, %s)", (episode_id, step, action)),
+        )
+
+    def load(self, episode_id: str) -> tuple[str, list[str]] | None:
+        """The create body and the actions in step order, or None for an episode never logged."""
+
+        def read(conn: psycopg.Connection[Any]) -> tuple[str, list[str]] | None:
+            row = conn.execute("SELECT create_json FROM sim_episodes WHERE episode_id = %s", (episode_id,)).fetchone()
+            if row is None:
+                return None
+            acts = conn.execute(
+                "SELECT action FROM sim_actions WHERE episode_id = %s ORDER BY step", (episode_id,)
+            ).fetchall()
+            return str(row[0]), [str(a[0]) for a in acts]
+
+        return self._run(read)
+
+    def delete(self, episode_id: str) -> None:
+        def write(conn: psycopg.Connection[Any]) -> None:
+            conn.execute("DELETE FROM sim_episodes WHERE episode_id = %s", (episode_id,))
+            self.leases.release(conn, episode_id, anyone=True)
+
+        self._fenced(episode_id, write)
+        self._held.pop(episode_id, None)
+
+    # --- connection ------------------------------------------------------------------------
+
+    def _fenced(self, episode_id: str, write: Callable[[psycopg.Connection[Any]], object]) -> None:
+        def tx(conn: psycopg.Connection[Any]) -> None:
+            with conn.transaction():
+                self.leases.fence(conn, episode_id)
+                write(conn)
+
+        self._run(tx)
+
+    def _run(self, fn: Callable[[psycopg.Connection[Any]], T]) -> T:
+        with self._lock:
+            conn = self._connection()
+            try:
+                return fn(conn)
+            except psycopg.OperationalError as exc:
+                conn.close()
+                raise Unavailable(f"simulator database: {_first_line(exc)}") from exc
+
+    def _connection(self) -> psycopg.Connection[Any]:
+        if self._conn is not None and not self._conn.closed and not self._conn.broken:
+            return self._conn
+        try:
+            conn = psycopg.connect(self.dsn, autocommit=True, connect_timeout=CONNECT_TIMEOUT_S)
+        except psycopg.Error as exc:
+            raise Unavailable(f"simulator database unreachable: {_first_line(exc)}") from exc
+        conn.execute("SELECT pg_advisory_lock(%s)", (_MIGRATION_LOCK,))
+        try:
+            conn.execute(
+                "CREATE TABLE IF NOT EXISTS sim_schema_migrations (version INTEGER PRIMARY KEY, name TEXT NOT NULL)"
+            )
+            done = {r[0] for r in conn.execute("SELECT version FROM sim_schema_migrations").fetchall()}
+            for version, name, statements in MIGRATIONS:
+                if version not in done:
+                    with conn.transaction():
+                        for statement in statements:
+                            conn.execute(statement)
+                        conn.execute("INSERT INTO sim_schema_migrations VALUES (%s, %s)", (version, name))
+        finally:
+            conn.execute("SELECT pg_advisory_unlock(%s)", (_MIGRATION_LOCK,))
+        self._conn = conn
+        return conn
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
