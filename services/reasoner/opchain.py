@@ -380,13 +380,12 @@ def _final(spec: ChainSpec) -> Operation:
     pair = between_pair(spec)
     if pair is not None:
         return _op(OpMethod.NEAREST_TO, pair[0][:200], other=pair[1][:200])
-    if primary is not None and (primary.has(Role.CORNER) or primary.has(Role.ON)):
-        other = next(
-            (r for r in spec.roles if r.name not in (spec.primary, counted_from) and r.has(Role.CORNER)),
-            None,
-        )
-        if other is not None:
-            return _op(OpMethod.NEAREST_TO, spec.primary[:200], other=other.name[:200])
+    corners = [r.name for r in spec.roles if r.name not in (spec.primary, counted_from) and r.has(Role.CORNER)]
+    if primary is not None and (primary.has(Role.CORNER) or primary.has(Role.ON)) and corners:
+        return _op(OpMethod.NEAREST_TO, spec.primary[:200], other=corners[0][:200])
+    if len(corners) >= 2 and counted_from is None:
+        # "next to the shop, on the corner of A and B": the candidates are the anchor's, the corner picks
+        return _op(OpMethod.NEAREST_TO, corners[0][:200], other=corners[1][:200])
     return _op(OpMethod.NEAREST_TO, spec.primary[:200])
 
 
