@@ -127,14 +127,20 @@ def make_canvas(frame: NDArray[np.uint8], gsd: float, *, target_gsd: float = TAR
     # canvas = R·(p − centre_w) + centre_c, R rotating by −angle so edges at `angle` become axes
     centre_w = (m - 1) / 2.0
     centre_c = (size - 1) / 2.0
+    # an even side: every half-resolution step downstream (contrast reference, regions) is then
+    # an exact 2 × 2 block, which OpenCV's area resampling does some twenty times faster than a
+    # fractional one, and which maps back by exactly 2; the extra last row and column lie outside
+    # the frame (``valid`` 0) and the sampling grid stays where it was
+    side = size + size % 2
+    dsize = (side, side)
     rot = f64(cv2.getRotationMatrix2D((centre_w, centre_w), angle, 1.0))
     rot[:, 2] += centre_c - centre_w
-    if angle:
-        rgb = u8(cv2.warpAffine(work, rot, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
-        lo = u8(cv2.warpAffine(lo, rot, (size, size), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE))
-        hi = u8(cv2.warpAffine(hi, rot, (size, size), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE))
+    if angle or side != m:  # rotated, or an odd side (the warp then pads the last row and column)
+        rgb = u8(cv2.warpAffine(work, rot, dsize, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
+        lo = u8(cv2.warpAffine(lo, rot, dsize, flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE))
+        hi = u8(cv2.warpAffine(hi, rot, dsize, flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE))
         valid = u8(
-            cv2.warpAffine(np.ones((m, m), np.uint8), rot, (size, size), flags=cv2.INTER_NEAREST, borderValue=(0, 0, 0))
+            cv2.warpAffine(np.ones((m, m), np.uint8), rot, dsize, flags=cv2.INTER_NEAREST, borderValue=(0, 0, 0))
         )
     else:
         rgb = np.ascontiguousarray(work)

@@ -43,9 +43,25 @@ def test_the_canvas_makes_rectangles_upright_and_maps_back_exactly(angle):
     big = max(contours, key=cv2.contourArea)
     (_, _), (_, _), rect_angle = cv2.minAreaRect(big)
     assert min(abs(rect_angle % 90.0), 90.0 - abs(rect_angle % 90.0)) < 2.0  # upright
-    # the canvas centre is the frame centre
-    centre = canvas.frame_points(np.array([[(canvas.size - 1) / 2.0, (canvas.size - 1) / 2.0]]))[0]
+    # the centre of the frame's footprint on the canvas is the frame centre
+    ys, xs = np.nonzero(canvas.valid)
+    centre = canvas.frame_points(np.array([[xs.mean(), ys.mean()]]))[0]
     assert centre == pytest.approx([255.5, 255.5], abs=0.6)
+
+
+@pytest.mark.parametrize(("side", "angle"), [(512, 25.0), (512, -35.0), (510, 0.0), (510, 17.0)])
+def test_the_canvas_side_is_even_and_its_margin_lies_outside_the_frame(side, angle):
+    """Half-resolution steps downstream need an even side (exact 2 × 2 blocks); an odd canvas
+    gains a last row and column outside the frame, and the pixels it had do not move."""
+    frame = cv2.resize(_grid_image(angle), (side, side), interpolation=cv2.INTER_AREA)
+    canvas = make_canvas(frame, gsd=0.195)
+    assert canvas.size % 2 == 0
+    assert canvas.valid.shape == canvas.rgb.shape[:2] == canvas.lo.shape[:2] == canvas.hi.shape[:2]
+    if angle == 0.0 and side // 2 % 2:  # an odd working side, not rotated: the frame as it was, plus a margin
+        m = side // 2
+        assert canvas.size == m + 1
+        assert canvas.valid[:m, :m].all() and not canvas.valid[m].any() and not canvas.valid[:, m].any()
+        assert np.array_equal(canvas.to_frame, [[2.0, 0.0, 0.5], [0.0, 2.0, 0.5]])
 
 
 def test_the_working_factor_keeps_about_the_same_metres_per_pixel():
