@@ -6,7 +6,9 @@ clock *and* with this process's CPU time: on a machine shared with other work th
 also counts the time the process waited for a core, the CPU time does not. The figures are the
 median over passes, with the spread, and the CPU time of every stage of the pipeline (as
 milliseconds per frame and as the frames/s one core would sustain on that stage alone). Report the
-CPU figures on a loaded machine: they are what a worker pinned to one core would do.
+CPU figures on a loaded machine: they are what a worker pinned to one core would do; the report
+carries the machine's load average over the run and OpenCV's thread count, since a figure means
+little without them (run it under ``OMP_NUM_THREADS=1`` too: numpy's BLAS reads that at import).
 
 Frames come from a simulator world (``--world``, the ``geonav perception eval`` selection at
 ``--altitude``) or, without one, from the self-contained synthetic frames of the unit tests.
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -88,6 +91,7 @@ def measure(frames: Frames, repeat: int) -> dict[str, Any]:
         stages.reset()
         detector.detect([frame], [header], labels)
     n = len(frames)
+    load = os.getloadavg()
 
     def ms(values: list[float]) -> dict[str, float]:
         return {
@@ -100,6 +104,9 @@ def measure(frames: Frames, repeat: int) -> dict[str, Any]:
         "frames": n,
         "passes": repeat,
         "image_size": int(frames[0][0].shape[0]),
+        "opencv_threads": cv2.getNumThreads(),
+        "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+        "load_average_1_5_15": [round(v, 2) for v in load],
         "detections_per_frame": round(detections / (n * repeat), 1),
         "wall_ms_per_frame": ms(walls),
         "cpu_ms_per_frame": ms(cpus),

@@ -123,4 +123,6 @@ def test_the_timing_tool_reports_speed_per_stage(capsys):
     report = json.loads(capsys.readouterr().out)
     assert report["frames"] == 2 and report["frames_per_s_cpu"] > 0
     assert set(report["stage_cpu_ms"]) >= {"canvas", "roofs", "vehicles", "detections"}
+    assert set(report["stage_frames_per_s_cpu"]) == set(report["stage_cpu_ms"])
+    assert report["opencv_threads"] == 1 and len(report["load_average_1_5_15"]) == 3
     assert timing.main(["--world", "/nonexistent"]) == 1
