@@ -14,6 +14,7 @@ import contextlib
 import logging
 import time
 from collections.abc import AsyncIterator
+from typing import TYPE_CHECKING
 
 from fastapi import FastAPI
 
@@ -28,6 +29,9 @@ from shared.errors import GeoNavError
 from shared.service import LifespanPart, create_service_app
 from shared.settings import SimulatorSettings
 
+if TYPE_CHECKING:
+    from services.simulator.durable import SimLog
+
 log = logging.getLogger("geonav.simulator")
 
 
@@ -35,12 +39,23 @@ def _world_part(settings: SimulatorSettings) -> LifespanPart:
     @contextlib.asynccontextmanager
     async def part(app: FastAPI) -> AsyncIterator[None]:
         state: SimState = app.state.sim
+        logs: list[SimLog] = []  # the replica's shared log, when a database is configured
 
         async def load() -> None:
             t0 = time.monotonic()
             try:
                 ds = await asyncio.to_thread(load_dataset, settings, lambda msg: log.info("world: %s", msg))
-                sim = Simulator(ds, max_episodes=settings.max_episodes, frame_noise_sigma=settings.frame_noise_sigma)
+                if settings.database_url is not None:  # replicas: episodes logged under leases
+                    from services.simulator.durable import SimLog  # psycopg only here
+
+                    dsn = settings.database_url.get_secret_value()
+                    logs.append(await asyncio.to_thread(SimLog, dsn, settings.owner_id, settings.lease_s))
+                sim = Simulator(
+                    ds,
+                    max_episodes=settings.max_episodes,
+                    frame_noise_sigma=settings.frame_noise_sigma,
+                    durable=logs[0] if logs else None,
+                )
             except GeoNavError as exc:
                 state.error = exc.message
                 log.error("world not loaded: %s", exc.message)
@@ -56,6 +71,10 @@ def _world_part(settings: SimulatorSettings) -> LifespanPart:
                 len(ds.episodes()),
                 time.monotonic() - t0,
             )
+            if logs:
+                from services.simulator.durable import keep_leases
+
+                await keep_leases(logs[0], sim.lost)
 
         app.state.health.add(WORLD_CHECK, lambda: world_readiness(state.error, state.simulator is not None))
         task = asyncio.create_task(load())
@@ -65,6 +84,10 @@ def _world_part(settings: SimulatorSettings) -> LifespanPart:
             task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await task
+            for sim_log in logs:  # hand the episodes back: another replica takes them on at once
+                with contextlib.suppress(GeoNavError):
+                    sim_log.release_all()
+                sim_log.close()
 
     return part
 

@@ -14,6 +14,8 @@ orchestrator's store): a step whose log write fails changes nothing.
 
 from __future__ import annotations
 
+import asyncio
+import logging
 import threading
 import time
 from collections.abc import Callable
@@ -25,6 +27,8 @@ from shared.errors import Conflict, Unavailable
 from shared.pglease import LeaseTable, lease_table_sql
 
 T = TypeVar("T")
+
+log = logging.getLogger("geonav.simulator.durable")
 
 _MIGRATION_LOCK = 0x7369_6D75  # "simu"
 CONNECT_TIMEOUT_S = 3
@@ -184,6 +188,20 @@ class SimLog:
             conn.execute("SELECT pg_advisory_unlock(%s)", (_MIGRATION_LOCK,))
         self._conn = conn
         return conn
+
+
+async def keep_leases(sim_log: SimLog, lost: Callable[[list[str]], None]) -> None:
+    """Renew the held leases every third of their length until cancelled; report the ones lost."""
+    while True:
+        await asyncio.sleep(sim_log.lease_s / 3)
+        try:
+            gone = sim_log.renew()
+        except Unavailable as exc:  # they lapse locally too: the next ask re-acquires (or is refused)
+            log.warning("simulator leases not renewed: %s", exc.message)
+            continue
+        if gone:
+            log.warning("no longer own %d episode(s) (taken over): %s", len(gone), gone)
+            lost(gone)
 
 
 def _first_line(exc: BaseException) -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import SettingsConfigDict
 
 from shared.schemas.observation import FrameEncoding
@@ -47,6 +47,21 @@ class SimulatorSettings(ServiceSettings):
     #: the observation: it then crosses the router once and never the dispatcher, at the price of one
     #: more round trip; off, on one host shared memory makes the inline relay as fast or faster.
     frames_by_reference: bool = False
+    #: ``postgresql://…`` logs each episode's create body and actions in a database shared by
+    #: simulator replicas, under a lease per episode (services/simulator/durable.py); unset, episodes
+    #: live in this process only (a secret: it may carry the database password)
+    database_url: SecretStr | None = None
+    #: This replica's name in the episode leases: stable across its restarts, distinct between replicas.
+    owner_id: Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9._:-]+$")] = "simulator"
+    #: An episode whose lease is not renewed this long may be taken over by another replica, which
+    #: replays it from the shared log; renewed every third of it.
+    lease_s: Annotated[float, Field(ge=1.0, le=3600.0)] = 10.0
+
+    @field_validator("database_url", mode="before")
+    @classmethod
+    def _empty_is_unset(cls, v: object) -> object:
+        """An empty value is no database (a compose file passes ``${VAR:-}`` when unset)."""
+        return None if v == "" else v
 
     def resolved_world_dir(self) -> Path:
         return self.world_dir if self.world_dir is not None else self.data_dir / "world"

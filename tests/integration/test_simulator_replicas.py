@@ -4,14 +4,17 @@ Two :class:`Simulator` objects with their own :class:`SimLog` on one database st
 an episode is one replica's at a time; when its owner stops (its lease lapses) the other re-creates
 it from the log and re-applies the actions, and the run goes on exactly as on a single undisturbed
 simulator (poses with GPS noise, metrics and the frame); the replica that lost it cannot move it.
-Not covered here: the service processes (the lifespan does not build a SimLog yet) and the Zenoh
-step RPC with two replicas answering.
+Then two simulator services as real processes on one database: the owner is killed (-9) mid-run
+and the other answers the next HTTP step once the lease lapses. Not covered: the Zenoh step RPC with
+two replicas declaring it (one of them answers a query, owner or not).
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 
+import httpx
 import psycopg
 import pytest
 
@@ -23,6 +26,7 @@ from shared.pglease import NotOwner
 from shared.schemas.actions import Action
 from shared.schemas.episode import SimEpisodeCreate
 from tests.support.postgres import Cluster, throwaway_cluster, unavailable_reason
+from tests.support.procs import ServiceProcess
 
 pytestmark = [pytest.mark.integration]
 
@@ -102,3 +106,55 @@ def test_a_handed_back_episode_is_taken_on_at_once_and_a_retry_is_answered_not_r
         for sim in (a, b):
             assert sim.durable is not None
             sim.durable.close()
+
+
+def sim_process(router, tmp_path, name: str, env: dict[str, str] | None = None) -> ServiceProcess:
+    world = {
+        "GEONAV_SIMULATOR_DATASET": "synthetic",  # the same generated world in each process (one seed)
+        "GEONAV_SIMULATOR_GENERATE_SEED": "11",
+        "GEONAV_SIMULATOR_GENERATE_BLOCKS": "1",
+        "GEONAV_SIMULATOR_GENERATE_SIZE_M": "300",
+        "GEONAV_SIMULATOR_GENERATE_MPP": "0.25",
+        "GEONAV_SIMULATOR_PUBLISH_OBSERVATIONS": "false",
+    }
+    proc = ServiceProcess("simulator", router.endpoint, data_dir=tmp_path / name, env={**world, **(env or {})})
+    return proc.start(timeout=180)
+
+
+def first_episode(url: str) -> str:
+    maps = httpx.get(f"{url}/v1/maps", timeout=30).json()["maps"]
+    listing = httpx.get(f"{url}/v1/maps/{maps[0]['name']}/episodes", timeout=30).json()
+    return str(listing["items"][0]["id"])
+
+
+def test_a_killed_simulator_replicas_run_goes_on_at_the_other(router, tmp_path, cluster):
+    dsn = cluster.create_database("sim3")
+    lease = {"GEONAV_SIMULATOR_DATABASE_URL": dsn, "GEONAV_SIMULATOR_LEASE_S": "2"}
+    single = sim_process(router, tmp_path, "single")  # one replica, undisturbed, no database
+    a = sim_process(router, tmp_path, "s-a", {**lease, "GEONAV_SIMULATOR_OWNER_ID": "s-a"})
+    b = sim_process(router, tmp_path, "s-b", {**lease, "GEONAV_SIMULATOR_OWNER_ID": "s-b"})
+
+    def step(url: str, k: int, act: str) -> httpx.Response:
+        return httpx.post(f"{url}/v1/episodes/run-1/step", json={"action": act, "expect_step": k}, timeout=30)
+
+    try:
+        body = {"episode_id": "run-1", "dataset_episode": first_episode(single.url), "gps_noise_m": 2.0, "seed": 5}
+        body |= {"image_size": 128, "max_steps": 40}
+        for url in (single.url, a.url):
+            assert httpx.post(f"{url}/v1/episodes", json=body, timeout=30).status_code == 201
+        undisturbed = [step(single.url, k, act).json() for k, act in enumerate(ACTIONS, start=1)]
+        got = [step(a.url, k, act).json() for k, act in enumerate(ACTIONS[:3], start=1)]
+        refused = step(b.url, 4, ACTIONS[3])
+        assert refused.status_code == 409 and "owned by simulator replica 's-a'" in refused.text
+        a.kill()
+        deadline = time.monotonic() + 60
+        for k, act in enumerate(ACTIONS[3:], start=4):
+            while (r := step(b.url, k, act)).status_code == 409:  # a's lease runs; then b replays 3 actions
+                assert time.monotonic() < deadline, r.text
+                time.sleep(0.2)
+            assert r.status_code == 200, r.text
+            got.append(r.json())
+        assert got == undisturbed
+    finally:
+        for p in (single, a, b):
+            p.stop()
