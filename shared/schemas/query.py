@@ -240,9 +240,9 @@ DIRECTION_RELATIONS = frozenset(
     }
 )
 #: Relations of ``filter_by_relation`` that need a named landmark (``landmark=``) as the other side.
-LANDMARK_ONLY_RELATIONS = frozenset(
-    {FilterRelation.FRONTS, FilterRelation.IN_FRONT_OF, FilterRelation.BEHIND, FilterRelation.AT_END_OF}
-)
+LANDMARK_ONLY_RELATIONS = frozenset({FilterRelation.FRONTS, FilterRelation.BEHIND, FilterRelation.AT_END_OF})
+#: Relations to a named landmark or, without one, to an object of ``object_class`` ("in front of a house").
+LANDMARK_OR_OBJECT_RELATIONS = frozenset({FilterRelation.IN_FRONT_OF, FilterRelation.INSIDE})
 #: Relations that compare a node with other objects only (no ``landmark=``; ``between`` also takes two landmarks).
 OBJECT_ONLY_RELATIONS = frozenset({FilterRelation.BETWEEN, FilterRelation.SAME_ROW, FilterRelation.WITH})
 
@@ -256,7 +256,8 @@ class FilterByRelation(OpParams):
     With ``landmark`` the other side is that named landmark instead (class/colour ignored):
     ``inside`` (in it, e.g. on a road), ``fronts`` (in its front row: a house on a road, a car in
     the driveway of one), ``in_front_of``/``behind`` (beyond its front or back; the front faces the
-    road it fronts), a direction (``north_of``: on that side of it), ``adjacent_to``, ``near``,
+    road it fronts; ``in_front_of`` without a landmark: between an object of ``object_class`` and
+    the road that object faces), a direction (``north_of``: on that side of it), ``adjacent_to``, ``near``,
     ``across_from`` (a road in between) and ``between`` (with ``other_landmark``: the node lies
     between the two named landmarks; with ``object_class`` instead: between the landmark and an
     object of that class and colour) and ``at_end_of`` (by an end of a road's centre line: its dead
@@ -298,8 +299,8 @@ class FilterByRelation(OpParams):
             raise ValueError(f"relation {self.relation.value!r} compares objects: it takes no landmark")
         if self.landmark is None and self.relation in LANDMARK_ONLY_RELATIONS:
             raise ValueError(f"relation {self.relation.value!r} needs a landmark")
-        if self.relation is FilterRelation.INSIDE and self.landmark is None and self.object_class is None:
-            raise ValueError("relation 'inside' needs a landmark or an object_class")
+        if self.relation in LANDMARK_OR_OBJECT_RELATIONS and self.landmark is None and self.object_class is None:
+            raise ValueError(f"relation {self.relation.value!r} needs a landmark or an object_class")
         return self
 
 

@@ -17,6 +17,7 @@ from services.memory.hsg.query.evidence import HALF, SIDE_SCALE_M, logistic, sid
 from services.memory.hsg.query.step import Evidence, Step, step_for
 from services.memory.hsg.query.steps_attribute import second_reading
 from services.memory.hsg.query.steps_children import near_nodes
+from services.memory.hsg.query.steps_front import in_front_of_objects
 from services.memory.hsg.rules import (
     ACROSS_ROAD_M,
     FRONT_REACH_M,
@@ -110,6 +111,8 @@ class RelationStep(Step):
             if self.relation is FilterRelation.BETWEEN:  # a landmark and an object of a class
                 return [i for i in cur if self._between_landmarks(ctx, ctx.node(i), lms, self._things(ctx, i))]
             return [i for i in cur if any(self._holds_landmark(ctx, ctx.node(i), lm) for lm in lms)]
+        if self.relation is FilterRelation.IN_FRONT_OF and self.widen == 0:
+            return in_front_of_objects(ctx, cur, self.first.classes, self.first.matches)
         return [i for i in cur if self._holds(ctx, ctx.node(i))]
 
     def evidence(self, ctx: Context, rejected: Ids) -> dict[str, Evidence]:
@@ -274,6 +277,9 @@ class RelationStep(Step):
         elif self.relation is FilterRelation.BETWEEN:
             step = replace(step, widen=1)
             yield "between → any neighbours on two sides", step
+        elif self.relation is FilterRelation.IN_FRONT_OF:
+            step = replace(step, widen=1)
+            yield "in_front_of → near", step
         coloured = [d for d in (self.first, self.second) if d.colour is not None]
         if coloured:
             step = replace(step, first=replace(step.first, colour_level=1), second=replace(step.second, colour_level=1))
@@ -289,7 +295,7 @@ class RelationStep(Step):
         elif self.relation in (FilterRelation.WITH, FilterRelation.INSIDE):
             step = replace(step, widen=1)
             yield f"{self.relation} → nearby", step
-        elif self.relation is not FilterRelation.NEAR:
+        elif self.relation not in (FilterRelation.NEAR, FilterRelation.IN_FRONT_OF):
             step = replace(step, widen=1)
             what = "with the neighbouring directions" if self.relation in DIRECTION_RELATIONS else "near"
             yield f"{self.relation} → {what}", step
