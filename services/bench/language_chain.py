@@ -48,6 +48,7 @@ OP_KINDS: dict[str, frozenset[RelationKind]] = {
     "object:between": frozenset({K.BETWEEN}),
     "object:with": frozenset({K.WITH_VEHICLE}),
     "object:inside": frozenset({K.IN_LOT}),
+    "object:in_front_of": frozenset({K.IN_FRONT_OF}),  # between a house and the road it faces
     "object:across_from": frozenset({K.ACROSS_FROM}),
     "object:direction": frozenset({K.SIDE_OF}),
     "object:adjacent_to:building": frozenset({K.IN_DRIVEWAY, K.NEXT_TO}),
