@@ -42,6 +42,7 @@ from services.perception.backends.buildings import (
 )
 from services.perception.backends.canvas import Canvas, make_canvas
 from services.perception.backends.contrast import ContrastParams, surface_contrast
+from services.perception.backends.exposure import LightParams, normalise_light
 from services.perception.backends.masks import MaskParams, compute_masks, ground_surfaces
 from services.perception.backends.output import CanvasObject, build_detections, grid_samples, grid_samples_batch
 from services.perception.backends.regions import Region, RegionParams, find_regions
@@ -76,6 +77,7 @@ class ClassicalDetector(Detector):
         self.vehicles = VehicleParams()
         self.kinds = KindParams()
         self.regions = RegionParams()
+        self.light = LightParams()
         #: called with a stage name as each stage ends (the benchmark's per-stage timing); None: off
         self.clock: Callable[[str], None] | None = None
 
@@ -93,7 +95,7 @@ class ClassicalDetector(Detector):
             return []
         tick = self.clock or _no_clock
         geom = FrameGeometry.of(header)
-        canvas = make_canvas(frame, geom.gsd)
+        canvas = normalise_light(make_canvas(frame, geom.gsd), self.light)
         tick("canvas")
         masks = compute_masks(canvas, self.masks)
         surface = ground_surfaces(canvas, masks, self.masks)

@@ -65,17 +65,20 @@ class LightParams:
     reference_gains: tuple[float, float, float] = (0.862, 1.046, 1.045)
     #: relative distance of a channel's gain from the reference within which it is left alone
     #: (the spread of the tuned renders' casts)
-    cast_band: float = 0.12
+    cast_band: float = 0.2
     #: the 75th percentile of near-neutral linear luminance under the reference light
-    reference: float = 0.228
+    reference: float = 0.224
     #: relative distance from the reference within which the exposure is left alone
-    dead_band: float = 0.31
+    dead_band: float = 0.5
     #: the 5th percentile of the darkest channel under the reference light: a frame's excess over
     #: it is a veil (haze, flare) and is taken off before the exposure is metered
-    reference_dark: float = 0.045
+    reference_dark: float = 0.06
     min_gain: float = 0.6
     max_gain: float = 2.5
-    stride: int = 8
+    #: the statistics read about this many pixels along each side of the canvas (at least every
+    #: ``stride``-th): about a thousand pixels, enough for a quantile, and cheap
+    samples_per_side: int = 32
+    stride: int = 4
 
 
 def srgb_encode(lin: Floats) -> Floats:
@@ -98,35 +101,54 @@ def channel_table(scale: Floats, offset: Floats | None = None) -> NDArray[np.uin
 def light_gains(rgb: NDArray[np.uint8], valid: NDArray[np.uint8], params: LightParams) -> tuple[Floats, float]:
     """(per-channel linear gains (3,), veil) that bring ``rgb`` (pixels where ``valid``) to the reference light.
 
-    The correction is ``lin → gains·(lin − veil)``.
+    The correction is ``lin → gains·(lin − veil)``. Which pixels are near neutral is judged with
+    the full grey-world balance (the scene's own neutral), whatever part of it is applied.
     """
-    s = params.stride
+    s = max(1, params.stride, int(rgb.shape[0]) // params.samples_per_side)
     sample = rgb[::s, ::s][valid[::s, ::s] > 0]
     lin = _LINEAR[sample]
     usable = (lin @ _LUMA > 0.005) & (lin.max(axis=1) < 0.98)
     if usable.sum() < max(16, 0.05 * len(sample)):
         return np.ones(3), 0.0  # black, saturated or nothing in the frame: nothing to meter on
-    wb = np.ones(3)
-    if params.white_balance:
-        wb = _outside_band(
-            grey_world_gains(sample[:, None, :], stride=1) / np.asarray(params.reference_gains), params.cast_band
-        )
-    lin = lin * wb
+    neutral = grey_world_gains(sample[:, None, :], stride=1)
+    wb = (
+        _outside_band(neutral / np.asarray(params.reference_gains), params.cast_band)
+        if params.white_balance
+        else np.ones(3)
+    )
+    if not _a_light(wb):
+        wb = np.ones(3)  # grey-world found content (a lawn made grey), not light
     veil = 0.0
     if params.dehaze:
-        veil = max(0.0, float(np.percentile(lin.min(axis=1), 5)) - params.reference_dark)
-        lin = lin - veil
+        veil = max(0.0, _quantile((lin * wb).min(axis=1), 0.05) - params.reference_dark)
     if not params.exposure:
         return np.asarray(wb, dtype=np.float64), veil
-    share = lin / np.maximum(lin.sum(axis=1, keepdims=True), 1e-9)
-    luma = lin @ _LUMA
-    near = (np.abs(share - 1.0 / 3.0).max(axis=1) < _NEUTRAL_SPREAD) & (luma > 0.003) & (lin.max(axis=1) < 0.98)
+    balanced = lin * neutral
+    share = balanced / np.maximum(balanced.sum(axis=1, keepdims=True), 1e-9)
+    luma = (lin * wb - veil) @ _LUMA
+    near = usable & (np.abs(share - 1.0 / 3.0).max(axis=1) < _NEUTRAL_SPREAD)
     if near.sum() < 0.05 * len(sample):
         return np.asarray(wb, dtype=np.float64), veil  # nothing grey to meter on
-    level = float(np.percentile(luma[near], 75))
-    ratio = params.reference / max(level, 1e-6)
+    ratio = params.reference / max(_quantile(luma[near], 0.75), 1e-6)
     exposure = float(np.clip(_outside_band(np.array([ratio]), params.dead_band)[0], params.min_gain, params.max_gain))
     return np.asarray(wb * exposure, dtype=np.float64), veil
+
+
+def _a_light(gains: Floats) -> bool:
+    """Whether channel gains could undo a change of daylight or lamplight: green's between red's and blue's.
+
+    Light sources lie along the blue–yellow (Planckian) axis, so undoing one moves red and blue
+    apart with green between them. Gains that raise red and blue over green are grey-world turning
+    a green frame (lawns, trees) grey.
+    """
+    r, g, b = (float(v) for v in np.log(gains))
+    return min(r, b) - 0.02 <= g <= max(r, b) + 0.02
+
+
+def _quantile(v: Floats, q: float) -> float:
+    """The ``q`` quantile (nearest rank) by a partial sort: a fraction of np.percentile's cost."""
+    k = min(len(v) - 1, max(0, round(q * (len(v) - 1))))
+    return float(np.partition(v, k)[k])
 
 
 def _outside_band(ratio: Floats, band: float) -> Floats:

@@ -10,7 +10,7 @@ import pytest
 from services.perception.backends.canvas import TARGET_GSD_M, Canvas, make_canvas
 from services.perception.backends.exposure import LightParams, light_gains, normalise_light
 from services.perception.colors import grey_world_gains
-from services.perception.tools.relight import lights
+from services.perception.tools.relight import Light, lights
 
 PARAMS = LightParams()
 LUMA = np.array([0.2126, 0.7152, 0.0722])
@@ -51,7 +51,7 @@ def test_the_reference_light_and_a_disabled_normalisation_change_nothing():
 
 def test_a_darker_exposure_is_brought_back_to_the_tuned_range():
     scene = _reference_scene()
-    dark = _canvas(lights()["exposure-0.5"].transform()(scene))
+    dark = _canvas(Light("exposure-0.35", (0.35, 0.35, 0.35)).transform()(scene))
     fixed = normalise_light(dark, PARAMS)
     lowest = PARAMS.reference / (1.0 + PARAMS.dead_band)
     assert _level(dark) < 0.7 * lowest
