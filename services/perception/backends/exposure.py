@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from functools import partial
 
 import cv2
 import numpy as np
@@ -169,9 +170,13 @@ def normalise_light(canvas: Canvas, params: LightParams) -> Canvas:
     if veil == 0.0 and np.allclose(gains, 1.0, atol=2e-3):
         return canvas
     table = channel_table(gains, -veil * gains)
-    return dataclasses.replace(
-        canvas,
-        rgb=u8(cv2.LUT(canvas.rgb, table)),
-        lo=u8(cv2.LUT(canvas.lo, table)),
-        hi=u8(cv2.LUT(canvas.hi, table)),
-    )
+    relit = partial(_apply, table[:, :, :1].copy() if np.all(gains == gains[0]) else table)
+    return dataclasses.replace(canvas, rgb=relit(canvas.rgb), lo=relit(canvas.lo), hi=relit(canvas.hi))
+
+
+def _apply(table: NDArray[np.uint8], image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """``cv2.LUT`` of a 256×1×3 table, or of a 256×1×1 one on the rows as flat runs (about twice as fast)."""
+    if table.shape[2] == 3:
+        return u8(cv2.LUT(image, table))
+    h, w = image.shape[:2]
+    return u8(cv2.LUT(np.ascontiguousarray(image).reshape(h, w * 3), table)).reshape(h, w, 3)

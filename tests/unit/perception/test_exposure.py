@@ -87,3 +87,11 @@ def test_haze_is_taken_off_as_a_veil():
 def test_a_blank_canvas_is_left_alone():
     black = _canvas(np.zeros((64, 64, 3), np.uint8))
     assert normalise_light(black, PARAMS) is black
+
+
+def test_one_table_for_every_channel_is_the_same_as_three():
+    from services.perception.backends.exposure import _apply, channel_table
+
+    img = np.random.default_rng(0).integers(0, 256, (40, 30, 3), dtype=np.uint8)
+    table = channel_table(np.full(3, 1.7), np.full(3, -0.01))
+    assert (_apply(table[:, :, :1].copy(), img) == _apply(table, img)).all()
