@@ -221,7 +221,8 @@ def build_chain(spec: ChainSpec) -> list[Operation]:
     mixed = _between_landmark_and_object(spec)
     if mixed is not None:
         ops.append(mixed)
-    ops.extend(_neighbour_ops([n for n in spec.neighbours if mixed is None or n[0] is not Relation.BETWEEN]))
+    neighbours = [n for n in spec.neighbours if mixed is None or n[0] is not Relation.BETWEEN]
+    ops.extend(_neighbour_ops(neighbours, spec.vehicle))
     ops.extend(_has_ops(spec))
     ops.append(_final(spec))
     return validate(ops)
@@ -247,7 +248,7 @@ def _at_counted(spec: ChainSpec) -> list[Operation]:
         ops.append(_op(OpMethod.FILTER_BY_ATTRIBUTE, "color", colour.value))
     if spec.driveway:  # in its driveway: next to a building, not parked on the road by it
         ops.append(_op(OpMethod.FILTER_BY_RELATION, relation=FilterRelation.ADJACENT_TO.value, object_class="building"))
-    ops.extend(_neighbour_ops([n for n in spec.neighbours if n[1] is not spec.counted]))
+    ops.extend(_neighbour_ops([n for n in spec.neighbours if n[1] is not spec.counted], spec.vehicle))
     ops.append(_final(spec))
     return ops
 
@@ -389,7 +390,9 @@ def _final(spec: ChainSpec) -> Operation:
     return _op(OpMethod.NEAREST_TO, spec.primary[:200])
 
 
-def _neighbour_ops(neighbours: Sequence[tuple[Relation, ObjectClass, Color | None]]) -> list[Operation]:
+def _neighbour_ops(
+    neighbours: Sequence[tuple[Relation, ObjectClass, Color | None]], target_vehicle: bool = False
+) -> list[Operation]:
     between = [(c, col) for rel, c, col in neighbours if rel is Relation.BETWEEN and c in _NEIGHBOUR_CLASSES]
     if len(between) >= 1:
         (c1, col1), (c2, col2) = between[0], between[1] if len(between) > 1 else between[0]
@@ -414,12 +417,21 @@ def _neighbour_ops(neighbours: Sequence[tuple[Relation, ObjectClass, Color | Non
     for vehicle in (False, True):
         for rel, cls, col in usable:
             if (cls in VEHICLE_CLASSES) is vehicle:
-                kw = {"relation": NEIGHBOUR_RELATIONS[rel].value, "object_class": cls.value}
+                kw = {"relation": _neighbour_relation(rel, cls, target_vehicle).value, "object_class": cls.value}
                 if col is not None:
                     kw["color"] = col.value
                 out.append(_op(OpMethod.FILTER_BY_RELATION, **kw))
                 break
     return out
+
+
+def _neighbour_relation(rel: Relation, cls: ObjectClass, vehicle: bool) -> FilterRelation:
+    """A vehicle in front of a building stands between it and the road its facade faces. Only a
+    vehicle's: a building's description says what is in front of *it* ("two trees in front of this
+    building"), and a vehicle's front is its heading, which an outline does not give: both stay near."""
+    if rel is Relation.IN_FRONT_OF and cls is ObjectClass.BUILDING and vehicle:
+        return FilterRelation.IN_FRONT_OF
+    return NEIGHBOUR_RELATIONS[rel]
 
 
 def _has_ops(spec: ChainSpec) -> list[Operation]:

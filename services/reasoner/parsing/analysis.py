@@ -110,11 +110,10 @@ class Analysis:
         counts = self.counts(primary, roles, t)
         roles = _on_the_counted_road(roles, counts, s.roads)
         driveway = in_a_driveway(s, t)
+        # "in front of a house" stays a neighbour beside the driveway reading: the chain says both
+        # (next to a building, and between that building and its road)
         neighbours = tuple(
-            (n.relation, n.object_class, n.colors[0] if n.colors else None)
-            for n in around
-            if n.relation is not None
-            and not (driveway and n.object_class is ObjectClass.BUILDING and n.relation is Relation.IN_FRONT_OF)
+            (n.relation, n.object_class, n.colors[0] if n.colors else None) for n in around if n.relation is not None
         )
         spec = ChainSpec(
             target_class=cls,
