@@ -335,8 +335,15 @@ class Bus:
         attachment: bytes | None = None,
         timeout: float = 2.0,
         fan_out: bool = False,
+        first_ok: bool = False,
     ) -> list[Reply]:
-        """Query and await every reply (``fan_out`` asks all matching queryables, unconsolidated)."""
+        """Query and await every reply (``fan_out`` asks all matching queryables, unconsolidated).
+
+        ``first_ok``: return as soon as one queryable answers ok, without waiting for the others to
+        finish (replicas of which only the owner of the thing asked answers: a peer that died
+        without the router noticing yet would otherwise hold the call until ``timeout``). Replies
+        that arrive later are not returned; error replies are, when no ok reply comes at all.
+        """
         fut: asyncio.Future[None] = self._loop.create_future()
         replies: list[Reply] = []
 
@@ -345,6 +352,8 @@ class Bus:
                 s = reply.ok
                 att = s.attachment
                 replies.append(Reply(str(s.key_expr), s.payload.to_bytes(), att.to_bytes() if att else None, True))
+                if first_ok:
+                    on_done()
             elif reply.err is not None:
                 replies.append(Reply(selector, reply.err.payload.to_bytes(), None, False))
 
@@ -369,12 +378,18 @@ class Bus:
             await asyncio.wait_for(fut, timeout + 1.0)
         except TimeoutError:
             raise BusTimeout(f"get {selector} did not finalise within {timeout + 1.0:.1f}s") from None
+        if first_ok:  # a snapshot: the Zenoh thread may still append; the ok reply first
+            return sorted(list(replies), key=lambda r: not r.ok)
         return replies
 
     def declare_queryable(
-        self, key: str, handler: Callable[[IncomingQuery], Awaitable[Answer]], *, complete: bool = True
+        self, key: str, handler: Callable[[IncomingQuery], Awaitable[Answer | None]], *, complete: bool = True
     ) -> None:
-        """Serve queries on ``key`` with an async handler; errors become ``reply_err`` JSON."""
+        """Serve queries on ``key`` with an async handler; errors become ``reply_err`` JSON.
+
+        A handler that returns None sends no reply at all: the query is finalised for this
+        queryable, so a querier asking every replica hears only from the one that answers.
+        """
 
         def on_query(query: zenoh.Query) -> None:  # Zenoh thread
             try:
@@ -426,7 +441,7 @@ class Bus:
             raise BusError(f"cannot declare queryable {key}: {exc}") from exc
         self._declared.queryables.append(q)
 
-    async def _answer(self, query: zenoh.Query, handler: Callable[[IncomingQuery], Awaitable[Answer]]) -> None:
+    async def _answer(self, query: zenoh.Query, handler: Callable[[IncomingQuery], Awaitable[Answer | None]]) -> None:
         key = str(query.key_expr)
         payload = query.payload
         att = query.attachment
@@ -438,7 +453,8 @@ class Bus:
         )
         try:
             answer = await handler(incoming)
-            query.reply(query.key_expr, answer.payload, attachment=answer.attachment)
+            if answer is not None:
+                query.reply(query.key_expr, answer.payload, attachment=answer.attachment)
         except GeoNavError as exc:
             query.reply_err(json.dumps({"code": exc.code, "message": exc.message}).encode())
         except Exception as exc:
