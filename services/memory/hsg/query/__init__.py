@@ -23,7 +23,8 @@ relaxation is on, that constraint is relaxed (one *trial* per relaxed step, at m
 Steps that relate candidates to a *named landmark* (the front row of a road, across the road from a
 building, in front of it, on a side of it, the junction of two roads, a count from a corner) use the
 predicates at the end of :mod:`services.memory.hsg.rules`; what they derive per road is cached for
-the graph's version.
+the graph's version. "In front of" an unnamed object (a house) reads that object's front the same
+way, reaching to its road's centre line (:mod:`.steps_front`).
 
 The answer is the candidate with the highest confidence (objects before landmarks, and a
 landmark's own sighting last — a description names a landmark by its name; ties by sightings,
