@@ -250,9 +250,14 @@ class Backends:
         )
 
     async def _sim_rpc(self, key: str, payload: dict[str, Any]) -> StepResult:
-        replies = await self.bus.get(key, payload=json.dumps(payload).encode(), timeout=10.0)
+        """One step/republish query to every simulator replica: only the episode's owner answers
+        (the others stay silent), so the first ok reply is the answer; none at all (no simulator
+        reachable, or the owner died and its lease still runs) is retried by the caller."""
+        replies = await self.bus.get(
+            key, payload=json.dumps(payload).encode(), timeout=10.0, fan_out=True, first_ok=True
+        )
         if not replies:
-            raise Unavailable("simulator did not answer the step query (no queryable reachable)")
+            raise Unavailable("no simulator answered the step query (none reachable, or the owner's lease still runs)")
         reply = replies[0]
         if not reply.ok:
             raise _rpc_error(reply.payload)
@@ -264,11 +269,16 @@ class Backends:
         """Apply one action and wait until its observation's detections are in memory."""
         ack = self.acks.expect(episode_id, step)
         t0 = time.perf_counter()
-        call = {"episode_id": episode_id, "action": action.value, "expect_step": step, **self._token_of(episode_id)}
-        result = await self._retry(f"step {step} of {episode_id}", lambda: self._sim_rpc(topics.sim_step_rpc(), call))
+        result = await self.sim_step(episode_id, step, action)
         t1 = time.perf_counter()
         republishes = await self._await_ack(episode_id, step, ack, on_hold)
         return result, StepTiming(t1 - t0, time.perf_counter() - t1, republishes)
+
+    async def sim_step(self, episode_id: str, step: int, action: Action) -> StepResult:
+        """The simulator's part of a step: the action applied (retried, by ``expect_step``, until
+        a replica answers), the memory's ack not awaited."""
+        call = {"episode_id": episode_id, "action": action.value, "expect_step": step, **self._token_of(episode_id)}
+        return await self._retry(f"step {step} of {episode_id}", lambda: self._sim_rpc(topics.sim_step_rpc(), call))
 
     async def republish(self, episode_id: str) -> StepResult:
         """Ask the simulator to publish the current observation again."""

@@ -245,6 +245,9 @@ class Simulator:
         ep = self._episodes.get(episode_id)
         if ep is not None and durable.holds(episode_id):
             return ep
+        if not durable.logged(episode_id):
+            self._episodes.pop(episode_id, None)
+            raise NotFound(f"unknown episode {episode_id[:128]!r}")
         fresh = durable.acquire(episode_id)
         if ep is not None and not fresh:
             return ep

@@ -124,6 +124,15 @@ class SimLog:
             lambda conn: conn.execute("INSERT INTO sim_actions VALUES (%s, %s, %s)", (episode_id, step, action)),
         )
 
+    def logged(self, episode_id: str) -> bool:
+        """Whether the episode was ever created (and not deleted): an unknown one is refused before
+        any lease is taken, so replicas asked about it together all say so, none stays silent."""
+        return self._run(
+            lambda conn: (
+                conn.execute("SELECT 1 FROM sim_episodes WHERE episode_id = %s", (episode_id,)).fetchone() is not None
+            )
+        )
+
     def load(self, episode_id: str) -> tuple[str, list[str]] | None:
         """The create body and the actions in step order, or None for an episode never logged."""
 

@@ -15,6 +15,14 @@ for the worker the dispatcher assigns: the frame crosses the router once instead
 the dispatcher, but the worker's fetch is one more round trip. Inline (the default) the observation
 carries the frame; on one host Zenoh's shared memory makes those hops cheap, and
 ``geonav bench transport``'s dispatch section measured the inline path as fast or faster there.
+
+Replicas (a shared log, :mod:`services.simulator.durable`) all declare the two queryables and the
+orchestrator asks every one of them: a replica that does not own the episode while another live
+replica's lease runs sends no reply at all (not a ``conflict`` the querier would have to sort
+out), so the owner's is the one answer. A non-owner asked once the lease lapsed takes the episode
+over (acquire, replay) and answers; of two that race for it the lease row lets one win and the
+other stays silent, and an owner that lost it meanwhile is fenced at its next write and goes
+silent too. No answer at all (the owner died, its lease still runs) is the querier's retry.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ from shared import topics
 from shared.bus import Answer, Bus, IncomingQuery
 from shared.errors import InvalidInput
 from shared.frames import encode_frame, pack_observation
+from shared.pglease import NotOwner
 from shared.schemas.episode import RepublishCall, StepCall
 from shared.schemas.observation import Envelope, FrameEncoding, ObservationHeader
 
@@ -82,16 +91,29 @@ def _parse(model: type[StepCall] | type[RepublishCall], data: bytes) -> StepCall
 def declare_rpcs(bus: Bus, state: SimState) -> None:
     """Serve ``sim_step_rpc`` and ``sim_republish_rpc`` (503-style errors while the world loads)."""
 
-    async def on_step(q: IncomingQuery) -> Answer:
+    async def on_step(q: IncomingQuery) -> Answer | None:
         call = _parse(StepCall, q.payload)
         assert isinstance(call, StepCall)
-        result = await state.step(call.episode_id, call.action, "zenoh", call.expect_step, call.run_token)
+        try:
+            result = await state.step(call.episode_id, call.action, "zenoh", call.expect_step, call.run_token)
+        except NotOwner as exc:
+            _silent("step", exc)
+            return None
         return Answer(result.to_bytes())
 
-    async def on_republish(q: IncomingQuery) -> Answer:
+    async def on_republish(q: IncomingQuery) -> Answer | None:
         call = _parse(RepublishCall, q.payload)
         assert isinstance(call, RepublishCall)
-        return Answer((await state.republish(call.episode_id, call.run_token)).to_bytes())
+        try:
+            return Answer((await state.republish(call.episode_id, call.run_token)).to_bytes())
+        except NotOwner as exc:
+            _silent("republish", exc)
+            return None
 
     bus.declare_queryable(topics.sim_step_rpc(), on_step)
     bus.declare_queryable(topics.sim_republish_rpc(), on_republish)
+
+
+def _silent(what: str, exc: NotOwner) -> None:
+    """No reply: another replica owns the episode and answers (or, dead, is retried until it lapses)."""
+    log.debug("%s not answered: %s", what, exc.message)

@@ -5,28 +5,35 @@ an episode is one replica's at a time; when its owner stops (its lease lapses) t
 it from the log and re-applies the actions, and the run goes on exactly as on a single undisturbed
 simulator (poses with GPS noise, metrics and the frame); the replica that lost it cannot move it.
 Then two simulator services as real processes on one database: the owner is killed (-9) mid-run
-and the other answers the next HTTP step once the lease lapses. Not covered: the Zenoh step RPC with
-two replicas declaring it (one of them answers a query, owner or not).
+and the other answers the next HTTP step once the lease lapses. Last, the same over the Zenoh step
+RPC the orchestrator uses: both replicas declare it, only the owner answers, and a killed owner's
+episode is answered by the other once its lease lapses.
 """
 
 from __future__ import annotations
 
+import asyncio
 import time
-from collections.abc import Iterator
+from collections.abc import Awaitable, Callable, Iterator
 
 import httpx
 import psycopg
 import pytest
 
+from services.bench.procs import free_port
+from services.orchestrator.backends import Backends
 from services.simulator.core import Simulator
 from services.simulator.durable import SimLog
 from services.simulator.synth.generate import SyntheticDataset
+from shared import topics
+from shared.bus import Bus, Reply
 from shared.errors import NotFound
 from shared.pglease import NotOwner
 from shared.schemas.actions import Action
-from shared.schemas.episode import SimEpisodeCreate
+from shared.schemas.episode import SimEpisodeCreate, StepCall, StepResult
+from shared.settings import OrchestratorSettings
 from tests.support.postgres import Cluster, throwaway_cluster, unavailable_reason
-from tests.support.procs import ServiceProcess
+from tests.support.procs import RouterProcess, ServiceProcess
 
 pytestmark = [pytest.mark.integration]
 
@@ -157,4 +164,66 @@ def test_a_killed_simulator_replicas_run_goes_on_at_the_other(router, tmp_path, 
         assert got == undisturbed
     finally:
         for p in (single, a, b):
+            p.stop()
+
+
+async def until(check: Callable[[], Awaitable[bool]], timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not await check():
+        assert time.monotonic() < deadline, f"not within {timeout} s"
+        await asyncio.sleep(0.1)
+
+
+@pytest.mark.anyio
+async def test_over_zenoh_only_the_owner_answers_and_a_killed_owners_run_goes_on(
+    router, bus_settings, tmp_path, cluster
+):
+    """The orchestrator's step path (``Backends.sim_step``: a query to every replica) on two replicas
+    of one router and database: each step has exactly one reply (the non-owner stays silent), and
+    after the owner is killed (-9) the next steps are answered by the other once the lease lapses,
+    with the results of an undisturbed single simulator (on a router of its own)."""
+    dsn = cluster.create_database("sim4")
+    lease = {"GEONAV_SIMULATOR_DATABASE_URL": dsn, "GEONAV_SIMULATOR_LEASE_S": "2"}
+    alone = RouterProcess(f"tcp/127.0.0.1:{free_port()}").start()
+    single = await asyncio.to_thread(sim_process, alone, tmp_path, "single")
+    a = await asyncio.to_thread(sim_process, router, tmp_path, "s-a", {**lease, "GEONAV_SIMULATOR_OWNER_ID": "s-a"})
+    b = await asyncio.to_thread(sim_process, router, tmp_path, "s-b", {**lease, "GEONAV_SIMULATOR_OWNER_ID": "s-b"})
+    bus = await Bus.open(bus_settings, "test-orchestrator")
+    backends = Backends(OrchestratorSettings(simulator_url=a.url), bus)
+
+    async def replies(step: int, act: Action) -> list[Reply]:
+        """Every replica's reply to a retry of ``step`` (answered, never applied twice)."""
+        call = StepCall(episode_id="run-1", action=act, expect_step=step)
+        return await bus.get(topics.sim_step_rpc(), payload=call.to_bytes(), timeout=10.0, fan_out=True)
+
+    try:
+        unknown = StepCall(episode_id="no-such-episode", action=Action.NORTH).to_bytes()
+
+        async def both_reachable() -> bool:  # each replica answers an episode nobody logged (not_found)
+            got = await bus.get(topics.sim_step_rpc(), payload=unknown, timeout=2.0, fan_out=True)
+            return len(got) == 2
+
+        await until(both_reachable)
+        async with httpx.AsyncClient(timeout=30) as http:
+            body = {"episode_id": "run-1", "dataset_episode": first_episode(single.url), "gps_noise_m": 2.0}
+            body |= {"seed": 5, "image_size": 128, "max_steps": 40}
+            for url in (single.url, a.url):
+                assert (await http.post(f"{url}/v1/episodes", json=body)).status_code == 201
+            undisturbed = []
+            for k, act in enumerate(ACTIONS, start=1):
+                r = await http.post(f"{single.url}/v1/episodes/run-1/step", json={"action": act, "expect_step": k})
+                undisturbed.append(StepResult.model_validate_json(r.content))
+        got = [await backends.sim_step("run-1", k, act) for k, act in enumerate(ACTIONS[:3], start=1)]
+        (only,) = await replies(3, ACTIONS[2])  # a answers, b (not the owner, a's lease runs) is silent
+        assert only.ok and StepResult.model_validate_json(only.payload) == got[-1]
+        a.kill()
+        got += [await backends.sim_step("run-1", k, act) for k, act in enumerate(ACTIONS[3:], start=4)]
+        assert got == undisturbed  # b took it over (after the lease lapsed), replayed 3 actions, went on
+        assert "actions replayed" in b.output()  # b rebuilt the episode from the log
+        (only,) = await replies(len(ACTIONS), ACTIONS[-1])
+        assert only.ok and StepResult.model_validate_json(only.payload) == got[-1]
+    finally:
+        await backends.close()
+        await bus.close()
+        for p in (single, a, b, alone):
             p.stop()

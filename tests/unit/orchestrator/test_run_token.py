@@ -45,7 +45,7 @@ class FakeBus:
     def subscribe(self, key: str, **_: object) -> Acks:
         return self.acks
 
-    async def get(self, key: str, *, payload: bytes, timeout: float) -> list[Reply]:
+    async def get(self, key: str, *, payload: bytes, timeout: float, **_: bool) -> list[Reply]:
         call = json.loads(payload)
         self.calls.append((key, call))
         result = StepResult(
