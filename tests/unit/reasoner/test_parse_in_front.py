@@ -12,7 +12,11 @@ from typing import Any
 
 import pytest
 
+from services.memory.hsg.query import QueryExecutor
 from services.reasoner.parsing import InstructionParser
+from shared.schemas import ObjectClass, QueryRequest
+from tests.unit.memory.street import NAMES as STREET_NAMES
+from tests.unit.memory.street import node_at, street
 
 PARSER = InstructionParser()
 NAMES = ["Hollybush Lane", "Fenwick Street", "Ashdown Library", "Marlow Close"]
@@ -65,3 +69,13 @@ def test_a_named_landmark_keeps_its_own_in_front_of() -> None:
 )
 def test_no_facade_reading_where_the_reference_has_no_front_to_read(text: str) -> None:
     assert in_front_of_objects(text) == []
+
+
+def test_parse_to_query_picks_the_car_before_the_grey_house_not_the_one_next_door() -> None:
+    """On the hand-built street both silver cars stand on drives off Portland Lane; the one before
+    the grey-roofed house is the target (the other is before a brown one, 22 m along)."""
+    g = street()
+    text = "The silver car parked just outside a grey house on Portland Lane."
+    chain = PARSER.parse(text, STREET_NAMES).parsed.op_chain
+    r = QueryExecutor(g).run(QueryRequest(chain=chain, relax=True, uav_position=(200.0, 300.0)))
+    assert r.node_id == node_at(g, 146.0, 112.5, ObjectClass.CAR)
