@@ -140,7 +140,9 @@ class SimulatorBusClient:
         return await self._ask(topics.sim_republish_rpc(), RepublishCall(episode_id=episode_id).to_bytes())
 
     async def _ask(self, key: str, payload: bytes) -> StepResult:
-        replies = await self.bus.get(key, payload=payload, timeout=self.timeout)
+        # Every replica is asked; only an episode's owner answers (the others stay silent), so the
+        # first ok reply is the answer and a dead replica the router still knows does not hold the call.
+        replies = await self.bus.get(key, payload=payload, timeout=self.timeout, fan_out=True, first_ok=True)
         if not replies:
             raise BusTimeout(f"no simulator answered {key} within {self.timeout:.1f}s")
         reply = replies[0]
