@@ -4,7 +4,8 @@ Lifespan parts: ``world`` loads (or first generates) the dataset in a worker thr
 already serves ``/live`` and a 503 ``/health``; a world that cannot be loaded keeps ``/health`` at
 503 with ``world: failed: <file, field, why>`` (see :mod:`services.simulator.readiness`), so a waiting
 side can stop at once. ``zenoh`` wires the observation publisher and the step/republish queryables
-onto the bus (when the app has one).
+onto the bus (when the app has one). With a shared log (replicas), HTTP asks for an episode another
+replica owns are forwarded to it (:mod:`services.simulator.forward`, its client a part of its own).
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from fastapi import FastAPI
 
 from services.simulator.api import router
 from services.simulator.core import Simulator
+from services.simulator.forward import OwnerClient
+from services.simulator.forward import install as install_forwarding
 from services.simulator.frame_store import FrameStore
 from services.simulator.loading import load_dataset
 from services.simulator.readiness import WORLD_CHECK, world_readiness
@@ -49,7 +52,10 @@ def _world_part(settings: SimulatorSettings) -> LifespanPart:
                     from services.simulator.durable import SimLog  # psycopg only here
 
                     dsn = settings.database_url.get_secret_value()
-                    logs.append(await asyncio.to_thread(SimLog, dsn, settings.owner_id, settings.lease_s))
+                    sim_log = await asyncio.to_thread(
+                        SimLog, dsn, settings.owner_id, settings.lease_s, url=settings.advertise_url
+                    )
+                    logs.append(sim_log)
                 sim = Simulator(
                     ds,
                     max_episodes=settings.max_episodes,
@@ -109,14 +115,18 @@ async def _zenoh_part(app: FastAPI) -> AsyncIterator[None]:
 
 def create_app(settings: SimulatorSettings | None = None, *, use_bus: bool = True) -> FastAPI:
     settings = settings or SimulatorSettings()
+    replicas = settings.database_url is not None  # an episode may be another replica's: forward to it
+    owner_client = OwnerClient()
     app = create_service_app(
         "simulator",
         settings,
-        parts=[_world_part(settings), _zenoh_part],
+        parts=[_world_part(settings), _zenoh_part, *([owner_client.part] if replicas else [])],
         routers=[router],
         description="Worlds (synthetic cities, CityNav loader), renderer, dynamics, measures.",
         use_bus=use_bus,
         max_body_bytes=1 << 20,
     )
     app.state.sim = SimState(SimMetrics(app.state.metrics_registry))
+    if replicas:
+        install_forwarding(app, replica=settings.owner_id, owner_client=owner_client)
     return app

@@ -50,11 +50,20 @@ MIGRATIONS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
 
 
 class SimLog:
-    """One replica's log and leases (``owner``), with the leases it holds remembered locally."""
+    """One replica's log and leases (``owner``, answering HTTP at ``url`` when it advertises one),
+    with the leases it holds remembered locally."""
 
-    def __init__(self, dsn: str, owner: str, lease_s: float, *, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        dsn: str,
+        owner: str,
+        lease_s: float,
+        *,
+        url: str | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.dsn, self.owner, self.lease_s, self._clock = dsn, owner, lease_s, clock
-        self.leases = LeaseTable("sim_leases", owner, what="simulator")
+        self.leases = LeaseTable("sim_leases", owner, url, what="simulator")  # url: where the others forward to
         self._lock = threading.RLock()  # the API's sync routes run in threads
         self._conn: psycopg.Connection[Any] | None = None
         self._held: dict[str, tuple[float, int]] = {}  # episode -> (local expiry, epoch)

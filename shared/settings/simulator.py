@@ -56,6 +56,10 @@ class SimulatorSettings(ServiceSettings):
     #: An episode whose lease is not renewed this long may be taken over by another replica, which
     #: replays it from the shared log; renewed every third of it.
     lease_s: Annotated[float, Field(ge=1.0, le=3600.0)] = 10.0
+    #: Where this replica's HTTP API answers for the other replicas (in Kubernetes the pod's own DNS
+    #: name under the headless Service): an HTTP ask for one of its episodes reaching another replica
+    #: is forwarded here. Unset, that replica answers 409 naming the owner.
+    advertise_url: str | None = None
 
     @field_validator("database_url", mode="before")
     @classmethod

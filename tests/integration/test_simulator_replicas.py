@@ -4,8 +4,10 @@ Two :class:`Simulator` objects with their own :class:`SimLog` on one database st
 an episode is one replica's at a time; when its owner stops (its lease lapses) the other re-creates
 it from the log and re-applies the actions, and the run goes on exactly as on a single undisturbed
 simulator (poses with GPS noise, metrics and the frame); the replica that lost it cannot move it.
-Then two simulator services as real processes on one database: the owner is killed (-9) mid-run
-and the other answers the next HTTP step once the lease lapses. Last, the same over the Zenoh step
+Then two simulator services as real processes on one database, each advertising its URL: HTTP asks
+reaching the non-owner are forwarded to the owner (:mod:`services.simulator.forward`); the owner is
+killed (-9) mid-run, the other says 503 with Retry-After while the lease runs and answers the next
+step itself once it lapsed. Last, the same over the Zenoh step
 RPC the orchestrator uses: both replicas declare it, only the owner answers, and a killed owner's
 episode is answered by the other once its lease lapses.
 """
@@ -115,7 +117,7 @@ def test_a_handed_back_episode_is_taken_on_at_once_and_a_retry_is_answered_not_r
             sim.durable.close()
 
 
-def sim_process(router, tmp_path, name: str, env: dict[str, str] | None = None) -> ServiceProcess:
+def sim_process(router, tmp_path, name: str, env: dict[str, str] | None = None, *, advertise: bool = False):
     world = {
         "GEONAV_SIMULATOR_DATASET": "synthetic",  # the same generated world in each process (one seed)
         "GEONAV_SIMULATOR_GENERATE_SEED": "11",
@@ -125,6 +127,8 @@ def sim_process(router, tmp_path, name: str, env: dict[str, str] | None = None) 
         "GEONAV_SIMULATOR_PUBLISH_OBSERVATIONS": "false",
     }
     proc = ServiceProcess("simulator", router.endpoint, data_dir=tmp_path / name, env={**world, **(env or {})})
+    if advertise:  # the port is chosen before the start: the replica says where it answers
+        proc.env["GEONAV_SIMULATOR_ADVERTISE_URL"] = proc.url
     return proc.start(timeout=180)
 
 
@@ -134,35 +138,64 @@ def first_episode(url: str) -> str:
     return str(listing["items"][0]["id"])
 
 
-def test_a_killed_simulator_replicas_run_goes_on_at_the_other(router, tmp_path, cluster):
+def error_of(resp: httpx.Response) -> tuple[int, str, str]:
+    err = resp.json()["error"]
+    return resp.status_code, err["code"], err["message"]
+
+
+def test_http_at_the_non_owner_is_forwarded_and_a_killed_owners_run_goes_on_at_the_other(router, tmp_path, cluster):
+    """Two replicas advertising their URLs, behind the stack token: every HTTP ask reaching the
+    non-owner (create, step, metrics, the episode, its frame) is answered by the owner, exactly as the
+    owner answers it itself; a request without the token is refused before anything is forwarded, and
+    a forwarded one is not forwarded again. The owner killed (-9): a 503 with Retry-After while its
+    lease runs, then the other takes the episode over and the run goes on as on one undisturbed
+    simulator."""
     dsn = cluster.create_database("sim3")
-    lease = {"GEONAV_SIMULATOR_DATABASE_URL": dsn, "GEONAV_SIMULATOR_LEASE_S": "2"}
+    token = "sim-replicas-token"
+    lease = {"GEONAV_SIMULATOR_DATABASE_URL": dsn, "GEONAV_SIMULATOR_LEASE_S": "5", "GEONAV_STACK_TOKEN": token}
     single = sim_process(router, tmp_path, "single")  # one replica, undisturbed, no database
-    a = sim_process(router, tmp_path, "s-a", {**lease, "GEONAV_SIMULATOR_OWNER_ID": "s-a"})
-    b = sim_process(router, tmp_path, "s-b", {**lease, "GEONAV_SIMULATOR_OWNER_ID": "s-b"})
+    a = sim_process(router, tmp_path, "s-a", {**lease, "GEONAV_SIMULATOR_OWNER_ID": "s-a"}, advertise=True)
+    b = sim_process(router, tmp_path, "s-b", {**lease, "GEONAV_SIMULATOR_OWNER_ID": "s-b"}, advertise=True)
+    http = httpx.Client(timeout=30, headers={"Authorization": f"Bearer {token}"})
 
     def step(url: str, k: int, act: str) -> httpx.Response:
-        return httpx.post(f"{url}/v1/episodes/run-1/step", json={"action": act, "expect_step": k}, timeout=30)
+        return http.post(f"{url}/v1/episodes/run-1/step", json={"action": act, "expect_step": k})
 
     try:
         body = {"episode_id": "run-1", "dataset_episode": first_episode(single.url), "gps_noise_m": 2.0, "seed": 5}
         body |= {"image_size": 128, "max_steps": 40}
-        for url in (single.url, a.url):
-            assert httpx.post(f"{url}/v1/episodes", json=body, timeout=30).status_code == 201
+        assert http.post(f"{single.url}/v1/episodes", json=body).status_code == 201
+        assert http.post(f"{a.url}/v1/episodes", json=body).status_code == 201  # a owns run-1
+        again = http.post(f"{b.url}/v1/episodes", json=body)  # forwarded: a's own answer to a repeat
+        assert error_of(again) == error_of(http.post(f"{a.url}/v1/episodes", json=body))
+        assert error_of(again)[:2] == (409, "conflict") and "already exists" in again.text
         undisturbed = [step(single.url, k, act).json() for k, act in enumerate(ACTIONS, start=1)]
-        got = [step(a.url, k, act).json() for k, act in enumerate(ACTIONS[:3], start=1)]
-        refused = step(b.url, 4, ACTIONS[3])
-        assert refused.status_code == 409 and "owned by simulator replica 's-a'" in refused.text
+        got = [step(b.url if k == 2 else a.url, k, act).json() for k, act in enumerate(ACTIONS[:3], start=1)]
+        assert got == undisturbed[:3]  # step 2 went through b to a
+        for path in ("/v1/episodes/run-1/metrics", "/v1/episodes/run-1"):
+            assert http.get(f"{b.url}{path}").json() == http.get(f"{a.url}{path}").json()
+        frame = http.get(f"{b.url}/v1/episodes/run-1/frame")
+        assert frame.status_code == 200 and frame.headers["X-GeoNav-Step"] == "3"
+        assert frame.content == http.get(f"{a.url}/v1/episodes/run-1/frame").content
+        anonymous = httpx.get(f"{b.url}/v1/episodes/run-1/metrics", timeout=30)
+        assert anonymous.status_code == 401  # refused at b: nothing of it reached a
+        hop = http.get(f"{b.url}/v1/episodes/run-1", headers={"X-GeoNav-Forwarded-By": "s-x"})
+        assert hop.status_code == 409 and "owned by simulator replica 's-a'" in hop.text  # one hop only
         a.kill()
+        down = step(b.url, 4, ACTIONS[3])  # a's lease (5 s, renewed every 1.7 s) still runs
+        assert down.status_code == 503, down.text
+        assert 1 <= int(down.headers["Retry-After"]) <= 5 and down.json()["error"]["code"] == "unavailable"
         deadline = time.monotonic() + 60
         for k, act in enumerate(ACTIONS[3:], start=4):
-            while (r := step(b.url, k, act)).status_code == 409:  # a's lease runs; then b replays 3 actions
+            while (r := step(b.url, k, act)).status_code == 503:  # until a's lease lapses; then b replays
                 assert time.monotonic() < deadline, r.text
                 time.sleep(0.2)
             assert r.status_code == 200, r.text
             got.append(r.json())
         assert got == undisturbed
+        assert "actions replayed" in b.output()
     finally:
+        http.close()
         for p in (single, a, b):
             p.stop()
 
