@@ -22,9 +22,10 @@
 # orchestrator-database-url -> GEONAV_ORCHESTRATOR_DATABASE_URL of every orchestrator replica: the
 #                PostgreSQL database they share (required; libpq URI, e.g. ?sslmode=verify-full).
 #                overlays/cnpg takes the DSN from the CloudNativePG cluster's own Secret instead.
-# memory-database-url -> GEONAV_MEMORY_DATABASE_URL of every memory replica: the database holding
-#                their log and episode leases (required; the orchestrator's will do, memory's tables
-#                are memory_*); overlays/cnpg likewise.
+# memory-database-url -> GEONAV_MEMORY_DATABASE_URL of every memory replica and
+#                GEONAV_SIMULATOR_DATABASE_URL of every simulator replica: the database holding
+#                their logs and episode leases (required; the orchestrator's will do, their tables
+#                are memory_* and sim_*); overlays/cnpg likewise.
 # zenoh-users -> the router's usrpwd dictionary (one `user:password` per line, mounted as a file).
 # zenoh-<role> -> GEONAV_ZENOH_PASSWORD of that role's pods (GEONAV_ZENOH_USER=<role>); the router
 #                refuses sessions without a login and runs the per-role ACL (router-acl.json5).

@@ -253,8 +253,8 @@ def test_services_select_their_pods_and_urls_resolve(manifests):
     _, objs = manifests
     deps = deployments(objs)
     services = {n: s for n, s in by_kind(objs, "Service").items() if n != VLLM}
-    # the workers' and memory's pods (memory-pods): headless
-    assert set(services) == {"router", *HTTP_SERVICES, "perception-worker", "memory-pods"}
+    # the workers', memory's and the simulator's pods (memory-pods, simulator-pods): headless
+    assert set(services) == {"router", *HTTP_SERVICES, "perception-worker", "memory-pods", "simulator-pods"}
     ports = {}
     for service, s in services.items():
         name = service.removesuffix("-pods")
@@ -307,7 +307,7 @@ def test_secrets_are_referenced_never_shipped(manifests):
                 ref = e["valueFrom"]["secretKeyRef"]
                 if ref["name"] == CNPG_APP_SECRET:  # made by the operator, not by the user
                     assert variant == "cnpg" and ref["key"] == "uri"
-                    assert e["name"] in ("GEONAV_ORCHESTRATOR_DATABASE_URL", "GEONAV_MEMORY_DATABASE_URL")
+                    assert e["name"] in (DSN, "GEONAV_MEMORY_DATABASE_URL", "GEONAV_SIMULATOR_DATABASE_URL")
                     refs[e["name"]] = ref
                     continue
                 assert ref["name"] == example["metadata"]["name"]
@@ -322,6 +322,7 @@ def test_secrets_are_referenced_never_shipped(manifests):
         "GEONAV_REASONER_LLM_API_KEY",
         "GEONAV_ORCHESTRATOR_DATABASE_URL",
         "GEONAV_MEMORY_DATABASE_URL",
+        "GEONAV_SIMULATOR_DATABASE_URL",
     }
     for required in (
         "GEONAV_API_TOKEN",
@@ -329,6 +330,7 @@ def test_secrets_are_referenced_never_shipped(manifests):
         "GEONAV_ZENOH_PASSWORD",
         "GEONAV_ORCHESTRATOR_DATABASE_URL",
         "GEONAV_MEMORY_DATABASE_URL",
+        "GEONAV_SIMULATOR_DATABASE_URL",
     ):
         assert refs[required]["optional"] is False
     assert refs["GEONAV_REASONER_LLM_API_KEY"]["optional"] is True
@@ -366,7 +368,7 @@ def test_disruption_budgets_cover_the_scaled_deployments(manifests):
     _, objs = manifests
     deps = deployments(objs)
     pdbs = by_kind(objs, "PodDisruptionBudget")
-    assert set(pdbs) == {"perception-worker", "reasoner", "orchestrator", "memory"}
+    assert set(pdbs) == {"perception-worker", "reasoner", "orchestrator", "memory", "simulator"}
     for name, pdb in pdbs.items():
         assert (
             pdb["spec"]["selector"]["matchLabels"].items()
@@ -376,6 +378,7 @@ def test_disruption_budgets_cover_the_scaled_deployments(manifests):
     # a drain takes one orchestrator (memory) replica at a time, and another is left serving
     assert pdbs["orchestrator"]["spec"]["maxUnavailable"] == 1 < deps["orchestrator"]["spec"]["replicas"]
     assert pdbs["memory"]["spec"]["maxUnavailable"] == 1 < deps["memory"]["spec"]["replicas"]
+    assert pdbs["simulator"]["spec"]["maxUnavailable"] == 1 < deps["simulator"]["spec"]["replicas"]
 
 
 def pdb_min(pdb: Obj) -> int:
@@ -631,6 +634,47 @@ def test_memory_replicas_share_one_log_and_each_advertises_its_pod_address(manif
     url = f"http://$(GEONAV_MEMORY_OWNER_ID).{sts['spec']['serviceName']}.{namespace}.svc:{port['port']}"
     assert env["GEONAV_MEMORY_ADVERTISE_URL"]["value"] == url
     lease = float(env["GEONAV_MEMORY_LEASE_S"]["value"])
+    probe = c["readinessProbe"]
+    assert probe["periodSeconds"] * probe["failureThreshold"] <= lease
+
+
+def test_simulator_replicas_share_memorys_database_and_each_advertises_its_pod_address(manifests):
+    """The simulator as memory: a StatefulSet whose pod name is the lease owner, the DSN from the
+    same Secret key as memory's (its tables are sim_*), each replica's advertised URL its own address
+    in the headless Service (services/simulator/forward.py), and each replica's world on a claim of
+    its own (no claim two pods would share)."""
+    variant, objs = manifests
+    sts = deployments(objs)["simulator"]
+    assert sts["kind"] == "StatefulSet" and sts["spec"]["replicas"] >= 2
+    spec = pod_spec(sts)
+    assert spec is not None
+    (c,) = spec["containers"]
+    env = {e["name"]: e for e in c["env"]}
+    names = [e["name"] for e in c["env"]]
+    assert env["GEONAV_SIMULATOR_OWNER_ID"]["valueFrom"] == {"fieldRef": {"fieldPath": "metadata.name"}}
+    ref = env["GEONAV_SIMULATOR_DATABASE_URL"]["valueFrom"]["secretKeyRef"]
+    memory_env = {e["name"]: e for e in pod_containers(deployments(objs)["memory"])[0]["env"]}
+    assert ref == memory_env["GEONAV_MEMORY_DATABASE_URL"]["valueFrom"]["secretKeyRef"]  # one database
+    assert ref["optional"] is False
+    if variant == "cnpg":
+        assert ref == {"name": CNPG_APP_SECRET, "key": "uri", "optional": False}
+    assert not [v for v in spec["volumes"] if "persistentVolumeClaim" in v]
+    assert "simulator-data" not in by_kind(objs, "PersistentVolumeClaim")
+    (claim,) = sts["spec"]["volumeClaimTemplates"]
+    assert claim["spec"]["accessModes"] == ["ReadWriteOnce"]
+    data = {m["name"]: m["mountPath"] for m in c["volumeMounts"]}[claim["metadata"]["name"]]
+    assert container_env(c)["GEONAV_SIMULATOR_DATA_DIR"] == data
+    # $(VAR) is expanded only from variables listed before it
+    assert names.index("GEONAV_SIMULATOR_OWNER_ID") < names.index("GEONAV_SIMULATOR_ADVERTISE_URL")
+    headless = by_kind(objs, "Service")[sts["spec"]["serviceName"]]
+    assert headless["spec"]["clusterIP"] == "None" and headless["spec"]["publishNotReadyAddresses"] is True
+    assert headless["spec"]["selector"].items() <= sts["spec"]["template"]["metadata"]["labels"].items()
+    (port,) = headless["spec"]["ports"]
+    assert named_port(c, port["targetPort"]) == DEFAULT_PORTS["simulator"]
+    namespace = sts["metadata"]["namespace"]
+    url = f"http://$(GEONAV_SIMULATOR_OWNER_ID).{sts['spec']['serviceName']}.{namespace}.svc:{port['port']}"
+    assert env["GEONAV_SIMULATOR_ADVERTISE_URL"]["value"] == url
+    lease = float(env["GEONAV_SIMULATOR_LEASE_S"]["value"])
     probe = c["readinessProbe"]
     assert probe["periodSeconds"] * probe["failureThreshold"] <= lease
 

@@ -1,18 +1,7 @@
 # Persistent state. Each claim is ReadWriteOnce and belongs to one single-replica Deployment with
 # the Recreate strategy: SQLite files are never opened by two pods at once. The orchestrator and
-# memory have none: their replicas keep their state in PostgreSQL (orchestrator.yaml, memory.yaml).
-apiVersion: v1
-kind: PersistentVolumeClaim
-metadata:
-  name: simulator-data
-  namespace: geonav
-  labels: {app.kubernetes.io/name: simulator, app.kubernetes.io/part-of: geonav}
-spec:
-  accessModes: [ReadWriteOnce]
-  resources:
-    requests:
-      storage: 10Gi  # the world (generated on first start, or a CityNav dataset copied in)
----
+# memory have none: their replicas keep their state in PostgreSQL (orchestrator.yaml, memory.yaml);
+# each simulator replica's world is on a claim of its StatefulSet's (simulator.yaml).
 # The Grounding DINO and SAM directories (Hugging Face format), read by every GPU worker. Fill it
 # once (deploy/README.md); ReadOnlyMany needs a storage class that offers it (NFS, CephFS, a
 # pre-provisioned volume...). The CPU overlay removes this claim.

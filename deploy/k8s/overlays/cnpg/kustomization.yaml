@@ -7,7 +7,7 @@
 #
 # The operator makes the Secret geonav-postgres-app (user geonav, its generated password, and `uri`,
 # postgresql://geonav:...@geonav-postgres-rw.geonav:5432/geonav: always the current primary); every
-# orchestrator and memory replica reads its DSN from there. With the GPU variant, list ../.. instead of ../cpu.
+# orchestrator, memory and simulator replica reads its DSN from there. With the GPU variant, list ../.. instead of ../cpu.
 apiVersion: kustomize.config.k8s.io/v1beta1
 kind: Kustomization
 resources:
@@ -30,5 +30,14 @@ patches:
         path: /spec/template/spec/containers/0/env/7
         value:
           name: GEONAV_MEMORY_DATABASE_URL
+          valueFrom:
+            secretKeyRef: {name: geonav-postgres-app, key: uri, optional: false}
+  # env index 7 of the simulator is GEONAV_SIMULATOR_DATABASE_URL in base (its tables are sim_*)
+  - target: {group: apps, version: v1, kind: StatefulSet, name: simulator}
+    patch: |-
+      - op: replace
+        path: /spec/template/spec/containers/0/env/7
+        value:
+          name: GEONAV_SIMULATOR_DATABASE_URL
           valueFrom:
             secretKeyRef: {name: geonav-postgres-app, key: uri, optional: false}
