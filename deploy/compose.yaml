@@ -32,7 +32,10 @@
 # memory_*) `memory` and `memory-2` share their log in it, each serving the episodes it holds a
 # lease on and forwarding HTTP asks for the other's to it (deploy/README.md §4.2); without it
 # `memory` stays on its SQLite file and `memory-2` cannot log in and exits saying so. The simulator
-# stays one replica.
+# likewise on the same MEMORY_DATABASE_URL (its tables are sim_*): `simulator` and `simulator-2` log
+# each episode's create body and actions there, only the owner answers a step over Zenoh, and an HTTP
+# ask for the other's episode is forwarded to it; without it `simulator` keeps its episodes in
+# memory and `simulator-2` cannot log in (its /health says so).
 #
 # Settings are environment variables only (deploy/README.md lists every one). Every service binds
 # 0.0.0.0 inside its container and reaches the router at tls/router:7447 (mutual TLS); only the orchestrator's
@@ -128,6 +131,9 @@ services:
       GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_SIMULATOR:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
       GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
       GEONAV_SIMULATOR_DATA_DIR: /var/lib/geonav/data
+      # episodes in this process only, unless the scale profile's shared database is named
+      GEONAV_SIMULATOR_DATABASE_URL: ${MEMORY_DATABASE_URL:-}
+      GEONAV_SIMULATOR_ADVERTISE_URL: http://simulator:8101  # where simulator-2 forwards asks for this one's episodes
     volumes:
       - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
       - ./secrets/tls/simulator.pem:/etc/geonav/tls/tls.crt:ro
@@ -284,6 +290,35 @@ services:
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8103/health', timeout=2)"]
       <<: *healthy
 
+  # The second simulator replica (`--profile scale`): its own owner name and address, the log both
+  # share, and a data volume of its own (it generates the same world from the same seed, never into
+  # the directory the first one writes). Its default DSN cannot log in and names the variable.
+  simulator-2:
+    <<: *service
+    profiles: ["scale"]
+    command: ["serve", "simulator"]
+    environment:
+      <<: *bus
+      GEONAV_SIMULATOR_HOST: 0.0.0.0
+      GEONAV_ZENOH_USER: simulator
+      GEONAV_ZENOH_PASSWORD: ${ZENOH_PASSWORD_SIMULATOR:?run geonav secrets and pass --env-file deploy/secrets/compose.env}
+      GEONAV_STACK_TOKEN: ${GEONAV_STACK_TOKEN:?set GEONAV_STACK_TOKEN (the internal APIs bearer) to a long random string}
+      GEONAV_SIMULATOR_DATA_DIR: /var/lib/geonav/data
+      GEONAV_SIMULATOR_OWNER_ID: simulator-2  # `simulator` keeps the default owner name, simulator
+      GEONAV_SIMULATOR_DATABASE_URL: ${MEMORY_DATABASE_URL:-postgresql://set-MEMORY_DATABASE_URL@postgres:5432/geonav}
+      GEONAV_SIMULATOR_ADVERTISE_URL: http://simulator-2:8101
+    volumes:
+      - ./secrets/tls/ca.pem:/etc/geonav/tls/ca.pem:ro
+      - ./secrets/tls/simulator.pem:/etc/geonav/tls/tls.crt:ro
+      - ./secrets/tls/simulator.key:/etc/geonav/tls/tls.key:ro
+      - simulator-2-data:/var/lib/geonav/data
+    depends_on:
+      router: {condition: service_healthy}
+      postgres: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8101/health', timeout=2)"]
+      <<: *healthy
+
   # The replicas' shared database (`--profile scale`): the official image (Debian), pinned, its data
   # on a volume, reachable inside the compose network only. The image refuses to initialise without
   # POSTGRES_PASSWORD.
@@ -409,3 +444,4 @@ volumes:
   data: {}   # the data directory: the simulator's world (generated on first start) and other files
   state: {}  # the SQLite files of memory and the orchestrator
   pgdata: {}  # the scale profile's PostgreSQL cluster (episodes, events, results of every replica)
+  simulator-2-data: {}  # the scale profile's second simulator: its own copy of the generated world

@@ -34,6 +34,7 @@ VLLM = "vllm"  # an inference engine, not a geonav process: its own tests below
 POSTGRES = "postgres"  # the scale profile's database, not a geonav process: its own test below
 REPLICA = "orchestrator-2"  # the scale profile's second orchestrator
 MEMORY_REPLICA = "memory-2"  # and its second memory
+SIM_REPLICA = "simulator-2"  # and its second simulator
 SCALE = {"POSTGRES_PASSWORD": "pgpw", "ORCHESTRATOR_DATABASE_URL": "postgresql://geonav:pgpw@postgres:5432/geonav"}
 VAR = re.compile(
     r"\$\$|\$\{(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:(?P<op>:?[-?])(?P<arg>[^}]*))?\}|\$(?P<bare>[A-Za-z_]\w*)"
@@ -136,9 +137,12 @@ def test_every_process_is_a_geonav_serve_command(compose):
     s = services(compose)
     assert {served(v) for v in s.values()} == set(ALL_SERVICES)
     for name, svc in s.items():
-        assert served(svc) == {GPU_WORKER: "perception-worker", REPLICA: "orchestrator", MEMORY_REPLICA: "memory"}.get(
-            name, name
-        )
+        assert served(svc) == {
+            GPU_WORKER: "perception-worker",
+            REPLICA: "orchestrator",
+            MEMORY_REPLICA: "memory",
+            SIM_REPLICA: "simulator",
+        }.get(name, name)
 
 
 def test_workers_scale_no_fixed_names_or_host_ports(compose):
@@ -360,7 +364,9 @@ def test_data_and_sqlite_files_live_on_volumes(compose):
         for var, value in files(environment(svc)).items():
             if value is not None and var.endswith(("_DATA_DIR", "_DB_PATH")):
                 (hit,) = [t for t in m if value == t or value.startswith(t + "/")]
-                assert m[hit][0] == ("state" if var.endswith("_DB_PATH") else "data"), (name, var)
+                # the second simulator generates its world on a volume of its own (never two writers)
+                data = f"{SIM_REPLICA}-data" if name == SIM_REPLICA else "data"
+                assert m[hit][0] == ("state" if var.endswith("_DB_PATH") else data), (name, var)
 
 
 def test_the_gpu_profile_reserves_a_gpu_for_gpu_workers(compose):
@@ -440,7 +446,12 @@ def test_the_scale_profile_runs_two_orchestrators_on_one_postgres():
     doc = interpolate(RAW, {**SECRETS, **SCALE})
     s = doc["services"]
     assert s[REPLICA]["profiles"] == s[POSTGRES]["profiles"] == ["scale"]
-    assert [n for n, svc in s.items() if "scale" in svc.get("profiles", [])] == [REPLICA, MEMORY_REPLICA, POSTGRES]
+    assert [n for n, svc in s.items() if "scale" in svc.get("profiles", [])] == [
+        REPLICA,
+        MEMORY_REPLICA,
+        SIM_REPLICA,
+        POSTGRES,
+    ]
     a, b = environment(s["orchestrator"]), environment(s[REPLICA])
     assert (
         a["GEONAV_ORCHESTRATOR_DATABASE_URL"]
@@ -509,4 +520,28 @@ def test_the_scale_profile_runs_two_memories_on_one_log():
     assert environment(alone["memory"])["GEONAV_MEMORY_DATABASE_URL"] == ""
     assert environment(alone["memory"])["GEONAV_MEMORY_DB_PATH"] == "/var/lib/geonav/state/memory.sqlite"
     other = urlsplit(environment(alone[MEMORY_REPLICA])["GEONAV_MEMORY_DATABASE_URL"] or "")
+    assert other.scheme == "postgresql" and other.username == "set-MEMORY_DATABASE_URL"
+
+
+def test_the_scale_profile_runs_two_simulators_on_memorys_database():
+    """With MEMORY_DATABASE_URL both simulator replicas log their episodes in that database (tables
+    sim_*) under distinct owner names, each advertising the address the other forwards its episodes'
+    asks to, each with a data directory of its own (two generators never write one world); without
+    it `simulator` keeps its episodes in memory and `simulator-2` names the variable it lacks."""
+    dsn = "postgresql://geonav:pgpw@postgres:5432/geonav"
+    s = interpolate(RAW, {**SECRETS, **SCALE, "MEMORY_DATABASE_URL": dsn})["services"]
+    a, b = environment(s["simulator"]), environment(s[SIM_REPLICA])
+    assert a["GEONAV_SIMULATOR_DATABASE_URL"] == b["GEONAV_SIMULATOR_DATABASE_URL"] == dsn
+    assert a["GEONAV_SIMULATOR_DATABASE_URL"] == environment(s["memory"])["GEONAV_MEMORY_DATABASE_URL"]
+    default = table.settings_class("SimulatorSettings")().owner_id
+    owners = [env.get("GEONAV_SIMULATOR_OWNER_ID") or default for env in (a, b)]
+    assert len(set(owners)) == 2, owners
+    for name, env in (("simulator", a), (SIM_REPLICA, b)):
+        assert env["GEONAV_SIMULATOR_ADVERTISE_URL"] == f"http://{name}:8101"
+    assert "ports" not in s[SIM_REPLICA] and POSTGRES in s[SIM_REPLICA]["depends_on"]
+    data = [mounts(svc)[a["GEONAV_SIMULATOR_DATA_DIR"]][0] for svc in (s["simulator"], s[SIM_REPLICA])]
+    assert len(set(data)) == 2, data
+    alone = interpolate(RAW, SECRETS)["services"]
+    assert environment(alone["simulator"])["GEONAV_SIMULATOR_DATABASE_URL"] == ""
+    other = urlsplit(environment(alone[SIM_REPLICA])["GEONAV_SIMULATOR_DATABASE_URL"] or "")
     assert other.scheme == "postgresql" and other.username == "set-MEMORY_DATABASE_URL"
