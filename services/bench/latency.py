@@ -109,8 +109,8 @@ class TimedBackends(Backends):
     async def opchain(self, req: OpChainRequest) -> OpChainReply:
         return await self._timed("reasoner opchain", super().opchain(req))
 
-    async def query(self, episode_id: str, request: QueryRequest) -> QueryResult:
-        return await self._timed("memory query", super().query(episode_id, request))
+    async def query(self, episode_id: str, request: QueryRequest, *, trace: bool = False) -> QueryResult:
+        return await self._timed("memory query", super().query(episode_id, request, trace=trace))
 
     async def scm_layers(self, episode_id: str) -> ScmLayers:
         return await self._timed("memory scm layers", super().scm_layers(episode_id))

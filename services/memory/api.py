@@ -21,7 +21,9 @@ RUN_TOKEN_HEADER = "X-GeoNav-Run-Token"
 router = APIRouter(prefix="/v1/episodes", tags=["memory"], responses=ERROR_RESPONSES)
 
 
-def get_manager(request: Request) -> EpisodeManager:
+async def get_manager(request: Request) -> EpisodeManager:
+    """``async`` so FastAPI calls it on the loop: a plain ``def`` dependency runs in its thread pool,
+    a hand-off per request (two thread switches, the GIL passed back) for one attribute read."""
     manager = request.app.state.memory
     assert isinstance(manager, EpisodeManager)
     return manager
@@ -112,10 +114,23 @@ async def read_hsg(
     )
 
 
+#: What an answer without ``?trace=true`` leaves out: the agent acts on the node, its place and the
+#: confidences; the per-step trace is for people (the viewer, the bench), two thirds of the body.
+TRACE_FIELDS: set[str] = {"trace", "trace_text"}
+
+
 @router.post("/{episode_id}/query", response_model=QueryResult)
-async def run_query(episode_id: EpisodeIdPath, body: QueryRequest, manager: LoadedDep) -> Response:
-    """Execute an operation chain (with relaxation); a chain that does not bind is a 422 naming the step."""
-    return _json((await manager.query(episode_id, body)).model_dump_json())
+async def run_query(
+    episode_id: EpisodeIdPath,
+    body: QueryRequest,
+    manager: LoadedDep,
+    trace: Annotated[bool, Query(description="include the per-step trace and its text")] = False,
+) -> Response:
+    """Execute an operation chain (with relaxation); a chain that does not bind is a 422 naming the step.
+
+    The answer carries the trace only when asked: a caller that does not read it parses an empty one."""
+    result = await manager.query(episode_id, body)
+    return _json(result.model_dump_json(exclude=None if trace else TRACE_FIELDS))
 
 
 @router.post(

@@ -22,6 +22,7 @@ from services.orchestrator.waiting import AckPatience, OnHold, await_applied
 from shared import runtoken, topics
 from shared.bus import Bus, BusMessage, Overflow, Subscription
 from shared.clients.base import ServiceClient
+from shared.clients.memory import JSON_CONTENT, query_params
 from shared.errors import BusError, BusTimeout, GeoNavError, NotFound, Unavailable, UpstreamError, UpstreamTimeout
 from shared.schemas import (
     Action,
@@ -351,11 +352,19 @@ class Backends:
 
         await self._retry("initialise memory", attempt)
 
-    async def query(self, episode_id: str, request: QueryRequest) -> QueryResult:
-        body = request.json_dict()
+    async def query(self, episode_id: str, request: QueryRequest, *, trace: bool = False) -> QueryResult:
+        """``trace`` only where the trace is shown (Localize's decision): without it the answer is compact."""
+        body, params = request.to_bytes(), query_params(trace=trace)
         return await self._retry(
             "query memory",
-            lambda: self.memory.call("POST", f"/v1/episodes/{episode_id}/query", QueryResult, json=body),
+            lambda: self.memory.call(
+                "POST",
+                f"/v1/episodes/{episode_id}/query",
+                QueryResult,
+                content=body,
+                headers=JSON_CONTENT,
+                params=params,
+            ),
         )
 
     async def scm_layers(self, episode_id: str) -> ScmLayers:

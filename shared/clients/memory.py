@@ -8,6 +8,14 @@ from shared.schemas.detection import DetectionBatch
 from shared.schemas.memory import AppliedAck, MemoryEpisodeInit, MemorySummary, SceneGraphView
 from shared.schemas.query import Operation, QueryRequest, QueryResult
 
+#: A body serialised by the schema itself (one pass in pydantic-core, not model_dump + json.dumps).
+JSON_CONTENT = {"content-type": "application/json"}
+
+
+def query_params(*, trace: bool) -> dict[str, str] | None:
+    """The query endpoint's URL parameters: none for the compact answer the agent reads."""
+    return {"trace": "true"} if trace else None
+
 
 class MemoryClient(ServiceClient):
     service = "memory"
@@ -43,13 +51,23 @@ class MemoryClient(ServiceClient):
         params = {"polygons": str(polygons).lower(), "embeddings": str(embeddings).lower()}
         return await self.call("GET", f"/v1/episodes/{episode_id}/hsg", SceneGraphView, params=params)
 
-    async def query(self, episode_id: str, request: QueryRequest) -> QueryResult:
-        return await self.call("POST", f"/v1/episodes/{episode_id}/query", QueryResult, json=request.json_dict())
+    async def query(self, episode_id: str, request: QueryRequest, *, trace: bool = False) -> QueryResult:
+        """Run a chain; ``trace`` asks for the per-step trace and its text (empty otherwise)."""
+        return await self.call(
+            "POST",
+            f"/v1/episodes/{episode_id}/query",
+            QueryResult,
+            content=request.to_bytes(),
+            headers=JSON_CONTENT,
+            params=query_params(trace=trace),
+        )
 
-    async def query_chain(self, episode_id: str, chain: list[Operation], **options: object) -> QueryResult:
+    async def query_chain(
+        self, episode_id: str, chain: list[Operation], *, trace: bool = False, **options: object
+    ) -> QueryResult:
         """Shorthand: a chain plus QueryRequest options (relax, max_trials, uav_position)."""
         request = QueryRequest.model_validate({"chain": [op.json_dict() for op in chain], **options})
-        return await self.query(episode_id, request)
+        return await self.query(episode_id, request, trace=trace)
 
     async def apply_detections(self, batch: DetectionBatch) -> AppliedAck:
         """Apply a batch synchronously (HTTP 200), or have it held as a future step (202, ``buffered``)."""

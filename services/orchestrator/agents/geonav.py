@@ -334,7 +334,7 @@ class GeoNavAgent(Agent):
             if source.get("fallback"):  # recorded like a decision's fallback (EpisodeView.fallbacks)
                 ctx.usage.fallbacks += 1
         result = await ctx.backends.query(
-            ctx.episode_id, QueryRequest(chain=chain, relax=True, uav_position=(ctx.pose.x, ctx.pose.y))
+            ctx.episode_id, QueryRequest(chain=chain, relax=True, uav_position=(ctx.pose.x, ctx.pose.y)), trace=True
         )
         detail: dict[str, Any] = {
             **source,

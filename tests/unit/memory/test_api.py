@@ -85,7 +85,7 @@ def test_query_and_its_errors(client):
     client.post("/v1/episodes/e1", json=INIT.json_dict())
     post_batch(client, 0)
     r = client.post("/v1/episodes/e1/query", json={"chain": CHAIN})
-    assert r.status_code == 200 and r.json()["found"] and "Query completed" in r.json()["trace_text"]
+    assert r.status_code == 200 and r.json()["found"] and "Query completed" not in r.text
     bad = [CHAIN[0], {"method": "filter_by_class", "args": ["spaceship"]}]
     r = client.post("/v1/episodes/e1/query", json={"chain": bad})
     assert r.status_code == 422 and r.json()["error"]["message"].startswith("chain step 1:")
@@ -94,6 +94,17 @@ def test_query_and_its_errors(client):
     assert r.status_code == 422 and "chain.1.method" in r.json()["error"]["message"]
     r = client.post("/v1/episodes/e1/query", json={"chain": [{"method": "get_child_nodes", "args": ["x", "y"]}]})
     assert r.status_code == 422 and "step 0" in r.json()["error"]["message"]
+
+
+def test_a_query_answers_the_trace_only_when_asked(client):
+    client.post("/v1/episodes/e1", json=INIT.json_dict())
+    post_batch(client, 0)
+    full = client.post("/v1/episodes/e1/query", params={"trace": "true"}, json={"chain": CHAIN}).json()
+    compact = client.post("/v1/episodes/e1/query", json={"chain": CHAIN}).json()
+    assert "Query completed" in full["trace_text"] and len(full["trace"]) == len(CHAIN)
+    assert "trace" not in compact and "trace_text" not in compact
+    assert compact == {k: v for k, v in full.items() if k not in ("trace", "trace_text")}
+    assert client.post("/v1/episodes/e1/query", params={"trace": "false"}, json={"chain": CHAIN}).json() == compact
 
 
 def test_ablation_flags(client):
@@ -128,9 +139,11 @@ async def test_the_client_covers_every_endpoint(tmp_path):
             view = await mc.hsg("e1", polygons=True, embeddings=True)
             assert any(n.embedding for n in view.nodes)
             res = await mc.query("e1", QueryRequest.model_validate({"chain": CHAIN}))
-            assert res.found
-            res2 = await mc.query_chain("e1", [Operation.model_validate(op) for op in CHAIN], relax=False)
-            assert res2.node_id == res.node_id
+            assert res.found and res.trace == [] and res.trace_text == ""
+            traced = await mc.query("e1", QueryRequest.model_validate({"chain": CHAIN}), trace=True)
+            assert len(traced.trace) == len(CHAIN) and traced.model_copy(update={"trace": [], "trace_text": ""}) == res
+            res2 = await mc.query_chain("e1", [Operation.model_validate(op) for op in CHAIN], relax=False, trace=True)
+            assert res2.node_id == res.node_id and res2.trace_text
             with pytest.raises(InvalidInput):
                 await mc.query("e1", QueryRequest.model_validate({"chain": [{"method": "nearest_to", "args": []}]}))
             with pytest.raises(Conflict):
@@ -140,3 +153,35 @@ async def test_the_client_covers_every_endpoint(tmp_path):
                 await mc.summary("e1")
         finally:
             await mc.aclose()
+
+
+class _NoBus:
+    """The orchestrator's backends subscribe to acks at construction; this test sends none."""
+
+    def subscribe(self, *_: object, **__: object) -> object:
+        return object()
+
+
+@pytest.mark.anyio
+async def test_the_orchestrator_backends_ask_for_the_trace_only_when_they_show_it(tmp_path):
+    from services.orchestrator.backends import Backends
+    from shared.clients.base import ServiceClient
+    from shared.settings import OrchestratorSettings
+
+    app = create_app(MemorySettings(data_dir=tmp_path), use_bus=False)
+    async with app.router.lifespan_context(app):
+        backends = Backends(OrchestratorSettings(), _NoBus())  # type: ignore[arg-type]
+        await backends.memory.aclose()
+        backends.memory = ServiceClient("http://memory", transport=httpx.ASGITransport(app=app))
+        try:
+            mc = MemoryClient("http://memory", transport=httpx.ASGITransport(app=app))
+            await mc.init_episode("e1", INIT)
+            await mc.apply_detections(batch("e1", 0, SCENE.objects, POSES[0]))
+            await mc.aclose()
+            request = QueryRequest.model_validate({"chain": CHAIN})
+            compact = await backends.query("e1", request)
+            traced = await backends.query("e1", request, trace=True)
+            assert compact.found and compact.trace_text == "" and "Query completed" in traced.trace_text
+            assert traced.model_copy(update={"trace": [], "trace_text": ""}) == compact
+        finally:
+            await backends.close()
