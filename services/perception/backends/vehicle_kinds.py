@@ -47,6 +47,8 @@ class KindParams:
     bonnet_m: float = 1.6  # ... and has paint beyond it (the bonnet, or a cab) within this of the roof's end
     bonnet_paint: float = 0.45  # bonnet paint: no channel differs from the body more than this fraction
     ground_step: float = 12.0  # ... and one differs from the ground beyond it by more than this (0..255)
+    body_shade: tuple[float, float] = (0.25, 0.85)  # the body in a cast shadow keeps this fraction of each channel
+    body_shade_spread: float = 0.15  # ... about the same fraction in every channel (a sky-lit shadow is a little blue)
 
 
 @dataclass(frozen=True)
@@ -137,8 +139,8 @@ def roof_runs(
     upper quartile of the luminance inside the box. The roof run is the stretch of body-coloured
     samples through the centre (or the body sample nearest to it): a car's cabin roof between its
     windscreen and rear window, a van's or truck's whole roof. Its width is the same stretch read
-    across the run's middle. ``ground`` is the ground's colour at each box (K×3,
-    :meth:`contrast.Contrast.ground`).
+    across the run's middle, the body in a cast shadow included (:func:`_shaded_body`). ``ground``
+    is the ground's colour at each box (K×3, :meth:`contrast.Contrast.ground`).
     """
     k = len(boxes)
     if not k:
@@ -190,8 +192,22 @@ def _roof_width(
     lines = np.broadcast_to(_ALONG_M[None, :] / g, (len(cx), len(_ALONG_M)))
     rgb, seen = _profiles(frame, canvas, cx, cy, ~boxes.horizontal, v_m, lines)
     same = (np.abs(rgb - body[:, None, :]).max(axis=2) <= tol[:, None]) & seen
-    lo, hi, found = _run_through(same, m)
+    lo, hi, found = _run_through(same | (_shaded_body(rgb, body, p) & seen), m)
     return np.asarray(np.where(found, (hi - lo - 1) * p.step_m, 0.0), np.float64)
+
+
+def _shaded_body(rgb: FloatArray, body: FloatArray, p: KindParams) -> BoolArray:
+    """K×N whether each sample is the body's paint in a cast shadow: every channel keeps about the
+    same fraction of the lit body's, within a shadow's range.
+
+    A building's or a tree's shadow often falls across a vehicle along its length: the lit part
+    alone is a metre wide, narrower than any vehicle, while the shaded part is the same paint, only
+    darker. Read across the roof, the roof then spans both.
+    """
+    ratio = rgb / np.maximum(body[:, None, :], 1.0)
+    top, low = ratio.max(axis=2), ratio.min(axis=2)
+    lo, hi = p.body_shade
+    return np.asarray((low >= lo) & (top <= hi) & (top - low <= p.body_shade_spread), np.bool_)
 
 
 def _windscreen(

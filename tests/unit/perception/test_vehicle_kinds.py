@@ -4,10 +4,16 @@ its windscreen; a car's cabin roof is short; a long plain box whose end is its o
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
+import cv2
+import numpy as np
 import pytest
 
+from services.perception.backends.canvas import Canvas, make_canvas
 from services.perception.backends.classical import ClassicalDetector
+from services.perception.backends.vehicle_kinds import KindParams, roof_runs
+from services.perception.backends.vehicles import VehicleBoxes
 from shared.schemas.vocab import ObjectClass
 from shared.settings import PerceptionWorkerSettings
 from tests.unit.perception.painted import ASPHALT, PAVEMENT, Scene
@@ -64,3 +70,59 @@ def test_a_long_windowless_box_ending_in_its_own_shadow_is_no_van(detector):
     s = _street()
     boxes = [s.box(x, 2.9, c) for x, c in ((-24.0, WHITE), (-8.0, SILVER), (8.0, YELLOW), (24.0, RED))]
     assert ObjectClass.VAN_TRUCK not in _labels_at(detector, s, boxes)
+
+
+def _cast_shadow(s: Scene, y_from: float, light: tuple[float, float, float]) -> None:
+    """A building's shadow over everything beyond ``y_from`` (scene metres across the street, the
+    street along x): each channel keeps ``light`` of itself (sky-lit, a little blue)."""
+    _, row = s._px(0.0, y_from)
+    s.img[round(row) :] *= np.asarray(light, np.float32)
+
+
+def _lit_half_box(s: Scene, canvas: Canvas, x: float, y: float, length: float, width: float) -> VehicleBoxes:
+    """The box the fit gives a vehicle cut by a shadow along its length: its lit part only."""
+    to_canvas = cv2.invertAffineTransform(canvas.to_frame)
+    cx, cy = to_canvas @ np.array([*s._px(x, y), 1.0])
+    # the street runs along the frame's x; the canvas may turn it a quarter
+    horizontal = abs(to_canvas[0, 0]) >= abs(to_canvas[1, 0])
+    one = np.ones(1)
+    return VehicleBoxes(
+        cx * one,
+        cy * one,
+        one * length / canvas.gsd,
+        one * width / canvas.gsd,
+        np.array([horizontal]),
+        [ObjectClass.CAR],
+        one,
+    )
+
+
+@pytest.mark.parametrize("colour", [WHITE, SILVER, YELLOW])
+def test_a_van_half_in_a_buildings_shadow_has_a_vans_roof(colour):
+    """The shadow runs along the van: its lit half is a metre wide, narrower than any vehicle (the
+    box the fit gives it in a summer frame), and the shaded half is the same paint at about a third
+    of its light, so the roof read across spans both; without the shaded paint it is a path's width."""
+    s = _street()
+    s.van(0.0, 2.9, colour)
+    _cast_shadow(s, 2.9, (0.36, 0.37, 0.42))
+    frame = s.frame()
+    canvas = make_canvas(frame, gsd=2.0 * s.altitude / s.size)
+    boxes = _lit_half_box(s, canvas, 0.0, 2.45, 4.4, 1.0)
+    ground = np.array([PAVEMENT], np.float64)
+    p = KindParams()
+    roofs = roof_runs(frame, canvas, boxes, p, ground)
+    assert roofs.width[0] >= 1.8
+    assert roofs.van_roof(p).tolist() == [True]
+    lit_only = replace(p, body_shade=(1.0, 0.0))
+    assert roof_runs(frame, canvas, boxes, lit_only, ground).width[0] < p.min_roof_width_m
+
+
+def test_a_car_half_in_a_buildings_shadow_has_no_vans_roof():
+    s = _street()
+    s.car(0.0, 2.9, WHITE)
+    _cast_shadow(s, 2.9, (0.36, 0.37, 0.42))
+    frame = s.frame()
+    canvas = make_canvas(frame, gsd=2.0 * s.altitude / s.size)
+    boxes = _lit_half_box(s, canvas, 0.0, 2.45, 4.4, 1.0)
+    roofs = roof_runs(frame, canvas, boxes, KindParams(), np.array([PAVEMENT], np.float64))
+    assert roofs.van_roof(KindParams()).tolist() == [False]
