@@ -13,12 +13,22 @@ from shared.bus import Bus, Subscription
 from shared.clients.memory import MemoryClient
 from shared.schemas import AppliedAck, DetectionBatch
 from shared.schemas.memory import MemoryEpisodeInit
+from shared.schemas.query import QueryRequest
 from tests.support.procs import ServiceProcess
 
 pytestmark = [pytest.mark.integration, pytest.mark.anyio]
 
 SCENE = toy_city(7, lots=2, n_rows=2, per_row=6)
 POSES = lawnmower(SCENE, stride=50.0)
+LOT_VEHICLES = QueryRequest.model_validate(
+    {
+        "chain": [
+            {"method": "get_geonode_by_name", "args": ["Lot A Parking"]},
+            {"method": "get_child_nodes", "kwargs": {"relation_type": "contains"}},
+            {"method": "filter_by_class", "args": ["vehicle"]},
+        ]
+    }
+)
 
 
 def batches(episode: str, n: int) -> list[DetectionBatch]:
@@ -102,9 +112,14 @@ async def test_http_detections_survive_kill_9(router, tmp_path):
             for b in batches("ep2", 4):
                 await mc.apply_detections(b)
             before = await snapshot_of(mc, "ep2")
+            answer = await mc.query("ep2", LOT_VEHICLES, trace=True)
         svc.kill()
         svc = ServiceProcess("memory", router.endpoint, data_dir=tmp_path).start()
         async with MemoryClient(svc.url) as mc:
             assert await snapshot_of(mc, "ep2") == before
+            assert await mc.query("ep2", LOT_VEHICLES, trace=True) == answer and answer.found
+            # without ?trace=true the same answer less its trace (what the agent reads)
+            compact = await mc.query("ep2", LOT_VEHICLES)
+            assert compact == answer.model_copy(update={"trace": [], "trace_text": ""}) and answer.trace_text
     finally:
         svc.stop()
