@@ -107,6 +107,18 @@ def premodifier_start(words: Sequence[str], m: ObjMention, floor: int, heads: se
     return j
 
 
+def modified_mention(
+    words: Sequence[str], objs: Sequence[ObjMention], start: int, end: int, floor: int, heads: set[int]
+) -> ObjMention | None:
+    """The mention whose pre-modifiers hold ``words[start:end]`` ("a red car in front of a
+    white-roofed house": the roof is the house's, not the car's), or None."""
+    after = [o for o in objs if o.start >= end]
+    if not after:
+        return None
+    o = min(after, key=lambda m: m.start)
+    return o if premodifier_start(words, o, floor, heads - {o.head}) <= start else None
+
+
 _PHRASE_OPENERS = frozenset({"a", "an", "the", "this", "that", "these", "those", "another"})
 
 
@@ -140,12 +152,12 @@ def phrase_colors(words: Sequence[str], m: ObjMention, floor: int, ceiling: int,
     found = groups(words, start, m.start)
     end = right_extent(words, m, ceiling, heads)
     for g in groups(words, m.end, end):
-        part = g.part or _part_within(words, g.end, end, 4)
+        part = g.part or part_within(words, g.end, end, 4)
         found.append(ColorGroup(g.colors, g.start, g.end, part or "unattached"))
     return found
 
 
-def _part_within(words: Sequence[str], start: int, end: int, reach: int) -> str | None:
+def part_within(words: Sequence[str], start: int, end: int, reach: int) -> str | None:
     for k in range(start, min(end, start + reach)):
         if words[k] in PARTS:
             return PARTS[words[k]]

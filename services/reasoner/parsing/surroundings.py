@@ -3,8 +3,8 @@ white car", "a black car with a red car")."""
 
 from __future__ import annotations
 
-from services.reasoner.parsing.colors import body_colors, groups
-from services.reasoner.parsing.objects import ObjMention, premodifier_start
+from services.reasoner.parsing.colors import ColorGroup, body_colors, groups, part_colors
+from services.reasoner.parsing.objects import ObjMention, part_within, premodifier_start, right_extent
 from services.reasoner.parsing.relations import cue_after, cue_before
 from services.reasoner.parsing.roles import second_of_between
 from services.reasoner.parsing.scope import Scope
@@ -44,7 +44,7 @@ def surroundings(scope: Scope, t: ObjMention | None, members: set[int]) -> list[
         if rel is Relation.ON_ROAD and o.cls is not ObjectClass.ROAD:
             rel = Relation.NEAR
         last_rel = rel
-        colours = tuple(body_colors(groups(w, q, o.start)))
+        colours = seen_colours(w, o, q, scope.sentence(o.start)[1], heads - {o.head})
         key = (o.cls, colours, rel)
         if key in seen:
             continue
@@ -53,3 +53,22 @@ def surroundings(scope: Scope, t: ObjMention | None, members: set[int]) -> list[
         if len(out) >= MAX_SURROUNDINGS:
             break
     return out
+
+
+def seen_colours(words: list[str], o: ObjMention, start: int, ceiling: int, heads: set[int]) -> tuple[Color, ...]:
+    """A reference object's colours as the chain can check them: from the air a building's colour
+    is its roof's, so a building's roof colours come first ("a white-roofed house", "a house with
+    a grey roof"), then its body's ("the red-brick building"); anything else, its body's.
+
+    Its phrase is its pre-modifiers from ``start`` and the ``with ... roof`` modifiers after it;
+    a colour after it that names no part ("a house with a red car") belongs to another object."""
+    found: list[ColorGroup] = groups(words, start, o.start)
+    end = right_extent(words, o, ceiling, heads)
+    for g in groups(words, o.end, end):
+        part = g.part or part_within(words, g.end, end, 4)
+        if part is not None:
+            found.append(ColorGroup(g.colors, g.start, g.end, part))
+    body = body_colors(found)
+    if o.cls is ObjectClass.BUILDING:
+        return tuple(dict.fromkeys([*part_colors(found, "roof"), *body]))[:8]
+    return tuple(body)[:8]

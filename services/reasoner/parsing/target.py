@@ -38,6 +38,7 @@ from services.reasoner.parsing.objects import (
     LEFT_BOUNDARY,
     ObjMention,
     count_of,
+    modified_mention,
     phrase_colors,
     premodifier_start,
 )
@@ -177,18 +178,22 @@ class TargetReader:
                 # A wall said of the target away from its phrase is often a garden wall: not its colour.
                 if g.part in (None, "unattached", "wall") or (g.start, g.end) in seen:
                     continue
-                owner = self._owner(a, g.start)
+                owner = self._owner(a, g)
                 if owner is not None and owner.head == t.head:
                     out.append(g)
         return out
 
-    def _owner(self, a: int, i: int) -> ObjMention | None:
-        """Whose part a colour group at ``i`` describes: the object of the sentence's "it has ...", or
-        the nearest object mentioned before it (landmarks are not objects), unless it sits in the
-        pre-modifiers of another mention (a car's "black roof" in "a blue car with a black roof")."""
+    def _owner(self, a: int, g: ColorGroup) -> ObjMention | None:
+        """Whose part a colour group describes: the object of the sentence's "it has ...", the
+        mention whose pre-modifiers it is ("in front of a white-roofed house": the house's), or the
+        nearest object mentioned before it (landmarks are not objects)."""
         w = self.words
+        i = g.start
         if w[a : a + 2] in (["it", "has"], ["it", "is"], ["its", "roof"]) or w[a : a + 3] == ["it", "also", "has"]:
             return self._target_cache
+        modified = modified_mention(w, self.objs, g.start, g.end, a, self.heads)
+        if modified is not None:
+            return modified
         before = [o for o in self.objs if a <= o.head < i]
         if not before:
             return None

@@ -48,7 +48,8 @@ def test_a_vehicle_in_front_of_a_house_is_in_front_of_that_object(text: str, col
 def test_the_driveway_reading_stays_beside_it() -> None:
     kws = relation_filters("The red car in the driveway in front of a brown-roofed house on Marlow Close.")
     assert {"relation": "adjacent_to", "object_class": "building"} in kws  # on the drive: next to it
-    assert {"relation": "in_front_of", "object_class": "building"} in kws  # and between it and its road
+    # and between it and its road; the roof colour is the house's (a reference's), not the car's
+    assert {"relation": "in_front_of", "object_class": "building", "color": "brown"} in kws
 
 
 def test_a_named_landmark_keeps_its_own_in_front_of() -> None:
