@@ -31,6 +31,7 @@ from dataclasses import dataclass, replace
 from threading import Lock
 
 from services.reasoner.parsing.analysis import Analysis
+from services.reasoner.parsing.colour_heads import mark_colour_nouns
 from services.reasoner.parsing.detail import ParseDetail
 from services.reasoner.parsing.landmarks import LandmarkGrounder, is_road_name
 from services.reasoner.parsing.objects import find_objects
@@ -99,7 +100,8 @@ class InstructionParser:
             if more:
                 rewrites += more
                 mentions = grounder.all_mentions(tokens, norm)
-        words = [t.text for t in tokens]
+        # A colour word that heads its phrase or names something is no colour ("the bowling green").
+        words = mark_colour_nouns(tokens, norm, {i for m in mentions for i in range(m.start, m.end)})
         scope = Scope(words, find_objects(words, mentions), mentions, sentences(tokens) or [(0, 0)], roads)
         detail = Analysis(scope, self.semantic).run(norm)
         return replace(detail, rewrites=tuple(rewrites), unknown_phrases=tuple(unknown))
