@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from services.reasoner.opchain import Ordinal
-from services.reasoner.parsing.lexicon import MOST_SIDES, ORDINALS, SIDES
+from services.reasoner.parsing.lexicon import MOST_SIDES, NOUNS, ORDINALS, SIDES, lemma
 from shared.schemas.vocab import ObjectClass
 
 #: "the northernmost row", "the top row": the first row from that side.
@@ -64,10 +64,12 @@ def find_counts(
         j = i + 1
         while j < n and j - i <= LOOKAHEAD and words[j] not in ("from", ".", ",", ";"):
             j += 1
-        is_row = any(x in ROW_WORDS for x in words[i + 1 : j])
+        is_row = _counts_rows(words[i + 1 : j])
         if j >= n or words[j] != "from":
             if is_row and row is None:
                 row = Ordinal(pos, "top", "row")  # "the 2nd row" with no side: counted from the top
+            elif not is_row and objects is None and _in_a_line(words[i + 1 : j]):
+                objects = Ordinal(pos, "top" if _VERTICAL & set(words[i + 1 : j]) else "left")
             continue
         k = j + 1
         while k < n and words[k] in _FILLERS:
@@ -89,6 +91,28 @@ def find_counts(
     if objects is None and _in_the_middle_of_a_row(words):
         objects = Ordinal("middle")  # the middle one of the row, counted along it (memory: its long axis)
     return Counts(objects, row)
+
+
+def _counts_rows(after: Sequence[str]) -> bool:
+    """Does the ordinal count rows? Its head is the first noun after it: "the 2nd row (of cars)"
+    counts rows, "the second car in a line of parked cars" counts cars along the line."""
+    for w in after:
+        if w in ROW_WORDS:
+            return True
+        if lemma(w) in NOUNS and NOUNS[lemma(w)] not in (ObjectClass.OTHER, ObjectClass.PARKING_LOT):
+            return False  # (a lot's word modifies the row: "the 2nd parking row")
+    return False
+
+
+_VERTICAL = frozenset({"vertical", "column", "columns"})
+
+
+def _in_a_line(after: Sequence[str]) -> bool:
+    """ "the fourth house in the vertical line", "the first car on the row of six": the ordinal
+    counts objects along a row it names (from its left end; a vertical one from its top)."""
+    return any(
+        w in ("in", "on", "of") and any(x in ROW_WORDS for x in after[k + 1 : k + 4]) for k, w in enumerate(after)
+    )
 
 
 def _in_the_middle_of_a_row(words: Sequence[str]) -> bool:

@@ -10,7 +10,15 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
-from services.reasoner.parsing.lexicon import COMPASS_SIDES, MOST_SIDES, NORTH_UP
+from services.reasoner.parsing.lexicon import (
+    COMPASS_SIDES,
+    MOST_SIDES,
+    NORTH_UP,
+    PREPOSITIONS,
+    PUNCT_BOUNDARIES,
+    RELATIVES,
+    VERBS,
+)
 from shared.schemas.vocab import Relation
 
 _TAG_PATTERNS: tuple[tuple[Relation, str], ...] = (
@@ -137,8 +145,49 @@ _SIDES: dict[str, str] = {
 }
 
 
+#: Nouns of a partitive: in "a row of tall trees", "a pair of houses", "a line of parked cars" the
+#: head is the plural after "of", and "of" is no cue of its own (not "the parking lot of X").
+PARTITIVES = frozenset(
+    {"row", "rows", "line", "lines", "column", "pair", "couple", "group", "set", "cluster", "string", "bunch"}
+    | {"handful", "number", "series", "terrace", "block", "collection", "queue", "cluster", "few"}
+)
+#: Partitives that are a line of things: a vehicle "in" one stands in the same row as the others.
+ROW_PARTITIVES = frozenset({"row", "rows", "line", "lines", "column", "queue", "string"})
+_PARTITIVE_FILLERS = frozenset({"parked", "standing", "stopped", "sitting", "lined", "other"})
+#: What ends the partitive's noun phrase on its left (its cue, a conjunction, a clause).
+_PHRASE_STOPS = PREPOSITIONS | VERBS | RELATIVES | PUNCT_BOUNDARIES | {"and", "or", ",", "it", "them", "there"}
+
+
+def partitive_before(words: Sequence[str], index: int, floor: int) -> tuple[int, str] | None:
+    """The start of the "a (long) row of (parked)" in front of ``index`` and its noun, or None."""
+    j = index
+    while j > floor and (words[j - 1] in _DETS or words[j - 1] in _PARTITIVE_FILLERS):
+        j -= 1
+    if j - 2 < floor or words[j - 1] != "of" or words[j - 2] not in PARTITIVES:
+        return None
+    noun = words[j - 2]
+    k = j - 2
+    while k > floor and index - k < 8 and words[k - 1] not in _PHRASE_STOPS:
+        k -= 1  # "a long row of", "the front row of": its determiner and adjectives
+    return k, noun
+
+
 def cue_before(words: Sequence[str], index: int, floor: int) -> Relation | None:
-    """The relation phrase ending just before ``index`` (determiners skipped), not before ``floor``."""
+    """The relation phrase ending just before ``index`` (determiners skipped), not before ``floor``.
+
+    Past a partitive ("beside a row of tall trees") the cue is the one before the partitive phrase;
+    a vehicle in a row or line of others is in their row."""
+    partitive = partitive_before(words, index, floor)
+    if partitive is not None:
+        k, noun = partitive
+        rel = _cue_at(words, k, floor)
+        if noun in ROW_PARTITIVES and rel is Relation.INSIDE:
+            return Relation.ROW
+        return rel
+    return _cue_at(words, index, floor)
+
+
+def _cue_at(words: Sequence[str], index: int, floor: int) -> Relation | None:
     j = index
     while j > floor and words[j - 1] in _DETS:
         j -= 1
