@@ -28,6 +28,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from shared import logs
 from shared.errors import Unavailable
 from shared.pglease import NotOwner
 from shared.service import error_response
@@ -43,6 +44,7 @@ FORWARDED_HEADER = "X-GeoNav-Forwarded-By"
 CONNECT_TIMEOUT_S = 3.0
 FORWARD_TIMEOUT_S = 60.0
 _HOP_HEADERS = {"host", "content-length", "connection", "transfer-encoding", "keep-alive"}
+_REQUEST_ID = "x-request-id"
 
 
 async def not_owner_handler(_: Request, exc: Exception) -> JSONResponse:
@@ -123,7 +125,9 @@ class ForwardToOwner:
 
     async def _forward(self, scope: Scope, body: bytes, owner_url: str, refusal: list[Message], send: Send) -> None:
         headers = [(k.decode("latin-1"), v.decode("latin-1")) for k, v in scope["headers"]]
-        headers = [(k, v) for k, v in headers if k.lower() not in _HOP_HEADERS] + [(FORWARDED_HEADER, self.replica)]
+        headers = [(k, v) for k, v in headers if k.lower() not in _HOP_HEADERS and k.lower() != _REQUEST_ID]
+        # the owner logs the request under this replica's id for it: one id across the hop
+        headers += [(FORWARDED_HEADER, self.replica), (_REQUEST_ID, logs.request_id.get())]
         query = scope.get("query_string", b"").decode("latin-1")
         url = owner_url.rstrip("/") + scope["path"] + (f"?{query}" if query else "")
         try:
@@ -140,8 +144,10 @@ class ForwardToOwner:
             )
             await answer(scope, _no_body, send)
             return
-        out = [
-            (k.encode("latin-1"), v.encode("latin-1")) for k, v in resp.headers.items() if k.lower() not in _HOP_HEADERS
+        out = [  # the request id goes back once, from this replica's context middleware
+            (k.encode("latin-1"), v.encode("latin-1"))
+            for k, v in resp.headers.items()
+            if k.lower() not in _HOP_HEADERS and k.lower() != _REQUEST_ID
         ]
         out.append((b"content-length", str(len(resp.content)).encode()))
         await send({"type": "http.response.start", "status": resp.status_code, "headers": out})

@@ -61,6 +61,7 @@ def owner_app(seen: list[dict[str, str]]) -> FastAPI:
             "query": request.url.query,
             "auth": request.headers.get("authorization", ""),
             "forwarded_by": request.headers.get(FORWARDED_HEADER, ""),
+            "request_id": request.headers.get("x-request-id", ""),
         }
         seen.append(got)
         return got
@@ -101,8 +102,11 @@ async def test_asks_are_forwarded_once_with_the_token_and_the_whole_body():
         serving(front_app(owner)) as front,
         httpx.AsyncClient(timeout=30, headers=AUTH) as http,
     ):
-        r = await http.post(f"{front}/v1/episodes/run-1/step?x=1", json={"action": "north"})
+        r = await http.post(
+            f"{front}/v1/episodes/run-1/step?x=1", json={"action": "north"}, headers={"X-Request-ID": "rid-1"}
+        )
         assert r.status_code == 200, r.text
+        assert r.headers.get_list("x-request-id") == ["rid-1"]  # one id across the hop, sent back once
         assert r.json() == {
             "episode": "run-1",
             "what": "step",
@@ -110,6 +114,7 @@ async def test_asks_are_forwarded_once_with_the_token_and_the_whole_body():
             "query": "x=1",
             "auth": AUTH["Authorization"],  # the owner checks the caller's token again
             "forwarded_by": "s-b",
+            "request_id": "rid-1",
         }
         unread = "y" * 3000  # the route refused before reading it: still sent on whole
         r = await http.post(f"{front}/v1/episodes/run-1/raw", content=unread)
