@@ -15,12 +15,12 @@ from shared.service import ERROR_RESPONSES
 EpisodePath = Annotated[str, Path(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.:\-]+$")]
 
 
-def get_configs(request: Request) -> EpisodeConfigs:
+async def get_configs(request: Request) -> EpisodeConfigs:
     configs: EpisodeConfigs = request.app.state.episode_configs
     return configs
 
 
-def get_dispatcher(request: Request) -> Dispatcher:
+async def get_dispatcher(request: Request) -> Dispatcher:
     dispatcher: Dispatcher | None = getattr(request.app.state, "dispatcher", None)
     if dispatcher is None:
         raise Unavailable("the dispatcher is not running")

@@ -16,7 +16,7 @@ from shared.service import ERROR_RESPONSES
 router = APIRouter(prefix="/v1", tags=["reasoner"], responses=ERROR_RESPONSES)
 
 
-def get_reasoner(request: Request) -> Reasoner:
+async def get_reasoner(request: Request) -> Reasoner:
     reasoner = request.app.state.reasoner
     assert isinstance(reasoner, Reasoner)
     return reasoner

@@ -1,4 +1,8 @@
-"""Dependencies of the public API: state accessors and bearer-token auth."""
+"""Dependencies of the public API: state accessors and bearer-token auth.
+
+All are ``async``: FastAPI runs a plain ``def`` dependency in its thread pool, a hand-off that cost the
+memory service about 2.5 ms a request under load for what is an attribute read.
+"""
 
 from __future__ import annotations
 
@@ -22,29 +26,29 @@ def _state(request: Request, name: str) -> object:
     return value
 
 
-def get_store(request: Request) -> EpisodeStore:
+async def get_store(request: Request) -> EpisodeStore:
     return cast(EpisodeStore, _state(request, "store"))  # a Protocol: the lifespan put one there
 
 
-def get_pool(request: Request) -> RunPool:
+async def get_pool(request: Request) -> RunPool:
     pool = _state(request, "pool")
     assert isinstance(pool, RunPool)
     return pool
 
 
-def get_hub(request: Request) -> EventHub:
+async def get_hub(request: Request) -> EventHub:
     hub = _state(request, "hub")
     assert isinstance(hub, EventHub)
     return hub
 
 
-def get_backends(request: Request) -> Backends:
+async def get_backends(request: Request) -> Backends:
     b = _state(request, "backends")
     assert isinstance(b, Backends)
     return b
 
 
-def require_token(request: Request) -> None:
+async def require_token(request: Request) -> None:
     """Bearer token from GEONAV_API_TOKEN; ``?access_token=`` also works for EventSource and <img>."""
     settings: OrchestratorSettings = request.app.state.settings
     if settings.api_token is None:
