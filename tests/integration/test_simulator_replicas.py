@@ -145,7 +145,7 @@ def error_of(resp: httpx.Response) -> tuple[int, str, str]:
 
 def test_http_at_the_non_owner_is_forwarded_and_a_killed_owners_run_goes_on_at_the_other(router, tmp_path, cluster):
     """Two replicas advertising their URLs, behind the stack token: every HTTP ask reaching the
-    non-owner (create, step, metrics, the episode, its frame) is answered by the owner, exactly as the
+    non-owner (create, step, metrics, the episode, its frame, a delete) is answered by the owner, as the
     owner answers it itself; a request without the token is refused before anything is forwarded, and
     a forwarded one is not forwarded again. The owner killed (-9): a 503 with Retry-After while its
     lease runs, then the other takes the episode over and the run goes on as on one undisturbed
@@ -181,6 +181,9 @@ def test_http_at_the_non_owner_is_forwarded_and_a_killed_owners_run_goes_on_at_t
         assert anonymous.status_code == 401  # refused at b: nothing of it reached a
         hop = http.get(f"{b.url}/v1/episodes/run-1", headers={"X-GeoNav-Forwarded-By": "s-x"})
         assert hop.status_code == 409 and "owned by simulator replica 's-a'" in hop.text  # one hop only
+        assert http.post(f"{a.url}/v1/episodes", json={**body, "episode_id": "run-2"}).status_code == 201
+        assert http.delete(f"{b.url}/v1/episodes/run-2").status_code == 204  # a deletes its own
+        assert http.get(f"{a.url}/v1/episodes/run-2").status_code == 404
         a.kill()
         down = step(b.url, 4, ACTIONS[3])  # a's lease (5 s, renewed every 1.7 s) still runs
         assert down.status_code == 503, down.text
