@@ -30,13 +30,13 @@ from shared.schemas.vocab import Difficulty, Split
 from shared.service import ERROR_RESPONSES
 
 
-def get_state(request: Request) -> SimState:
+async def get_state(request: Request) -> SimState:
     state = request.app.state.sim
     assert isinstance(state, SimState)
     return state
 
 
-def get_simulator(state: Annotated[SimState, Depends(get_state)]) -> Simulator:
+async def get_simulator(state: Annotated[SimState, Depends(get_state)]) -> Simulator:
     return state.require()
 
 
