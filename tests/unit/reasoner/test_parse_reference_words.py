@@ -137,8 +137,8 @@ def test_the_head_of_a_partitive_target_is_the_plural_after_of() -> None:
 
 
 def test_an_ordinal_before_an_object_in_a_line_counts_objects_not_rows() -> None:
-    d = PARSER.parse("The third car in a line of parked cars on Beckett Street.", NAMES)
-    assert d.spec.row is None
-    assert d.spec.ordinal is not None and d.spec.ordinal.position == 3 and d.spec.ordinal.unit == "object"
-    still = PARSER.parse("The white car in the third row of the car park.", NAMES)
-    assert still.spec.row is not None and still.spec.row.position == 3
+    spec = PARSER.parse("The third car in a line of parked cars on Beckett Street.", NAMES).spec
+    assert spec is not None and spec.row is None
+    assert spec.ordinal is not None and spec.ordinal.position == 3 and spec.ordinal.unit == "object"
+    still = PARSER.parse("The white car in the third row of the car park.", NAMES).spec
+    assert still is not None and still.row is not None and still.row.position == 3
