@@ -38,7 +38,7 @@ class KindParams:
     reach_m: float = 2.5  # the profile runs this far beyond each end of the fitted box
     min_roof_m: float = 3.0  # a car's roof is 1.2–2 m between its windows, a van's 3.5 m or more
     min_roof_width_m: float = 1.4  # a van's roof is 1.6–1.9 m wide; a path or a kerb strip is narrower
-    width_reach_m: float = 1.6  # the width is read this far to each side of the roof's axis
+    width_reach_m: float = 2.6  # the width is read this far to each side of the roof's axis (past a shaded half)
     min_body_luminance: float = 70.0  # a body darker than this hides its glass (0..255)
     same_paint: float = 0.2  # a sample is body when no channel differs more than this fraction of its luminance
     min_same: float = 14.0  # ... or than this many levels, for the noise of a dark body
@@ -49,6 +49,8 @@ class KindParams:
     ground_step: float = 12.0  # ... and one differs from the ground beyond it by more than this (0..255)
     body_shade: tuple[float, float] = (0.25, 0.85)  # the body in a cast shadow keeps this fraction of each channel
     body_shade_spread: float = 0.15  # ... about the same fraction in every channel (a sky-lit shadow is a little blue)
+    min_shaded_m: float = 0.6  # ... at least this wide: a blurred rim between paint and glass is no shade
+    max_roof_width_m: float = 3.0  # lit and shaded paint together no wider than a truck (2.6 m) and the blur
 
 
 @dataclass(frozen=True)
@@ -166,7 +168,7 @@ def roof_runs(
     first = n - np.rint(half / p.step_m).astype(np.int64)  # the profile's ends for each box
     bounded = (left >= first) & (right <= 2 * n - first) & seen[np.arange(k), np.clip(left, 0, 2 * n)]
     bounded &= seen[np.arange(k), np.clip(right, 0, 2 * n)]
-    width = _roof_width(frame, canvas, boxes, u_m, left, right, body, tol, p)
+    width = _roof_width(frame, canvas, boxes, u_m, left, right, body, tol, ground, p)
     glass = _windscreen(rgb, lum, body, q, left, right, reach, ground, p)
     return Roofs(np.asarray(run, np.float64), np.asarray(q, np.float64), np.asarray(bounded), width, glass)
 
@@ -180,6 +182,7 @@ def _roof_width(
     right: IntArray,
     body: FloatArray,
     tol: FloatArray,
+    ground: FloatArray,
     p: KindParams,
 ) -> FloatArray:
     """The width (metres) of the body-coloured stretch across the middle of each roof run."""
@@ -192,8 +195,21 @@ def _roof_width(
     lines = np.broadcast_to(_ALONG_M[None, :] / g, (len(cx), len(_ALONG_M)))
     rgb, seen = _profiles(frame, canvas, cx, cy, ~boxes.horizontal, v_m, lines)
     same = (np.abs(rgb - body[:, None, :]).max(axis=2) <= tol[:, None]) & seen
-    lo, hi, found = _run_through(same | (_shaded_body(rgb, body, p) & seen), m)
-    return np.asarray(np.where(found, (hi - lo - 1) * p.step_m, 0.0), np.float64)
+    lo, hi, found = _run_through(same, m)
+    lit = np.where(found, (hi - lo - 1) * p.step_m, 0.0)
+    # the paint in shade widens the roof on one side, where it ends within the reach: dark ground
+    # beside a light roof (asphalt beside a painted stripe) keeps about the same fraction of each
+    # channel too, but it is the ground's colour, or runs on
+    off_ground = np.abs(rgb - ground[:, None, :]).max(axis=2) > p.ground_step
+    shaded = _shaded_body(rgb, body, p) & off_ground & seen
+    idx = np.arange(shaded.shape[1])[None, :]
+    r_end = np.where(~shaded & (idx >= hi[:, None]), idx, shaded.shape[1]).min(axis=1)
+    l_end = np.where(~shaded & (idx <= lo[:, None]), idx, -1).max(axis=1)
+    ext_r = np.where(r_end < shaded.shape[1], r_end - hi, 0)
+    ext_l = np.where(l_end >= 0, lo - l_end, 0)
+    ext = np.maximum(ext_r, ext_l) * p.step_m
+    wide = lit + np.where(ext >= p.min_shaded_m, ext, 0.0)
+    return np.asarray(np.where(found & (wide <= p.max_roof_width_m), wide, lit), np.float64)
 
 
 def _shaded_body(rgb: FloatArray, body: FloatArray, p: KindParams) -> BoolArray:

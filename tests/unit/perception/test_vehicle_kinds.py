@@ -126,3 +126,17 @@ def test_a_car_half_in_a_buildings_shadow_has_no_vans_roof():
     boxes = _lit_half_box(s, canvas, 0.0, 2.45, 4.4, 1.0)
     roofs = roof_runs(frame, canvas, boxes, KindParams(), np.array([PAVEMENT], np.float64))
     assert roofs.van_roof(KindParams()).tolist() == [False]
+
+
+def test_shaded_pale_ground_beside_a_narrow_roof_does_not_widen_it():
+    """A pale strip a metre wide (a kerb, a low wall) beside a pavement in a building's shadow: the
+    shaded pavement is as grey as shaded paint, but it runs on past any vehicle's width."""
+    s = _street()
+    s.rect(0.0, 3.5, 6.0, 1.0, WHITE)
+    s.rect(0.0, 9.0, 12.0, 10.0, PAVEMENT)
+    _cast_shadow(s, 4.0, (0.4, 0.4, 0.44))
+    frame = s.frame()
+    canvas = make_canvas(frame, gsd=2.0 * s.altitude / s.size)
+    boxes = _lit_half_box(s, canvas, 0.0, 3.5, 4.4, 1.0)
+    roofs = roof_runs(frame, canvas, boxes, KindParams(), np.array([PAVEMENT], np.float64))
+    assert roofs.width[0] < KindParams().min_roof_width_m
