@@ -205,8 +205,11 @@ def _roof_width(
     idx = np.arange(shaded.shape[1])[None, :]
     r_end = np.where(~shaded & (idx >= hi[:, None]), idx, shaded.shape[1]).min(axis=1)
     l_end = np.where(~shaded & (idx <= lo[:, None]), idx, -1).max(axis=1)
-    ext_r = np.where(r_end < shaded.shape[1], r_end - hi, 0)
-    ext_l = np.where(l_end >= 0, lo - l_end, 0)
+    # ... and it ends at ground, not at more of the lit paint (the next stripe of a crossing)
+    rows = np.arange(len(same))
+    n = shaded.shape[1]
+    ext_r = np.where((r_end < n) & ~same[rows, np.clip(r_end, 0, n - 1)], r_end - hi, 0)
+    ext_l = np.where((l_end >= 0) & ~same[rows, np.clip(l_end, 0, n - 1)], lo - l_end, 0)
     ext = np.maximum(ext_r, ext_l) * p.step_m
     wide = lit + np.where(ext >= p.min_shaded_m, ext, 0.0)
     return np.asarray(np.where(found & (wide <= p.max_roof_width_m), wide, lit), np.float64)

@@ -140,3 +140,17 @@ def test_shaded_pale_ground_beside_a_narrow_roof_does_not_widen_it():
     boxes = _lit_half_box(s, canvas, 0.0, 3.5, 4.4, 1.0)
     roofs = roof_runs(frame, canvas, boxes, KindParams(), np.array([PAVEMENT], np.float64))
     assert roofs.width[0] < KindParams().min_roof_width_m
+
+
+def test_a_crossing_stripe_is_not_widened_to_the_next_one():
+    """The asphalt between two stripes of a crossing keeps about a third of the stripes' white in
+    every channel, as paint in shade would, but past it is more of the same white: no shade ends
+    at the same lit paint. (The ground reference over a crossing mixes stripes and asphalt.)"""
+    s = _street()
+    for y in (1.0, 2.6):
+        s.rect(0.0, y, 4.0, 0.6, WHITE)
+    frame = s.frame()
+    canvas = make_canvas(frame, gsd=2.0 * s.altitude / s.size)
+    boxes = _lit_half_box(s, canvas, 0.0, 1.0, 4.0, 0.6)
+    roofs = roof_runs(frame, canvas, boxes, KindParams(), np.array([PAVEMENT], np.float64))
+    assert roofs.width[0] < KindParams().min_roof_width_m
