@@ -167,9 +167,12 @@ def _stack_args(args: argparse.Namespace, data_dir: Path) -> argparse.Namespace:
 def summarise(c: Combination, role: str, rows: Sequence[dict[str, Any]], agents: Sequence[str]) -> dict[str, Any]:
     out: dict[str, Any] = {"combination": c.label, "role": role, "agents": {}}
     for agent in agents:
-        mine = [r for r in rows if r["label"] == agent and r.get("metrics")]
-        sr = [1.0 if r["metrics"]["success"] else 0.0 for r in mine]
-        spl = [float(r["metrics"]["spl"]) for r in mine]
+        runs = [r for r in rows if r["label"] == agent]
+        mine = [r for r in runs if r.get("metrics")]
+        # A run that errored did not stop at the target: it counts as a failure in SR and SPL (n is
+        # every episode of the split), and only NE, which needs a final position, leaves it out.
+        sr = [1.0 if r.get("metrics") and r["metrics"]["success"] else 0.0 for r in runs]
+        spl = [float(r["metrics"]["spl"]) if r.get("metrics") else 0.0 for r in runs]
         ne = [float(r["metrics"]["ne"]) for r in mine]
         k, n = int(sum(sr)), len(sr)
         lo, hi = wilson(k, n)
@@ -188,6 +191,6 @@ def summarise(c: Combination, role: str, rows: Sequence[dict[str, Any]], agents:
             "ne_mean_m": round(statistics.fmean(ne), 1) if ne else None,
             "ne_ci": [round(v, 1) for v in bootstrap_mean(ne)] if ne else None,
             "failures": dict(sorted(failures.items())),
-            "errors": sum(1 for r in rows if r["label"] == agent and not r.get("metrics")),
+            "errors": len(runs) - len(mine),
         }
     return out

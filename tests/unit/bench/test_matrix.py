@@ -58,3 +58,12 @@ def test_bench_nav_table_shows_a_wilson_interval_over_distinct_episodes():
     text = table({("geonav", "test_unseen"): cell}, ["agent", "split"])
     assert "SR 95 % CI" in text.splitlines()[0]
     assert "(n=2)" in text  # two episodes, whatever the repeats
+
+
+def test_a_run_that_errored_counts_as_a_failure_not_as_a_smaller_sample():
+    errored = {"label": "geonav", "metrics": None, "failure": "run_error"}
+    cell = summarise(Combination(), "tuned", [_row("geonav", True), errored], ["geonav"])
+    g = cell["agents"]["geonav"]
+    assert (g["n"], g["successes"], g["sr"], g["errors"]) == (2, 1, 50.0, 1)
+    assert g["spl"] == 25.0  # the errored run's SPL is 0
+    assert g["ne_median_m"] == 10.0  # NE needs a final position: the errored run is left out
