@@ -1,7 +1,8 @@
 """Episodes, step ordering and durability: the memory service's core loop.
 
 Per episode, batches are taken strictly in step order: the batch of ``next_step`` is appended to the
-log (one small SQLite write), acknowledged at once (``AppliedAck`` on the bus, BLOCK put), and then
+log (one small SQLite write), acknowledged (``AppliedAck`` on the bus, BLOCK put; held back in a task
+until the previous step is applied, so memory is never more than one apply behind), and then
 folded into the SCM and HSG off the event loop by a task of its own, chained after the episode's
 previous apply; a read of the episode (query, layers, summary…) waits until every acknowledged step
 is folded in (:meth:`EpisodeManager.settled`), so no reader sees the state before an acknowledged
@@ -89,6 +90,7 @@ class Slot:
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)  # step order: the log append and the ack
     state: asyncio.Lock = field(default_factory=asyncio.Lock)  # the memory itself: one apply or one read
     applying: asyncio.Task[None] | None = None  # the episode's last scheduled apply (they run in order)
+    acking: asyncio.Task[None] | None = None  # the episode's last held-back ack (see ``_take``)
     pending: dict[int, DetectionBatch] = field(default_factory=dict)
     since_snapshot: int = 0
     forgeries_logged: bool = False  # a batch without the run token was logged (once per episode)
@@ -221,7 +223,7 @@ class EpisodeManager:
         old = self._slots.get(episode_id)
         if old is not None:
             fresh.pending = old.pending
-            fresh.lock, fresh.state, fresh.applying = old.lock, old.state, old.applying
+            fresh.lock, fresh.state, fresh.applying, fresh.acking = old.lock, old.state, old.applying, old.acking
             fresh.next_log = max(fresh.next_log, old.next_log)  # a batch logged while the store was read
         self._slots[episode_id] = fresh
 
@@ -306,9 +308,12 @@ class EpisodeManager:
             await asyncio.wait([task])  # an apply never raises; a cancelled one (shutdown) ends the wait too
 
     async def drain(self) -> None:
-        """Wait for every scheduled apply, then stop the apply thread (before the store closes)."""
+        """Wait for every scheduled apply and held-back ack, then stop the apply thread (before the store closes)."""
         for episode_id in list(self._slots):
             await self.settled(episode_id)
+            slot = self._slots.get(episode_id)
+            if slot is not None and slot.acking is not None:
+                await asyncio.wait([slot.acking])  # a held-back ack goes out before the bus closes
         self._applier.shutdown(wait=True)
 
     async def submit(self, batch: DetectionBatch, raw: bytes | None = None, run_token: str | None = None) -> AppliedAck:
@@ -401,11 +406,29 @@ class EpisodeManager:
         self.metrics.commit_seconds.observe(time.perf_counter() - t0)
         slot.next_log = batch.step + 1
         ack = self._ack(slot, batch)
-        await self.acks.publish(ack, slot.run_token)
+        behind = [t for t in (slot.applying, slot.acking) if t is not None and not t.done()]
+        if behind:
+            # Backpressure: step N is acknowledged once step N-1 is applied (N's own apply still overlaps
+            # the orchestrator's next step). Acknowledging every step at once let a loaded memory fall
+            # ever further behind, until reads, which wait for the applies, timed out (7 of 84 held-out
+            # runs of one make bench). The ack waits in a task: the bus consumer goes on with the others.
+            slot.acking = asyncio.create_task(
+                self._ack_after(behind, ack, slot.run_token), name=f"memory-ack-{batch.episode_id}-{batch.step}"
+            )
+        else:
+            await self.acks.publish(ack, slot.run_token)
         slot.applying = asyncio.create_task(
             self._apply_after(slot.applying, batch), name=f"memory-apply-{batch.episode_id}-{batch.step}"
         )
         return ack
+
+    async def _ack_after(self, behind: list[asyncio.Task[None]], ack: AppliedAck, run_token: str | None) -> None:
+        """Publish a held-back ack once the previous apply and the previous held-back ack are done."""
+        await asyncio.wait(behind)
+        try:
+            await self.acks.publish(ack, run_token)
+        except GeoNavError as exc:  # the orchestrator re-sends an unacknowledged step: it is re-acked then
+            log.warning("ack of step %d of %s not sent (%s)", ack.step, ack.episode_id, exc.message)
 
     async def _apply_after(self, previous: asyncio.Task[None] | None, batch: DetectionBatch) -> None:
         """The apply of one logged batch, once the episode's previous one is done."""

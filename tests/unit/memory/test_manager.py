@@ -253,8 +253,10 @@ async def test_a_query_on_a_large_graph_runs_off_the_event_loop(tmp_path, monkey
 
 
 async def test_take_acknowledges_without_waiting_for_the_apply_and_other_episodes_go_on(tmp_path, monkeypatch):
-    """The bus consumer calls take(): with one episode's apply stuck, its next step is still logged and
-    acknowledged in order, another episode's batch is not held behind it, and a read waits for both."""
+    """The bus consumer calls take(): with one episode's apply stuck, step 0 is acknowledged at once,
+    step 1 is logged but its ack is held back until step 0 is applied (backpressure: memory never falls
+    more than one apply behind), take() itself does not wait, another episode's batch is not held behind
+    it, and a read waits for both applies."""
     m, acks, store = await make(tmp_path)
     await m.create("e1", INIT)
     await m.create("e2", INIT)
@@ -272,8 +274,7 @@ async def test_take_acknowledges_without_waiting_for_the_apply_and_other_episode
     await m.submit(b(0, "e2"))
     assert [(a.episode_id, a.step, a.duplicate) for a in acks.acks] == [
         ("e1", 0, False),
-        ("e1", 1, False),
-        ("e1", 1, True),
+        ("e1", 1, True),  # a re-sent step is re-acknowledged as a duplicate at once
         ("e2", 0, False),
     ]
     reader = asyncio.create_task(m.read("e1", lambda mm: mm.last_applied))
@@ -282,6 +283,7 @@ async def test_take_acknowledges_without_waiting_for_the_apply_and_other_episode
     gate.set()
     assert await reader == 1
     await m.drain()
+    assert acks.acks[-1].step == 1 and not acks.acks[-1].duplicate  # step 1's own ack, once step 0 applied
     await store.close()
 
 

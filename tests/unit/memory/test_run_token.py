@@ -161,6 +161,7 @@ async def test_the_bus_intake_reads_the_envelope_and_logs_forgeries_once(tmp_pat
     assert len(warnings) == 1 and "later ones of this episode are only counted" in warnings[0].getMessage()
     assert TOKEN not in caplog.text
     assert (dropped(metrics, "no_token"), dropped(metrics, "wrong_token")) == (6, 1)
+    await m.drain()  # an ack may be held back until the previous step is applied
     assert [a.step for a in acks.acks] == [0, 1, 2] and m.summary("e1").buffered_steps == []
     assert run_token_of(None) is None and run_token_of(b"{") is None
     await store.close()
