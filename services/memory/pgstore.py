@@ -17,19 +17,16 @@ is :class:`~shared.errors.Unavailable`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Collection, Iterator
-from typing import Any, TypeVar
+from collections.abc import Collection, Iterator
+from typing import Any
 
 import psycopg
 
 from services.memory.store import StoredEpisode
-from shared.errors import Unavailable
+from shared.pgconn import Database
 from shared.pglease import LeaseTable
 
-T = TypeVar("T")
-
 _MIGRATION_LOCK = 0x6D65_6D6F  # "memo": replicas starting together migrate in turn
-CONNECT_TIMEOUT_S = 3
 
 #: Versioned like the orchestrator's store: never edit a shipped entry, append one.
 MIGRATIONS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
@@ -61,80 +58,31 @@ class PgStore:
     def __init__(self, dsn: str, owner: str, url: str | None = None) -> None:
         self.dsn, self.owner, self.url = dsn, owner, url
         self.leases = LeaseTable("memory_leases", owner, url, what="memory")
-        self._conn: psycopg.Connection[Any] | None = None
-        self._connection()
+        self.db = Database(dsn, "memory", "memory_schema_migrations", MIGRATIONS, _MIGRATION_LOCK)
+        self.db.run(lambda conn: None)  # connect and migrate now
 
     def close(self) -> None:
-        if self._conn is not None:
-            self._conn.close()
-            self._conn = None
-
-    # --- connection ------------------------------------------------------------------------
-
-    def _connection(self) -> psycopg.Connection[Any]:
-        if self._conn is not None and not self._conn.closed and not self._conn.broken:
-            return self._conn
-        try:
-            conn = psycopg.connect(self.dsn, autocommit=True, connect_timeout=CONNECT_TIMEOUT_S)
-        except psycopg.Error as exc:
-            raise Unavailable(f"memory database unreachable: {_first_line(exc)}") from exc
-        self._conn = conn
-        self._migrate(conn)
-        return conn
-
-    def _run(self, fn: Callable[[psycopg.Connection[Any]], T]) -> T:
-        conn = self._connection()
-        try:
-            return fn(conn)
-        except psycopg.OperationalError as exc:
-            conn.close()
-            raise Unavailable(f"memory database: {_first_line(exc)}") from exc
-
-    def _migrate(self, conn: psycopg.Connection[Any]) -> None:
-        conn.execute("SELECT pg_advisory_lock(%s)", (_MIGRATION_LOCK,))
-        try:
-            conn.execute(
-                "CREATE TABLE IF NOT EXISTS memory_schema_migrations (version INTEGER PRIMARY KEY, name TEXT NOT NULL)"
-            )
-            done = {r[0] for r in conn.execute("SELECT version FROM memory_schema_migrations").fetchall()}
-            for version, name, statements in MIGRATIONS:
-                if version in done:
-                    continue
-                with conn.transaction():
-                    for statement in statements:
-                        conn.execute(statement)
-                    conn.execute("INSERT INTO memory_schema_migrations VALUES (%s, %s)", (version, name))
-        finally:
-            conn.execute("SELECT pg_advisory_unlock(%s)", (_MIGRATION_LOCK,))
-
-    def _fenced(self, episode_id: str, write: Callable[[psycopg.Connection[Any]], object]) -> None:
-        """``write`` in one transaction, only while this owner holds the episode's lease."""
-
-        def tx(conn: psycopg.Connection[Any]) -> None:
-            with conn.transaction():
-                self.leases.fence(conn, episode_id)
-                write(conn)
-
-        self._run(tx)
+        self.db.close()
 
     # --- leases ----------------------------------------------------------------------------
 
     def acquire(self, episode_id: str, lease_s: float) -> int:
         """Own the episode (:meth:`shared.pglease.LeaseTable.acquire`); its lease's epoch."""
-        return self._run(lambda conn: self.leases.acquire(conn, episode_id, lease_s))
+        return self.db.run(lambda conn: self.leases.acquire(conn, episode_id, lease_s))
 
     def renew(self, lease_s: float, episode_ids: Collection[str]) -> list[str]:
         """Extend these leases; the ones this owner still holds (a missing one was taken over)."""
-        return self._run(lambda conn: self.leases.renew(conn, lease_s, episode_ids))
+        return self.db.run(lambda conn: self.leases.renew(conn, lease_s, episode_ids))
 
     def release(self, episode_id: str) -> None:
         """Give the episode up (a graceful stop): another replica may take it at once."""
-        self._run(lambda conn: self.leases.release(conn, episode_id))
+        self.db.run(lambda conn: self.leases.release(conn, episode_id))
 
     # --- writes (fenced) -------------------------------------------------------------------
 
     def put_episode(self, episode_id: str, init_json: bytes, init_hash: str, created_ns: int) -> None:
-        self._fenced(
+        self.db.fenced(
+            self.leases,
             episode_id,
             lambda conn: conn.execute(
                 "INSERT INTO memory_episodes VALUES (%s, %s, %s, %s)", (episode_id, init_json, init_hash, created_ns)
@@ -146,7 +94,7 @@ class PgStore:
             conn.execute("DELETE FROM memory_episodes WHERE episode_id = %s", (episode_id,))
             self.leases.release(conn, episode_id, anyone=True)
 
-        self._fenced(episode_id, write)
+        self.db.fenced(self.leases, episode_id, write)
 
     def append_batch(self, episode_id: str, step: int, batch_json: bytes, snapshot: bytes | None = None) -> None:
         def write(conn: psycopg.Connection[Any]) -> None:
@@ -154,13 +102,14 @@ class PgStore:
             if snapshot is not None:
                 _put_snapshot(conn, episode_id, step, snapshot)
 
-        self._fenced(episode_id, write)
+        self.db.fenced(self.leases, episode_id, write)
 
     def put_snapshot(self, episode_id: str, step: int, snapshot: bytes) -> None:
-        self._fenced(episode_id, lambda conn: _put_snapshot(conn, episode_id, step, snapshot))
+        self.db.fenced(self.leases, episode_id, lambda conn: _put_snapshot(conn, episode_id, step, snapshot))
 
     def replace_batch(self, episode_id: str, step: int, batch_json: bytes) -> None:
-        self._fenced(
+        self.db.fenced(
+            self.leases,
             episode_id,
             lambda conn: conn.execute(
                 "UPDATE memory_batches SET batch_json = %s WHERE episode_id = %s AND step = %s",
@@ -171,20 +120,20 @@ class PgStore:
     # --- reads -----------------------------------------------------------------------------
 
     def episodes(self) -> list[StoredEpisode]:
-        rows = self._run(lambda conn: conn.execute(_SELECT + " ORDER BY e.created_ns, e.episode_id").fetchall())
+        rows = self.db.run(lambda conn: conn.execute(_SELECT + " ORDER BY e.created_ns, e.episode_id").fetchall())
         return [_stored(r) for r in rows]
 
     def episode_index(self) -> dict[str, str]:
-        rows = self._run(lambda conn: conn.execute("SELECT episode_id, init_hash FROM memory_episodes").fetchall())
+        rows = self.db.run(lambda conn: conn.execute("SELECT episode_id, init_hash FROM memory_episodes").fetchall())
         return {str(r[0]): str(r[1]) for r in rows}
 
     def episode(self, episode_id: str) -> StoredEpisode | None:
-        row = self._run(lambda conn: conn.execute(_SELECT + " WHERE e.episode_id = %s", (episode_id,)).fetchone())
+        row = self.db.run(lambda conn: conn.execute(_SELECT + " WHERE e.episode_id = %s", (episode_id,)).fetchone())
         return None if row is None else _stored(row)
 
     def batches(self, episode_id: str, after_step: int | None = None) -> Iterator[bytes]:
         lo = -1 if after_step is None else after_step
-        rows = self._run(
+        rows = self.db.run(
             lambda conn: conn.execute(
                 "SELECT batch_json FROM memory_batches WHERE episode_id = %s AND step > %s ORDER BY step",
                 (episode_id, lo),
@@ -210,7 +159,3 @@ def _put_snapshot(conn: psycopg.Connection[Any], episode_id: str, step: int, sna
 
 def _stored(r: tuple[Any, ...]) -> StoredEpisode:
     return StoredEpisode(r[0], bytes(r[1]), r[2], r[3], None if r[4] is None else bytes(r[4]))
-
-
-def _first_line(exc: BaseException) -> str:
-    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]

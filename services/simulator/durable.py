@@ -16,22 +16,19 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import threading
 import time
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any
 
 import psycopg
 
 from shared.errors import Conflict, Unavailable
+from shared.pgconn import Database
 from shared.pglease import LeaseTable, lease_table_sql
-
-T = TypeVar("T")
 
 log = logging.getLogger("geonav.simulator.durable")
 
 _MIGRATION_LOCK = 0x7369_6D75  # "simu"
-CONNECT_TIMEOUT_S = 3
 
 #: Versioned: never edit a shipped entry, append one.
 MIGRATIONS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
@@ -64,16 +61,12 @@ class SimLog:
     ) -> None:
         self.dsn, self.owner, self.lease_s, self._clock = dsn, owner, lease_s, clock
         self.leases = LeaseTable("sim_leases", owner, url, what="simulator")  # url: where the others forward to
-        self._lock = threading.RLock()  # the API's sync routes run in threads
-        self._conn: psycopg.Connection[Any] | None = None
+        self.db = Database(dsn, "simulator", "sim_schema_migrations", MIGRATIONS, _MIGRATION_LOCK)
         self._held: dict[str, tuple[float, int]] = {}  # episode -> (local expiry, epoch)
-        self._run(lambda conn: None)  # connect and migrate now: a replica without its database is not ready
+        self.db.run(lambda conn: None)  # connect and migrate now: a replica without its database is not ready
 
     def close(self) -> None:
-        with self._lock:
-            if self._conn is not None:
-                self._conn.close()
-                self._conn = None
+        self.db.close()
 
     # --- leases ----------------------------------------------------------------------------
 
@@ -84,7 +77,7 @@ class SimLog:
             return False
         before = self._held.pop(episode_id, None)
         now = self._clock()
-        epoch = self._run(lambda conn: self.leases.acquire(conn, episode_id, self.lease_s))
+        epoch = self.db.run(lambda conn: self.leases.acquire(conn, episode_id, self.lease_s))
         self._held[episode_id] = (now + self.lease_s, epoch)
         return before is None or before[1] != epoch
 
@@ -96,7 +89,7 @@ class SimLog:
         """Extend every held lease; the episodes lost meanwhile (taken over by another replica)."""
         ids = set(self._held)
         now = self._clock()
-        still = set(self._run(lambda conn: self.leases.renew(conn, self.lease_s, ids)))
+        still = set(self.db.run(lambda conn: self.leases.renew(conn, self.lease_s, ids)))
         for episode_id in still:
             self._held[episode_id] = (now + self.lease_s, self._held[episode_id][1])
         lost = sorted(ids - still)
@@ -107,7 +100,7 @@ class SimLog:
     def release_all(self) -> None:
         """Hand every held episode back (a graceful stop): another replica takes it on at once."""
         for episode_id in sorted(self._held):
-            self._run(lambda conn, e=episode_id: self.leases.release(conn, e))  # type: ignore[misc]
+            self.db.run(lambda conn, e=episode_id: self.leases.release(conn, e))  # type: ignore[misc]
         self._held.clear()
 
     def forget(self, episode_id: str) -> None:
@@ -119,7 +112,8 @@ class SimLog:
         """A new episode: own it and log what created it."""
         self.acquire(episode_id)
         try:
-            self._fenced(
+            self.db.fenced(
+                self.leases,
                 episode_id,
                 lambda conn: conn.execute("INSERT INTO sim_episodes VALUES (%s, %s)", (episode_id, create_json)),
             )
@@ -128,7 +122,8 @@ class SimLog:
 
     def append(self, episode_id: str, step: int, action: str) -> None:
         """The action that produces ``step``, logged before it is applied."""
-        self._fenced(
+        self.db.fenced(
+            self.leases,
             episode_id,
             lambda conn: conn.execute("INSERT INTO sim_actions VALUES (%s, %s, %s)", (episode_id, step, action)),
         )
@@ -136,7 +131,7 @@ class SimLog:
     def logged(self, episode_id: str) -> bool:
         """Whether the episode was ever created (and not deleted): an unknown one is refused before
         any lease is taken, so replicas asked about it together all say so, none stays silent."""
-        return self._run(
+        return self.db.run(
             lambda conn: (
                 conn.execute("SELECT 1 FROM sim_episodes WHERE episode_id = %s", (episode_id,)).fetchone() is not None
             )
@@ -154,58 +149,15 @@ class SimLog:
             ).fetchall()
             return str(row[0]), [str(a[0]) for a in acts]
 
-        return self._run(read)
+        return self.db.run(read)
 
     def delete(self, episode_id: str) -> None:
         def write(conn: psycopg.Connection[Any]) -> None:
             conn.execute("DELETE FROM sim_episodes WHERE episode_id = %s", (episode_id,))
             self.leases.release(conn, episode_id, anyone=True)
 
-        self._fenced(episode_id, write)
+        self.db.fenced(self.leases, episode_id, write)
         self._held.pop(episode_id, None)
-
-    # --- connection ------------------------------------------------------------------------
-
-    def _fenced(self, episode_id: str, write: Callable[[psycopg.Connection[Any]], object]) -> None:
-        def tx(conn: psycopg.Connection[Any]) -> None:
-            with conn.transaction():
-                self.leases.fence(conn, episode_id)
-                write(conn)
-
-        self._run(tx)
-
-    def _run(self, fn: Callable[[psycopg.Connection[Any]], T]) -> T:
-        with self._lock:
-            conn = self._connection()
-            try:
-                return fn(conn)
-            except psycopg.OperationalError as exc:
-                conn.close()
-                raise Unavailable(f"simulator database: {_first_line(exc)}") from exc
-
-    def _connection(self) -> psycopg.Connection[Any]:
-        if self._conn is not None and not self._conn.closed and not self._conn.broken:
-            return self._conn
-        try:
-            conn = psycopg.connect(self.dsn, autocommit=True, connect_timeout=CONNECT_TIMEOUT_S)
-        except psycopg.Error as exc:
-            raise Unavailable(f"simulator database unreachable: {_first_line(exc)}") from exc
-        conn.execute("SELECT pg_advisory_lock(%s)", (_MIGRATION_LOCK,))
-        try:
-            conn.execute(
-                "CREATE TABLE IF NOT EXISTS sim_schema_migrations (version INTEGER PRIMARY KEY, name TEXT NOT NULL)"
-            )
-            done = {r[0] for r in conn.execute("SELECT version FROM sim_schema_migrations").fetchall()}
-            for version, name, statements in MIGRATIONS:
-                if version not in done:
-                    with conn.transaction():
-                        for statement in statements:
-                            conn.execute(statement)
-                        conn.execute("INSERT INTO sim_schema_migrations VALUES (%s, %s)", (version, name))
-        finally:
-            conn.execute("SELECT pg_advisory_unlock(%s)", (_MIGRATION_LOCK,))
-        self._conn = conn
-        return conn
 
 
 async def keep_leases(sim_log: SimLog, lost: Callable[[list[str]], None]) -> None:
@@ -220,7 +172,3 @@ async def keep_leases(sim_log: SimLog, lost: Callable[[list[str]], None]) -> Non
         if gone:
             log.warning("no longer own %d episode(s) (taken over): %s", len(gone), gone)
             lost(gone)
-
-
-def _first_line(exc: BaseException) -> str:
-    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
