@@ -418,20 +418,9 @@ class Bus:
 
         def on_query(query: zenoh.Query) -> None:  # Zenoh thread
             try:
-                payload, att = query.payload, query.attachment
-                incoming = IncomingQuery(
-                    str(query.key_expr),
-                    str(query.parameters),
-                    payload.to_bytes() if payload else b"",
-                    att.to_bytes() if att else None,
-                )
-                answer = handler(incoming)
-                query.reply(query.key_expr, answer.payload, attachment=answer.attachment)
-            except GeoNavError as exc:
-                query.reply_err(json.dumps({"code": exc.code, "message": exc.message}).encode())
+                _reply(query, handler(_incoming(query)))
             except Exception as exc:
-                log.exception("queryable %s failed", key)
-                query.reply_err(json.dumps({"code": "internal", "message": str(exc)[:500]}).encode())
+                _reply_failure(query, key, exc)
             finally:
                 query.drop()  # type: ignore[no-untyped-call]
 
@@ -442,24 +431,10 @@ class Bus:
         self._declared.queryables.append(q)
 
     async def _answer(self, query: zenoh.Query, handler: Callable[[IncomingQuery], Awaitable[Answer | None]]) -> None:
-        key = str(query.key_expr)
-        payload = query.payload
-        att = query.attachment
-        incoming = IncomingQuery(
-            key,
-            str(query.parameters),
-            payload.to_bytes() if payload else b"",
-            att.to_bytes() if att else None,
-        )
         try:
-            answer = await handler(incoming)
-            if answer is not None:
-                query.reply(query.key_expr, answer.payload, attachment=answer.attachment)
-        except GeoNavError as exc:
-            query.reply_err(json.dumps({"code": exc.code, "message": exc.message}).encode())
+            _reply(query, await handler(_incoming(query)))
         except Exception as exc:
-            log.exception("queryable %s failed", key)
-            query.reply_err(json.dumps({"code": "internal", "message": str(exc)[:500]}).encode())
+            _reply_failure(query, str(query.key_expr), exc)
         finally:
             query.drop()  # type: ignore[no-untyped-call]
 
@@ -528,3 +503,29 @@ async def wait_for_router(settings: BusSettings, name: str, *, timeout: float = 
                 raise
             await asyncio.sleep(delay)
             delay = min(delay * 2, 1.0)
+
+
+def _incoming(query: zenoh.Query) -> IncomingQuery:
+    payload, att = query.payload, query.attachment
+    return IncomingQuery(
+        str(query.key_expr),
+        str(query.parameters),
+        payload.to_bytes() if payload else b"",
+        att.to_bytes() if att else None,
+    )
+
+
+def _reply(query: zenoh.Query, answer: Answer | None) -> None:
+    """``None`` sends no reply: a replica that does not own the episode stays silent."""
+    if answer is not None:
+        query.reply(query.key_expr, answer.payload, attachment=answer.attachment)
+
+
+def _reply_failure(query: zenoh.Query, key: str, exc: Exception) -> None:
+    """A handler's failure as ``reply_err`` JSON: a GeoNavError keeps its code, anything else is logged."""
+    if isinstance(exc, GeoNavError):
+        body = {"code": exc.code, "message": exc.message}
+    else:
+        log.exception("queryable %s failed", key)
+        body = {"code": "internal", "message": str(exc)[:500]}
+    query.reply_err(json.dumps(body).encode())
